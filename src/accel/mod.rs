@@ -1,0 +1,119 @@
+//! Acceleration structures behind one contract, [`Accel`].
+//!
+//! Every structure reads the caller's [`Frame`] at trace time (one vertex buffer serves all of
+//! them), keeps its mutable per-ray state in a per-thread [`Accel::Scratch`], and returns the
+//! same closest hits as the f64 [`Reference`] (tie rule: [`Hit::closer_than`]).
+
+mod brute;
+mod counters;
+mod kind;
+mod reference;
+
+pub use brute::{BruteF32, Kernel};
+pub use counters::{Counters, Scratch};
+pub use kind::{AccelKind, AccelVisitor};
+pub use reference::{RefHit, Reference};
+
+use crate::error::Result;
+use crate::math::{Hit, Ray};
+use crate::scene::Frame;
+use crate::simd::Ray4;
+use glam::Vec3A;
+
+/// Adds to a traversal counter when the `stats` feature is on; compiles to nothing otherwise.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! count {
+    ($s:expr, $field:ident += $n:expr) => {{
+        #[cfg(feature = "stats")]
+        {
+            $crate::accel::Scratch::counters_mut($s).$field += ($n) as u64;
+        }
+        #[cfg(not(feature = "stats"))]
+        {
+            let _ = &$s;
+        }
+    }};
+}
+
+/// What an update did: sizes worth reporting.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UpdateStats {
+    /// Bytes held by the structure after the update.
+    pub memory_bytes: usize,
+    /// Nodes or cells.
+    pub nodes: usize,
+    /// Triangle references stored (a triangle may be referenced from several cells or leaves).
+    pub refs: usize,
+}
+
+/// Four closest hits, one per lane of a [`Ray4`].
+pub type Hit4 = [Option<Hit>; 4];
+
+/// Rays of one tile that share an origin (camera rays, or shadow rays towards a point light),
+/// row-major, `width` rays per row: what frustum methods need and plain methods can ignore.
+#[derive(Clone, Copy, Debug)]
+pub struct TileRays<'a> {
+    pub origin: Vec3A,
+    pub dirs: &'a [Vec3A],
+    pub width: u32,
+    pub t_max: f32,
+}
+
+impl TileRays<'_> {
+    /// Rows of the tile.
+    pub fn height(&self) -> u32 {
+        (self.dirs.len() as u32)
+            .checked_div(self.width)
+            .unwrap_or(0)
+    }
+    /// Ray `i` of the tile.
+    #[inline]
+    pub fn ray(&self, i: usize) -> Ray {
+        Ray::new(self.origin, self.dirs[i]).with_range(0.0, self.t_max)
+    }
+}
+
+/// The contract of every acceleration structure.
+pub trait Accel: Send + Sync {
+    /// Per-thread state: mailboxes, stacks, counters.
+    type Scratch: Scratch;
+
+    /// A short name for reports (`grid`, `kdtree`, `reference`, ...).
+    fn name(&self) -> String;
+
+    /// Brings the structure up to date with `frame`, reusing its buffers between frames.
+    fn update(&mut self, frame: &Frame) -> Result<UpdateStats>;
+
+    /// The closest hit of `ray` in `frame`.
+    fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut Self::Scratch) -> Option<Hit>;
+
+    /// True when anything lies on `ray` within its range.
+    fn occluded(&self, frame: &Frame, ray: &Ray, s: &mut Self::Scratch) -> bool {
+        self.intersect(frame, ray, s).is_some()
+    }
+
+    /// Closest hits of four rays (inactive lanes give `None`).
+    fn intersect4(&self, frame: &Frame, rays: &Ray4, s: &mut Self::Scratch) -> Hit4 {
+        std::array::from_fn(|i| {
+            if rays.is_active(i) {
+                self.intersect(frame, &rays.lane(i), s)
+            } else {
+                None
+            }
+        })
+    }
+
+    /// Closest hits of a tile of rays with a common origin; `out.len() == tile.dirs.len()`.
+    fn trace_tile(
+        &self,
+        frame: &Frame,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut Self::Scratch,
+    ) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.intersect(frame, &tile.ray(i), s);
+        }
+    }
+}

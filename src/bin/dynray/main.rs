@@ -1,0 +1,32 @@
+//! `dynray`: render animated scenes to OpenEXR, measure structures, inspect scenes.
+
+mod args;
+mod render;
+mod scene_arg;
+
+use clap::{Parser, Subcommand};
+
+/// Exact, fast CPU ray casting of animated triangle scenes.
+#[derive(Parser, Debug)]
+#[command(name = "dynray", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Render a frame range to one EXR file per frame.
+    Render(render::RenderArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Render(a) => render::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("dynray: error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,193 @@
+//! `dynray render`: frames to EXR (plus optional PNG previews), resumable and shardable.
+
+use crate::args::{frame_path, parse_frames, parse_shard, parse_size};
+use crate::scene_arg::{self, SceneArgs};
+use anyhow::{bail, Context, Result};
+use dynray::accel::{Accel, AccelKind, AccelVisitor};
+use dynray::io::exr::{write_exr, write_png};
+use dynray::render::{Aovs, Film, RenderSettings, Renderer, DEFAULT_TILES_PER_THREAD};
+use dynray::scene::Scene;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(clap::Args, Debug)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Frames to render: `A..B` (B excluded), `A..=B`, or one frame `A`. Default: the whole
+    /// animation.
+    #[arg(long)]
+    pub frames: Option<String>,
+    /// Image size WIDTHxHEIGHT.
+    #[arg(long, default_value = "512x512")]
+    pub size: String,
+    /// Output pattern; the last run of `#` becomes the zero-padded frame number.
+    #[arg(long, default_value = "out/frame_####.exr")]
+    pub out: String,
+    /// Channels: comma-separated color, z, normal, tri, mesh (or all).
+    #[arg(long, default_value = "color,z")]
+    pub aov: String,
+    /// Acceleration structure.
+    #[arg(long, default_value = "brute")]
+    pub accel: String,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// k in k·n tiles (n = threads).
+    #[arg(long, default_value_t = DEFAULT_TILES_PER_THREAD)]
+    pub tiles_per_thread: u32,
+    /// Also write a PNG preview beside each EXR.
+    #[arg(long)]
+    pub png: bool,
+    /// Re-render frames whose output already exists (default: skip them, so reruns resume).
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Render only frames f with f % N == K (`K/N`). Also read from SLURM_ARRAY_TASK_ID with
+    /// SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX with DYNRAY_SHARDS.
+    #[arg(long)]
+    pub shard: Option<String>,
+}
+
+fn env_shard() -> Result<Option<(u32, u32)>> {
+    let pair = |k: &str, n: &str| -> Option<(String, String)> {
+        Some((std::env::var(k).ok()?, std::env::var(n).ok()?))
+    };
+    let Some((k, n)) = pair("SLURM_ARRAY_TASK_ID", "SLURM_ARRAY_TASK_COUNT")
+        .or_else(|| pair("JOB_COMPLETION_INDEX", "DYNRAY_SHARDS"))
+    else {
+        return Ok(None);
+    };
+    Ok(Some(
+        parse_shard(&format!("{k}/{n}")).context("shard from the environment")?,
+    ))
+}
+
+struct Job {
+    frames: Vec<u32>,
+    settings: RenderSettings,
+    out: String,
+    png: bool,
+    overwrite: bool,
+}
+
+pub fn run(a: RenderArgs) -> Result<()> {
+    // Validate every argument before any work.
+    let (width, height) = parse_size(&a.size)?;
+    let aovs = Aovs::parse(&a.aov).map_err(|e| anyhow::anyhow!("--aov `{}`: {e}", a.aov))?;
+    let kind = AccelKind::parse(&a.accel)?;
+    if !(1..=1000).contains(&a.tiles_per_thread) {
+        bail!(
+            "--tiles-per-thread {}: must be within 1..=1000",
+            a.tiles_per_thread
+        );
+    }
+    if a.threads == Some(0) {
+        bail!("--threads 0: need at least one thread");
+    }
+    let range = a.frames.as_deref().map(parse_frames).transpose()?;
+    let shard = match a.shard.as_deref() {
+        Some(s) => Some(parse_shard(s)?),
+        None => env_shard()?,
+    };
+    if !a.out.ends_with(".exr") {
+        bail!("--out `{}`: the output pattern must end in .exr", a.out);
+    }
+    let scene = scene_arg::load(&a.scene)?;
+    let range = range.unwrap_or(0..scene.frame_count());
+    if range.len() > 1 && !a.out.contains('#') {
+        bail!(
+            "--out `{}`: several frames need a `#` run for the frame number, e.g. out/frame_####.exr",
+            a.out
+        );
+    }
+    let frames: Vec<u32> = range
+        .filter(|f| shard.is_none_or(|(k, n)| f % n == k))
+        .collect();
+    let job = Job {
+        frames,
+        settings: RenderSettings {
+            width,
+            height,
+            tiles_per_thread: a.tiles_per_thread,
+            aovs,
+        },
+        out: a.out,
+        png: a.png,
+        overwrite: a.overwrite,
+    };
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = a.threads {
+        pool = pool.num_threads(n);
+    }
+    let pool = pool.build().context("starting the thread pool")?;
+    pool.install(|| {
+        kind.visit(RenderJob {
+            scene: &scene,
+            job: &job,
+        })
+    })
+}
+
+struct RenderJob<'a> {
+    scene: &'a Scene,
+    job: &'a Job,
+}
+
+impl AccelVisitor for RenderJob<'_> {
+    type Output = Result<()>;
+    fn visit<A: Accel + 'static>(self, mut accel: A) -> Result<()> {
+        let (scene, job) = (self.scene, self.job);
+        let mut frame = scene.frame();
+        let mut renderer = Renderer::<A>::new();
+        let mut film = Film::default();
+        let bar = progress(job.frames.len() as u64);
+        let mut written = 0usize;
+        let mut skipped = 0usize;
+        let start = Instant::now();
+        for &f in &job.frames {
+            let path = PathBuf::from(frame_path(&job.out, f));
+            if !job.overwrite && path.exists() {
+                skipped += 1;
+                bar.inc(1);
+                continue;
+            }
+            scene.evaluate(scene.frame_time(f), &mut frame);
+            accel
+                .update(&frame)
+                .with_context(|| format!("frame {f}: updating {}", accel.name()))?;
+            renderer.render(&accel, scene, &frame, &job.settings, &mut film)?;
+            write_exr(&path, &film)?;
+            if job.png {
+                write_png(&path.with_extension("png"), &film)?;
+            }
+            written += 1;
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        eprintln!(
+            "dynray: {} frame(s) written, {} already complete, {} ({} triangles, {}) in {:.2} s -> {}",
+            written,
+            skipped,
+            scene.name,
+            scene.triangle_count(),
+            accel.name(),
+            start.elapsed().as_secs_f64(),
+            Path::new(&job.out).parent().map_or(".".into(), |p| p.display().to_string())
+        );
+        Ok(())
+    }
+}
+
+fn progress(n: u64) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(n);
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {elapsed} eta {eta}")
+    {
+        bar.set_style(style);
+    }
+    bar
+}

@@ -1,0 +1,26 @@
+//! Ray/triangle kernels and mesh validation.
+//!
+//! * [`watertight`]: Woop, Benthin and Wald, "Watertight Ray/Triangle Intersection", JCGT 2(1)
+//!   2013, in f32 with the f64 fallback that recomputes all three edge functions, and in f64.
+//! * [`moller`]: Möller–Trumbore (1997), not watertight: offered as a measured knob.
+
+pub mod moller;
+pub mod watertight;
+
+pub use watertight::{intersect_f32, intersect_f64, RayPre, RayPre64};
+
+use glam::Vec3A;
+
+/// A triangle hit: distance and the barycentric weights of vertices 1 and 2.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TriHit {
+    pub t: f32,
+    pub u: f32,
+    pub v: f32,
+}
+
+/// The geometric normal `(v1 − v0) × (v2 − v0)`, normalised (zero for a degenerate triangle).
+#[inline]
+pub fn geometric_normal(v0: Vec3A, v1: Vec3A, v2: Vec3A) -> Vec3A {
+    (v1 - v0).cross(v2 - v0).normalize_or_zero()
+}

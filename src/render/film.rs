@@ -1,0 +1,202 @@
+use super::TileLayout;
+use crate::geom::geometric_normal;
+use crate::math::Hit;
+use crate::scene::CameraBasis;
+use crate::scene::{Frame, Scene};
+use rayon::prelude::*;
+
+/// Which channels (arbitrary output variables) a film holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Aovs {
+    /// `R,G,B,A`: eye-light shading (`colour · (0.2 + 0.8·|n·d̂|)`), alpha 1 on hits.
+    pub color: bool,
+    /// `Z`: distance along the ray (`t·|d|`), `+inf` on misses.
+    pub depth: bool,
+    /// `N.X,N.Y,N.Z`: unit geometric normal `(v1−v0)×(v2−v0)`, zero on misses.
+    pub normal: bool,
+    /// `tri_id`: triangle index, `u32::MAX` on misses.
+    pub tri_id: bool,
+    /// `mesh_id`: mesh index, `u32::MAX` on misses.
+    pub mesh_id: bool,
+}
+
+impl Default for Aovs {
+    fn default() -> Self {
+        Self {
+            color: true,
+            depth: true,
+            normal: false,
+            tri_id: false,
+            mesh_id: false,
+        }
+    }
+}
+
+impl Aovs {
+    /// Every channel.
+    pub const ALL: Aovs = Aovs {
+        color: true,
+        depth: true,
+        normal: true,
+        tri_id: true,
+        mesh_id: true,
+    };
+    /// Parses a comma-separated list of `color,z,normal,tri,mesh` (or `all`).
+    pub fn parse(s: &str) -> Result<Aovs, String> {
+        let mut a = Aovs {
+            color: false,
+            depth: false,
+            normal: false,
+            tri_id: false,
+            mesh_id: false,
+        };
+        for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            match part {
+                "all" => a = Aovs::ALL,
+                "color" | "rgba" | "rgb" => a.color = true,
+                "z" | "depth" => a.depth = true,
+                "normal" | "n" => a.normal = true,
+                "tri" | "tri_id" => a.tri_id = true,
+                "mesh" | "mesh_id" => a.mesh_id = true,
+                other => {
+                    return Err(format!(
+                        "unknown channel `{other}` (expected color, z, normal, tri, mesh or all)"
+                    ))
+                }
+            }
+        }
+        if a == (Aovs {
+            color: false,
+            depth: false,
+            normal: false,
+            tri_id: false,
+            mesh_id: false,
+        }) {
+            return Err("no channel selected".into());
+        }
+        Ok(a)
+    }
+}
+
+/// Rendered channels of one frame, row-major. Only the channels asked for are allocated.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Film {
+    pub width: u32,
+    pub height: u32,
+    pub color: Option<Vec<[f32; 4]>>,
+    pub depth: Option<Vec<f32>>,
+    pub normal: Option<Vec<[f32; 3]>>,
+    pub tri_id: Option<Vec<u32>>,
+    pub mesh_id: Option<Vec<u32>>,
+}
+
+fn keep<T: Clone>(slot: &mut Option<Vec<T>>, on: bool, n: usize, fill: T) {
+    if on {
+        let v = slot.get_or_insert_with(Vec::new);
+        v.clear();
+        v.resize(n, fill);
+    } else {
+        *slot = None;
+    }
+}
+
+const BACKGROUND: [f32; 4] = [0.05, 0.05, 0.08, 0.0];
+
+impl Film {
+    /// Resizes to `width × height` with the channels of `aovs`, reusing buffers.
+    pub fn reset(&mut self, width: u32, height: u32, aovs: Aovs) {
+        let n = (width * height) as usize;
+        self.width = width;
+        self.height = height;
+        keep(&mut self.color, aovs.color, n, BACKGROUND);
+        keep(&mut self.depth, aovs.depth, n, f32::INFINITY);
+        keep(&mut self.normal, aovs.normal, n, [0.0; 3]);
+        keep(&mut self.tri_id, aovs.tri_id, n, u32::MAX);
+        keep(&mut self.mesh_id, aovs.mesh_id, n, u32::MAX);
+    }
+
+    /// Fills the channels from tile-major hits (parallel over rows).
+    pub(crate) fn shade(
+        &mut self,
+        layout: &TileLayout,
+        hits: &[Option<Hit>],
+        basis: &CameraBasis,
+        scene: &Scene,
+        frame: &Frame,
+    ) {
+        let w = self.width as usize;
+        let pixel = |x: u32, y: u32| hits[layout.index_of(x, y)];
+        if let Some(c) = self.color.as_mut() {
+            c.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                for (x, o) in row.iter_mut().enumerate() {
+                    if let Some(h) = pixel(x as u32, y as u32) {
+                        let [a, b, cc] = frame.tri(h.tri);
+                        let n = geometric_normal(a, b, cc);
+                        let d = basis.dir(x as u32, y as u32).normalize_or_zero();
+                        let k = 0.2 + 0.8 * n.dot(d).abs();
+                        let base = scene
+                            .meshes
+                            .get(h.mesh as usize)
+                            .map_or([0.8; 3], |m| m.color);
+                        *o = [base[0] * k, base[1] * k, base[2] * k, 1.0];
+                    }
+                }
+            });
+        }
+        if let Some(z) = self.depth.as_mut() {
+            z.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                for (x, o) in row.iter_mut().enumerate() {
+                    if let Some(h) = pixel(x as u32, y as u32) {
+                        *o = h.t * basis.dir(x as u32, y as u32).length();
+                    }
+                }
+            });
+        }
+        if let Some(nn) = self.normal.as_mut() {
+            nn.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                for (x, o) in row.iter_mut().enumerate() {
+                    if let Some(h) = pixel(x as u32, y as u32) {
+                        let [a, b, c] = frame.tri(h.tri);
+                        *o = geometric_normal(a, b, c).to_array();
+                    }
+                }
+            });
+        }
+        if let Some(ids) = self.tri_id.as_mut() {
+            ids.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                for (x, o) in row.iter_mut().enumerate() {
+                    if let Some(h) = pixel(x as u32, y as u32) {
+                        *o = h.tri;
+                    }
+                }
+            });
+        }
+        if let Some(ids) = self.mesh_id.as_mut() {
+            ids.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                for (x, o) in row.iter_mut().enumerate() {
+                    if let Some(h) = pixel(x as u32, y as u32) {
+                        *o = h.mesh;
+                    }
+                }
+            });
+        }
+    }
+
+    /// The colour channel as 8-bit sRGB-ish RGBA (gamma 2.2), for PNG previews.
+    pub fn color_rgba8(&self) -> Option<Vec<u8>> {
+        let c = self.color.as_ref()?;
+        let enc = |v: f32| (v.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0 + 0.5) as u8;
+        Some(
+            c.iter()
+                .flat_map(|p| {
+                    [
+                        enc(p[0]),
+                        enc(p[1]),
+                        enc(p[2]),
+                        (p[3].clamp(0.0, 1.0) * 255.0) as u8,
+                    ]
+                })
+                .collect(),
+        )
+    }
+}

@@ -1,0 +1,198 @@
+//! Rendering: camera rays in `k·n` tiles handed out by rayon's work-stealing pool (dynamic load
+//! balancing, Zachmann's notes §"Dynamic Load Balancing"), each tile traced through
+//! [`Accel::trace_tile`], then shaded into a [`Film`] with only the channels asked for.
+
+mod film;
+mod tiles;
+
+pub use film::{Aovs, Film};
+pub use tiles::{TileLayout, DEFAULT_TILES_PER_THREAD};
+
+use crate::accel::{Accel, Counters, Scratch, TileRays};
+use crate::error::{Error, Result};
+use crate::math::Hit;
+use crate::scene::{Camera, Frame, Scene};
+use glam::Vec3A;
+use rayon::prelude::*;
+use std::sync::Mutex;
+
+/// What to render.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    /// `k` in `k·n` tiles (n = threads of the current rayon pool).
+    pub tiles_per_thread: u32,
+    pub aovs: Aovs,
+}
+
+impl RenderSettings {
+    /// Checks the image size (1..=16384 each way) and `k` (1..=1000).
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=16384).contains(&self.width) || !(1..=16384).contains(&self.height) {
+            return Err(Error::arg(
+                "size",
+                format!(
+                    "{}x{} is outside 1x1..=16384x16384",
+                    self.width, self.height
+                ),
+            ));
+        }
+        if !(1..=1000).contains(&self.tiles_per_thread) {
+            return Err(Error::arg(
+                "tiles-per-thread",
+                format!("{} is outside 1..=1000", self.tiles_per_thread),
+            ));
+        }
+        Ok(())
+    }
+}
+
+struct Slot<S> {
+    scratch: S,
+    dirs: Vec<Vec3A>,
+}
+
+/// Renders frames with one structure, keeping per-thread scratch state and the hit buffer
+/// between frames (no per-frame allocation once sizes are stable).
+pub struct Renderer<A: Accel> {
+    slots: Vec<Mutex<Slot<A::Scratch>>>,
+    hits: Vec<Option<Hit>>,
+    layout: Option<TileLayout>,
+}
+
+impl<A: Accel> Default for Renderer<A> {
+    fn default() -> Self {
+        Self {
+            slots: Vec::new(),
+            hits: Vec::new(),
+            layout: None,
+        }
+    }
+}
+
+impl<A: Accel> Renderer<A> {
+    /// A renderer with no state yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Traces the camera rays of `frame` through `accel` into the tile-major hit buffer (read it
+    /// with [`Renderer::hit_at`] or [`Renderer::hits_row_major`]); returns the tile layout used.
+    pub fn trace(
+        &mut self,
+        accel: &A,
+        frame: &Frame,
+        camera: &Camera,
+        settings: &RenderSettings,
+    ) -> Result<TileLayout> {
+        settings.validate()?;
+        let threads = rayon::current_num_threads().max(1);
+        let layout = TileLayout::new(
+            settings.width,
+            settings.height,
+            threads as u32 * settings.tiles_per_thread,
+        );
+        while self.slots.len() < threads {
+            self.slots.push(Mutex::new(Slot {
+                scratch: A::Scratch::default(),
+                dirs: Vec::new(),
+            }));
+        }
+        let per = layout.tile_pixels();
+        self.hits.resize(layout.tiles() * per, None);
+        let basis = camera.basis(settings.width, settings.height);
+        let slots = &self.slots;
+        self.hits
+            .par_chunks_mut(per)
+            .with_max_len(1)
+            .enumerate()
+            .for_each(|(ti, out)| {
+                let slot_i = rayon::current_thread_index().unwrap_or(0) % slots.len();
+                // A poisoned slot only means another tile panicked; its scratch is still usable.
+                let mut slot = slots[slot_i].lock().unwrap_or_else(|e| e.into_inner());
+                let slot = &mut *slot;
+                let (x0, y0, w, h) = layout.tile_rect(ti);
+                slot.dirs.clear();
+                for y in y0..y0 + h {
+                    for x in x0..x0 + w {
+                        slot.dirs.push(basis.dir(x, y));
+                    }
+                }
+                let tile = TileRays {
+                    origin: basis.eye,
+                    dirs: &slot.dirs,
+                    width: w,
+                    t_max: f32::INFINITY,
+                };
+                let n = (w * h) as usize;
+                accel.trace_tile(frame, &tile, &mut out[..n], &mut slot.scratch);
+            });
+        self.layout = Some(layout);
+        Ok(layout)
+    }
+
+    /// The hit of pixel `(x, y)` of the last [`Renderer::trace`].
+    #[inline]
+    pub fn hit_at(&self, x: u32, y: u32) -> Option<Hit> {
+        let l = self.layout.as_ref()?;
+        self.hits[l.index_of(x, y)]
+    }
+
+    /// Hits of the last trace, row-major.
+    pub fn hits_row_major(&self) -> Vec<Option<Hit>> {
+        let Some(l) = self.layout.as_ref() else {
+            return Vec::new();
+        };
+        let mut v = Vec::with_capacity((l.width * l.height) as usize);
+        for y in 0..l.height {
+            for x in 0..l.width {
+                v.push(self.hits[l.index_of(x, y)]);
+            }
+        }
+        v
+    }
+
+    /// Sums the counters of all threads and resets them.
+    pub fn take_counters(&mut self) -> Counters {
+        let mut c = Counters::default();
+        for s in &mut self.slots {
+            let s = s.get_mut().unwrap_or_else(|e| e.into_inner());
+            c.add(s.scratch.counters());
+            *s.scratch.counters_mut() = Counters::default();
+        }
+        c
+    }
+
+    /// Traces and shades a frame into `film` (resized and reused).
+    pub fn render(
+        &mut self,
+        accel: &A,
+        scene: &Scene,
+        frame: &Frame,
+        settings: &RenderSettings,
+        film: &mut Film,
+    ) -> Result<()> {
+        let camera = scene.camera.at(frame.time);
+        let layout = self.trace(accel, frame, &camera, settings)?;
+        film.reset(settings.width, settings.height, settings.aovs);
+        let basis = camera.basis(settings.width, settings.height);
+        film.shade(&layout, &self.hits, &basis, scene, frame);
+        Ok(())
+    }
+}
+
+/// Renders one frame of `scene` at time `t` with `accel` (updating it first): the one-call path.
+pub fn render_frame<A: Accel>(
+    accel: &mut A,
+    scene: &Scene,
+    t: f32,
+    settings: &RenderSettings,
+) -> Result<Film> {
+    let mut frame = scene.frame();
+    scene.evaluate(t, &mut frame);
+    accel.update(&frame)?;
+    let mut film = Film::default();
+    Renderer::new().render(accel, scene, &frame, settings, &mut film)?;
+    Ok(film)
+}

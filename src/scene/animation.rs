@@ -1,0 +1,117 @@
+use glam::Vec3A;
+
+/// How a scene moves, as reported by `dynray info` and used to pick structures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MotionKind {
+    /// Nothing moves.
+    Static,
+    /// Whole meshes move rigidly (node animation).
+    Rigid,
+    /// Smooth deformation (skinning, morph targets, procedural deformers).
+    Deforming,
+    /// Arbitrary per-vertex motion with no coherence (simulation output, explosions).
+    Incoherent,
+}
+
+/// Vertex positions of a whole scene as a function of time. Implementations write into the
+/// caller's buffer and allocate nothing per call, so evaluating a frame is cheap and repeatable.
+pub trait Animation: Send + Sync {
+    /// Number of vertices written by [`Animation::evaluate`].
+    fn vertex_count(&self) -> usize;
+    /// Writes the positions at time `t` into `out` (`out.len() == vertex_count()`).
+    fn evaluate(&self, t: f32, out: &mut [Vec3A]);
+    /// How the scene moves.
+    fn motion(&self) -> MotionKind;
+}
+
+/// Positions that never change.
+#[derive(Clone, Debug)]
+pub struct StaticPositions(pub Vec<Vec3A>);
+
+impl Animation for StaticPositions {
+    fn vertex_count(&self) -> usize {
+        self.0.len()
+    }
+    fn evaluate(&self, _t: f32, out: &mut [Vec3A]) {
+        out.copy_from_slice(&self.0);
+    }
+    fn motion(&self) -> MotionKind {
+        MotionKind::Static
+    }
+}
+
+/// Keyframed positions with linear interpolation between keys; clamped before the first and
+/// after the last key. Every key holds all vertices (constant connectivity).
+#[derive(Clone, Debug)]
+pub struct Keyframes {
+    times: Vec<f32>,
+    keys: Vec<Vec<Vec3A>>,
+    motion: MotionKind,
+}
+
+impl Keyframes {
+    /// Keys at strictly increasing `times`, each with the same vertex count.
+    pub fn new(times: Vec<f32>, keys: Vec<Vec<Vec3A>>, motion: MotionKind) -> crate::Result<Self> {
+        use crate::Error;
+        if times.is_empty() || times.len() != keys.len() {
+            return Err(Error::InvalidScene(format!(
+                "{} key times for {} keyframes",
+                times.len(),
+                keys.len()
+            )));
+        }
+        if let Some(w) = times
+            .windows(2)
+            .position(|w| w[0].partial_cmp(&w[1]) != Some(std::cmp::Ordering::Less))
+        {
+            return Err(Error::InvalidScene(format!(
+                "key times must increase: key {} at {} follows {}",
+                w + 1,
+                times[w + 1],
+                times[w]
+            )));
+        }
+        let n = keys[0].len();
+        if let Some(k) = keys.iter().position(|k| k.len() != n) {
+            return Err(Error::InvalidScene(format!(
+                "keyframe {k} has {} vertices, keyframe 0 has {n}",
+                keys[k].len()
+            )));
+        }
+        Ok(Self {
+            times,
+            keys,
+            motion,
+        })
+    }
+
+    /// The key times.
+    pub fn times(&self) -> &[f32] {
+        &self.times
+    }
+}
+
+impl Animation for Keyframes {
+    fn vertex_count(&self) -> usize {
+        self.keys[0].len()
+    }
+    fn evaluate(&self, t: f32, out: &mut [Vec3A]) {
+        let n = self.times.len();
+        let i = self.times.partition_point(|&k| k <= t);
+        if i == 0 || n == 1 || !t.is_finite() {
+            out.copy_from_slice(&self.keys[0]);
+        } else if i >= n {
+            out.copy_from_slice(&self.keys[n - 1]);
+        } else {
+            let (t0, t1) = (self.times[i - 1], self.times[i]);
+            let s = (t - t0) / (t1 - t0);
+            let (a, b) = (&self.keys[i - 1], &self.keys[i]);
+            for ((o, &p), &q) in out.iter_mut().zip(a).zip(b) {
+                *o = p + (q - p) * s;
+            }
+        }
+    }
+    fn motion(&self) -> MotionKind {
+        self.motion
+    }
+}

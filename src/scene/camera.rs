@@ -1,0 +1,119 @@
+use crate::math::Aabb;
+use glam::Vec3A;
+
+/// A pinhole camera: eye, look-at target, up vector, vertical field of view (degrees).
+/// The aspect ratio comes from the image size at render time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub eye: Vec3A,
+    pub target: Vec3A,
+    pub up: Vec3A,
+    pub vfov_deg: f32,
+}
+
+/// The camera's orthonormal frame and image-plane scale for one image size.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraBasis {
+    pub eye: Vec3A,
+    /// Direction through the image centre (unit).
+    pub forward: Vec3A,
+    /// Image-plane step per pixel to the right.
+    pub du: Vec3A,
+    /// Image-plane step per pixel downwards.
+    pub dv: Vec3A,
+    /// Direction through the top-left pixel corner.
+    pub corner: Vec3A,
+}
+
+impl Camera {
+    /// A camera that frames `bounds` from the given direction (`from`, relative to the centre).
+    pub fn framing(bounds: &Aabb, from: Vec3A, vfov_deg: f32) -> Self {
+        let c = if bounds.is_valid() {
+            bounds.center()
+        } else {
+            Vec3A::ZERO
+        };
+        let r = if bounds.is_valid() {
+            (bounds.extent().length() * 0.5).max(1e-3)
+        } else {
+            1.0
+        };
+        let dist = r / (vfov_deg.to_radians() * 0.5).sin();
+        let dir = from.normalize_or(Vec3A::Z);
+        let up = if dir.y.abs() > 0.99 {
+            Vec3A::Z
+        } else {
+            Vec3A::Y
+        };
+        Self {
+            eye: c + dir * dist * 1.05,
+            target: c,
+            up,
+            vfov_deg,
+        }
+    }
+
+    /// The frame for a `width × height` image. Rays of pixel `(x, y)` have direction
+    /// `corner + (x + 0.5)·du + (y + 0.5)·dv` (not normalised; t is in those units).
+    pub fn basis(&self, width: u32, height: u32) -> CameraBasis {
+        let forward = (self.target - self.eye).normalize_or(Vec3A::NEG_Z);
+        let right = forward.cross(self.up).normalize_or(Vec3A::X);
+        let up = right.cross(forward);
+        let aspect = width as f32 / height.max(1) as f32;
+        let half_h = (self.vfov_deg.to_radians() * 0.5).tan();
+        let half_w = half_h * aspect;
+        let du = right * (2.0 * half_w / width.max(1) as f32);
+        let dv = -up * (2.0 * half_h / height.max(1) as f32);
+        CameraBasis {
+            eye: self.eye,
+            forward,
+            du,
+            dv,
+            corner: forward - right * half_w + up * half_h,
+        }
+    }
+}
+
+impl CameraBasis {
+    /// Direction of the ray through the centre of pixel `(x, y)`.
+    #[inline]
+    pub fn dir(&self, x: u32, y: u32) -> Vec3A {
+        self.corner + self.du * (x as f32 + 0.5) + self.dv * (y as f32 + 0.5)
+    }
+}
+
+/// A camera over time: one fixed camera or keyed cameras interpolated linearly.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CameraTrack {
+    Fixed(Camera),
+    Keys(Vec<(f32, Camera)>),
+}
+
+impl CameraTrack {
+    /// The camera at time `t`.
+    pub fn at(&self, t: f32) -> Camera {
+        match self {
+            CameraTrack::Fixed(c) => *c,
+            CameraTrack::Keys(keys) => {
+                let Some(first) = keys.first() else {
+                    return Camera::framing(&Aabb::EMPTY, Vec3A::Z, 45.0);
+                };
+                let i = keys.partition_point(|k| k.0 <= t);
+                if i == 0 || !t.is_finite() {
+                    return first.1;
+                }
+                if i >= keys.len() {
+                    return keys[keys.len() - 1].1;
+                }
+                let ((t0, a), (t1, b)) = (keys[i - 1], keys[i]);
+                let s = (t - t0) / (t1 - t0);
+                Camera {
+                    eye: a.eye.lerp(b.eye, s),
+                    target: a.target.lerp(b.target, s),
+                    up: a.up.lerp(b.up, s),
+                    vfov_deg: a.vfov_deg + (b.vfov_deg - a.vfov_deg) * s,
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,88 @@
+use crate::math::Aabb;
+use glam::Vec3A;
+use std::sync::Arc;
+
+/// Where a mesh's triangles start in the frame's triangle array.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MeshRange {
+    pub first_tri: u32,
+    pub mesh: u32,
+}
+
+/// World-space geometry of one instant; owned by the caller and reused frame to frame. Every
+/// structure reads vertices from here at trace time, so one buffer serves them all.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub time: f32,
+    pub positions: Vec<Vec3A>,
+    pub triangles: Arc<[[u32; 3]]>,
+    pub mesh_of: Arc<[MeshRange]>,
+}
+
+impl Frame {
+    /// A frame from explicit geometry with one mesh (for tests and simple uses).
+    pub fn from_triangles(positions: Vec<Vec3A>, triangles: Vec<[u32; 3]>) -> Self {
+        Self {
+            time: 0.0,
+            positions,
+            triangles: triangles.into(),
+            mesh_of: vec![MeshRange {
+                first_tri: 0,
+                mesh: 0,
+            }]
+            .into(),
+        }
+    }
+
+    /// The three vertices of triangle `i`.
+    #[inline]
+    pub fn tri(&self, i: u32) -> [Vec3A; 3] {
+        let t = self.triangles[i as usize];
+        [
+            self.positions[t[0] as usize],
+            self.positions[t[1] as usize],
+            self.positions[t[2] as usize],
+        ]
+    }
+
+    /// Number of triangles.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// True when the frame holds no triangle.
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.triangles.is_empty()
+    }
+
+    /// The mesh that triangle `tri` belongs to (binary search over mesh starts).
+    #[inline]
+    pub fn mesh_of(&self, tri: u32) -> u32 {
+        let m = &self.mesh_of;
+        if m.len() <= 1 {
+            return m.first().map_or(0, |r| r.mesh);
+        }
+        let i = m.partition_point(|r| r.first_tri <= tri);
+        m[i.saturating_sub(1)].mesh
+    }
+
+    /// The box of triangle `i`, or `None` when a vertex is not finite.
+    #[inline]
+    pub fn tri_bounds(&self, i: u32) -> Option<Aabb> {
+        let [a, b, c] = self.tri(i);
+        if a.is_finite() && b.is_finite() && c.is_finite() {
+            Some(Aabb::new(a.min(b).min(c), a.max(b).max(c)))
+        } else {
+            None
+        }
+    }
+
+    /// Bounds of all finite triangles (vertices of triangles with a non-finite vertex are left out).
+    pub fn bounds(&self) -> Aabb {
+        (0..self.len() as u32)
+            .filter_map(|i| self.tri_bounds(i))
+            .fold(Aabb::EMPTY, Aabb::union)
+    }
+}

@@ -1,0 +1,180 @@
+//! Scenes: meshes with constant connectivity, an [`Animation`] that evaluates every vertex
+//! position at a time `t`, a [`Camera`] (optionally animated), and the [`Frame`] a structure is
+//! built from.
+
+mod animation;
+mod camera;
+mod frame;
+pub mod procedural;
+
+pub use animation::{Animation, Keyframes, MotionKind, StaticPositions};
+pub use camera::{Camera, CameraBasis, CameraTrack};
+pub use frame::{Frame, MeshRange};
+
+use crate::error::{Error, Result};
+use crate::math::Aabb;
+use glam::Vec3A;
+use std::sync::Arc;
+
+/// One mesh of a scene: a name, a colour for shading, and its slice of the scene's triangles
+/// and vertices.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mesh {
+    pub name: String,
+    pub color: [f32; 3],
+    /// Triangles `tris.start..tris.end` of the scene belong to this mesh.
+    pub tris: std::ops::Range<u32>,
+    /// Vertices `verts.start..verts.end` of the scene belong to this mesh.
+    pub verts: std::ops::Range<u32>,
+}
+
+/// An animated scene: constant connectivity, positions from an [`Animation`].
+#[derive(Clone)]
+pub struct Scene {
+    pub name: String,
+    pub meshes: Vec<Mesh>,
+    /// Scene-wide vertex indices (`[u32; 3]` per triangle), constant over the animation.
+    pub triangles: Arc<[[u32; 3]]>,
+    /// Mesh index of every triangle (derived from `meshes`).
+    pub mesh_of: Arc<[MeshRange]>,
+    pub animation: Arc<dyn Animation>,
+    pub camera: CameraTrack,
+    /// Time range of the animation in seconds.
+    pub time_range: (f32, f32),
+    /// Frames per second used to turn frame numbers into times.
+    pub fps: f32,
+}
+
+impl std::fmt::Debug for Scene {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Scene")
+            .field("name", &self.name)
+            .field("meshes", &self.meshes.len())
+            .field("triangles", &self.triangles.len())
+            .field("vertices", &self.animation.vertex_count())
+            .field("time_range", &self.time_range)
+            .field("fps", &self.fps)
+            .finish()
+    }
+}
+
+impl Scene {
+    /// Assembles a scene and checks its invariants: every index is below the animation's vertex
+    /// count, mesh ranges tile the triangle and vertex arrays, the time range is finite and
+    /// ordered, and the frame rate is positive.
+    pub fn new(
+        name: impl Into<String>,
+        meshes: Vec<Mesh>,
+        triangles: Vec<[u32; 3]>,
+        animation: Arc<dyn Animation>,
+        camera: CameraTrack,
+        time_range: (f32, f32),
+        fps: f32,
+    ) -> Result<Self> {
+        let nv = animation.vertex_count();
+        if let Some((i, t)) = triangles
+            .iter()
+            .enumerate()
+            .find(|(_, t)| t.iter().any(|&v| v as usize >= nv))
+        {
+            return Err(Error::InvalidScene(format!(
+                "triangle {i} has index {t:?} but there are only {nv} vertices"
+            )));
+        }
+        if !(time_range.0.is_finite() && time_range.1.is_finite() && time_range.0 <= time_range.1) {
+            return Err(Error::InvalidScene(format!(
+                "time range {time_range:?} is not finite and ordered"
+            )));
+        }
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(Error::InvalidScene(format!(
+                "frame rate {fps} is not positive"
+            )));
+        }
+        let mut next = 0u32;
+        let mut mesh_of = Vec::with_capacity(meshes.len());
+        for (m, mesh) in meshes.iter().enumerate() {
+            if mesh.tris.start != next || mesh.tris.end < mesh.tris.start {
+                return Err(Error::InvalidScene(format!(
+                    "mesh {m} ({}) covers triangles {:?}, expected to start at {next}",
+                    mesh.name, mesh.tris
+                )));
+            }
+            next = mesh.tris.end;
+            mesh_of.push(MeshRange {
+                first_tri: mesh.tris.start,
+                mesh: m as u32,
+            });
+        }
+        if next as usize != triangles.len() {
+            return Err(Error::InvalidScene(format!(
+                "meshes cover {next} triangles, the scene has {}",
+                triangles.len()
+            )));
+        }
+        Ok(Self {
+            name: name.into(),
+            meshes,
+            triangles: triangles.into(),
+            mesh_of: mesh_of.into(),
+            animation,
+            camera,
+            time_range,
+            fps,
+        })
+    }
+
+    /// Number of triangles.
+    pub fn triangle_count(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// Time of frame number `f` (`time_range.0 + f / fps`).
+    pub fn frame_time(&self, f: u32) -> f32 {
+        self.time_range.0 + f as f32 / self.fps
+    }
+
+    /// Number of frames in the time range (at least 1).
+    pub fn frame_count(&self) -> u32 {
+        (((self.time_range.1 - self.time_range.0) * self.fps).floor() as u32) + 1
+    }
+
+    /// A new frame buffer for this scene (positions at `time_range.0`).
+    pub fn frame(&self) -> Frame {
+        let mut f = Frame {
+            time: f32::NAN,
+            positions: Vec::new(),
+            triangles: self.triangles.clone(),
+            mesh_of: self.mesh_of.clone(),
+        };
+        self.evaluate(self.time_range.0, &mut f);
+        f
+    }
+
+    /// Evaluates the animation at `t` into `frame`, reusing its buffer.
+    pub fn evaluate(&self, t: f32, frame: &mut Frame) {
+        let n = self.animation.vertex_count();
+        frame.positions.resize(n, Vec3A::ZERO);
+        self.animation.evaluate(t, &mut frame.positions);
+        frame.time = t;
+    }
+
+    /// The bounds of the animation over `samples` evenly spaced times (vertices that are not
+    /// finite are ignored).
+    pub fn animation_bounds(&self, samples: u32) -> Aabb {
+        let mut f = self.frame();
+        let mut b = Aabb::EMPTY;
+        let s = samples.max(1);
+        for i in 0..s {
+            let t = if s == 1 {
+                self.time_range.0
+            } else {
+                self.time_range.0
+                    + (self.time_range.1 - self.time_range.0) * i as f32 / (s - 1) as f32
+            };
+            self.evaluate(t, &mut f);
+            b = b.union(f.bounds());
+        }
+        b
+    }
+}
