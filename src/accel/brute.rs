@@ -3,7 +3,7 @@
 
 use super::{Accel, Counters, UpdateStats};
 use crate::error::Result;
-use crate::geom::{moller, watertight};
+use crate::geom::{is_degenerate, moller, watertight};
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
 
@@ -45,6 +45,9 @@ impl Accel for BruteF32 {
         let pre = watertight::RayPre::new(ray);
         for i in 0..frame.len() as u32 {
             let [a, b, c] = frame.tri(i);
+            if is_degenerate(a, b, c) {
+                continue;
+            }
             let h = match self.kernel {
                 Kernel::Watertight => {
                     let mut p = pre;

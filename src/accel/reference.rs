@@ -1,8 +1,10 @@
 //! The truth: brute force over every triangle with the watertight test carried out in f64
-//! (Woop et al. 2013). Every structure is checked against it ray by ray.
+//! (Woop et al. 2013). Every structure is checked against it ray by ray. Degenerate triangles
+//! ([`crate::geom::is_degenerate`]) are never hit.
 
 use super::{Accel, Counters, UpdateStats};
 use crate::error::Result;
+use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f64, RayPre64};
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
@@ -28,6 +30,9 @@ impl Reference {
         let mut best: Option<(u32, crate::geom::watertight::TriHit64)> = None;
         for i in 0..frame.len() as u32 {
             let [a, b, c] = frame.tri(i);
+            if is_degenerate(a, b, c) {
+                continue;
+            }
             if let Some(h) = intersect_f64(&p, a, b, c) {
                 if best.is_none_or(|(_, bh)| h.t < bh.t) {
                     best = Some((i, h));
@@ -55,6 +60,9 @@ impl Reference {
         let mut v: Vec<(u32, f64)> = (0..frame.len() as u32)
             .filter_map(|i| {
                 let [a, b, c] = frame.tri(i);
+                if is_degenerate(a, b, c) {
+                    return None;
+                }
                 intersect_f64(&p, a, b, c).map(|h| (i, h.t))
             })
             .collect();

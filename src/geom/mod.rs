@@ -24,3 +24,19 @@ pub struct TriHit {
 pub fn geometric_normal(v0: Vec3A, v1: Vec3A, v2: Vec3A) -> Vec3A {
     (v1 - v0).cross(v2 - v0).normalize_or_zero()
 }
+
+/// True when the triangle has zero area in exact arithmetic, or a vertex that is not finite.
+///
+/// The cross product `(v1 − v0) × (v2 − v0)` is evaluated in f64, where the differences of f32
+/// values (of similar magnitude) and their products are exact, so a zero result means the three
+/// points are collinear. Such triangles never count as hit by any structure: the f64 reference
+/// and the brute force skip them, and builders leave them out, because a rounded shear can give
+/// them a tiny non-zero determinant.
+#[inline]
+pub fn is_degenerate(v0: Vec3A, v1: Vec3A, v2: Vec3A) -> bool {
+    if !(v0.is_finite() && v1.is_finite() && v2.is_finite()) {
+        return true;
+    }
+    let (a, b, c) = (v0.as_dvec3(), v1.as_dvec3(), v2.as_dvec3());
+    (b - a).cross(c - a) == glam::DVec3::ZERO
+}

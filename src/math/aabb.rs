@@ -121,7 +121,12 @@ impl Aabb {
     /// Boundary policy: a ray that touches a face, edge or corner counts as a hit; a ray lying in
     /// a face plane (zero direction component, origin on the plane) hits iff it crosses the face.
     #[inline]
+    /// Invalid rays ([`Ray::is_valid`](super::Ray::is_valid): NaN or infinite input, zero
+    /// direction) never hit.
     pub fn intersect_ray(&self, ray: &super::Ray) -> Option<(f32, f32)> {
+        if !ray.is_valid() {
+            return None;
+        }
         let mut t0 = ray.t_min;
         let mut t1 = ray.t_max;
         let inv = ray.inv_dir();

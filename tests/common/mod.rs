@@ -1,0 +1,52 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use dynray::accel::{Accel, Scratch};
+use dynray::math::{Hit, Ray};
+use dynray::render::{Aovs, RenderSettings, Renderer};
+use dynray::scene::{Camera, Frame};
+use dynray::verify::{check_rays, Tally};
+
+/// Camera rays of a `w × h` image, row-major.
+pub fn camera_rays(camera: &Camera, w: u32, h: u32) -> Vec<Ray> {
+    let b = camera.basis(w, h);
+    (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .map(|(x, y)| Ray::new(b.eye, b.dir(x, y)))
+        .collect()
+}
+
+/// Traces a `w × h` image through the tile renderer and checks every pixel against the
+/// reference. Returns the tally; panics (test failure) with the first disagreements listed.
+pub fn check_image<A: Accel>(accel: &A, frame: &Frame, camera: &Camera, w: u32, h: u32) -> Tally {
+    let settings = RenderSettings {
+        width: w,
+        height: h,
+        tiles_per_thread: 8,
+        aovs: Aovs::default(),
+    };
+    let mut r = Renderer::<A>::new();
+    r.trace(accel, frame, camera, &settings).expect("trace");
+    let hits = r.hits_row_major();
+    let rays = camera_rays(camera, w, h);
+    let (tally, bad) = check_rays(frame, &rays, &hits);
+    assert!(
+        bad.is_empty(),
+        "{}: {tally}; first disagreements: {:?}",
+        accel.name(),
+        &bad[..bad.len().min(5)]
+            .iter()
+            .map(|(i, v)| (rays[*i], *v, hits[*i]))
+            .collect::<Vec<_>>()
+    );
+    tally
+}
+
+/// Single-ray hits through `intersect`.
+pub fn trace_single<A: Accel>(accel: &A, frame: &Frame, rays: &[Ray]) -> Vec<Option<Hit>> {
+    let mut s = A::Scratch::default();
+    let _ = s.counters();
+    rays.iter()
+        .map(|r| accel.intersect(frame, r, &mut s))
+        .collect()
+}
