@@ -100,12 +100,7 @@ fn bench_tiles(c: &mut Criterion) {
         let mut r = Renderer::<BruteF32>::new();
         g.throughput(Throughput::Elements(96 * 96));
         g.bench_function(BenchmarkId::new("brute_f32", format!("{threads}t")), |b| {
-            b.iter(|| {
-                pool.install(|| {
-                    r.trace(&a, &frame, &cam, &settings(96, 32))
-                        .expect("trace")
-                })
-            })
+            b.iter(|| pool.install(|| r.trace(&a, &frame, &cam, &settings(96, 32)).expect("trace")))
         });
     }
     g.finish();
