@@ -2,7 +2,7 @@
 //! object safe; the edge of the program names a structure with [`AccelKind`] and hands the
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
-use super::{Accel, BruteF32, Kernel, Reference};
+use super::{Accel, BruteF32, Kernel, ObvhsBvh, ObvhsMode, Reference};
 use crate::error::{Error, Result};
 
 /// The structures the CLI and the report can run.
@@ -14,12 +14,24 @@ pub enum AccelKind {
     Brute,
     /// f32 Möller–Trumbore brute force (not watertight).
     BruteMt,
+    /// obvhs Bvh2 rebuilt every frame (fastest preset).
+    ObvhsRebuild,
+    /// obvhs Bvh2 refitted every frame (topology of the first frame).
+    ObvhsRefit,
+    /// obvhs CWBVH rebuilt every frame.
+    ObvhsCwbvh,
 }
 
 impl AccelKind {
     /// Every kind, in report order.
-    pub const ALL: &'static [AccelKind] =
-        &[AccelKind::Reference, AccelKind::Brute, AccelKind::BruteMt];
+    pub const ALL: &'static [AccelKind] = &[
+        AccelKind::Reference,
+        AccelKind::Brute,
+        AccelKind::BruteMt,
+        AccelKind::ObvhsRebuild,
+        AccelKind::ObvhsRefit,
+        AccelKind::ObvhsCwbvh,
+    ];
 
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
@@ -27,6 +39,9 @@ impl AccelKind {
             AccelKind::Reference => "reference",
             AccelKind::Brute => "brute",
             AccelKind::BruteMt => "brute-mt",
+            AccelKind::ObvhsRebuild => "obvhs-rebuild",
+            AccelKind::ObvhsRefit => "obvhs-refit",
+            AccelKind::ObvhsCwbvh => "obvhs-cwbvh",
         }
     }
 
@@ -56,6 +71,9 @@ impl AccelKind {
             AccelKind::BruteMt => v.visit(BruteF32 {
                 kernel: Kernel::MollerTrumbore,
             }),
+            AccelKind::ObvhsRebuild => v.visit(ObvhsBvh::new(ObvhsMode::Rebuild)),
+            AccelKind::ObvhsRefit => v.visit(ObvhsBvh::new(ObvhsMode::Refit)),
+            AccelKind::ObvhsCwbvh => v.visit(ObvhsBvh::new(ObvhsMode::Cwbvh)),
         }
     }
 }

@@ -5,11 +5,13 @@
 //! same closest hits as the f64 [`Reference`] (tie rule: [`Hit::closer_than`]).
 
 mod brute;
+mod bvh_obvhs;
 mod counters;
 mod kind;
 mod reference;
 
 pub use brute::{BruteF32, Kernel};
+pub use bvh_obvhs::{ObvhsBvh, ObvhsMode};
 pub use counters::{Counters, Scratch};
 pub use kind::{AccelKind, AccelVisitor};
 pub use reference::{RefHit, Reference};
