@@ -39,6 +39,7 @@ pub mod geom;
 pub mod io;
 pub mod math;
 pub mod render;
+pub mod report;
 pub mod scene;
 pub mod simd;
 pub mod verify;

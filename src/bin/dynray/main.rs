@@ -1,6 +1,7 @@
 //! `dynray`: render animated scenes to OpenEXR, measure structures, inspect scenes.
 
 mod args;
+mod bench;
 mod render;
 mod scene_arg;
 
@@ -18,12 +19,15 @@ struct Cli {
 enum Command {
     /// Render a frame range to one EXR file per frame.
     Render(render::RenderArgs),
+    /// Measure every structure on a scene: speed against error, beside the oracle floor.
+    Bench(bench::BenchArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(a) => render::run(a),
+        Command::Bench(a) => bench::run(a),
     };
     if let Err(e) = result {
         eprintln!("dynray: error: {e:#}");

@@ -1,0 +1,434 @@
+//! The speed-against-error report: every structure on the same frames of one scene at one
+//! resolution, side by side with the **oracle floor**, each checked ray by ray against the f64
+//! [`Reference`] on a sample of rays.
+//!
+//! Governing figures, per structure and over all measured frames:
+//! `Mrays/s = rays / trace time`, `frame ms = update ms + trace ms`, disagreement rate
+//! `= (hit/miss + wrong triangle + t error) / sampled rays` as judged by [`crate::verify::compare`].
+//! The oracle floor is the time to test each ray of the same tiles against only the triangle it
+//! truly hits (a ray that misses still pays its ray setup), with the same kernel width as the
+//! structures: what tracing would cost with a perfect acceleration structure.
+//!
+//! Output: [`Report::write_csv`], [`Report::write_markdown`], [`Report::write_svg`] and
+//! [`Report::to_json`].
+
+mod output;
+
+use crate::accel::{Accel, AccelKind, AccelVisitor, Reference, TileRays};
+use crate::error::{Error, Result};
+use crate::geom::watertight::{intersect_f32, RayPre};
+use crate::math::{Hit, Ray};
+use crate::render::{RenderSettings, Renderer, TileLayout};
+use crate::scene::procedural::Rng;
+use crate::scene::{Frame, Scene};
+use crate::verify::{compare, Tally};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// What to measure.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BenchConfig {
+    /// Name of the scene (for the report).
+    pub scene_name: String,
+    pub width: u32,
+    pub height: u32,
+    /// Frame numbers to run, in order (each structure is updated on each, in this order).
+    pub frames: Vec<u32>,
+    /// Rays per frame checked against the f64 reference (sampled with a fixed seed).
+    pub check_rays: usize,
+    /// Brute-force structures (the f64 reference and the f32 brute forces) are timed only when
+    /// `triangles × rays per frame` is at most this.
+    pub brute_max_work: u64,
+    /// `k` in `k·n` tiles.
+    pub tiles_per_thread: u32,
+    /// Seed of the ray sample.
+    pub seed: u64,
+}
+
+impl BenchConfig {
+    /// Defaults: 256², 3 frames, 4096 checked rays per frame.
+    pub fn new(scene_name: impl Into<String>) -> Self {
+        Self {
+            scene_name: scene_name.into(),
+            width: 256,
+            height: 256,
+            frames: vec![0, 1, 2],
+            check_rays: 4096,
+            brute_max_work: 2_000_000_000,
+            tiles_per_thread: crate::render::DEFAULT_TILES_PER_THREAD,
+            seed: 1,
+        }
+    }
+
+    fn validate(&self) -> Result<()> {
+        RenderSettings {
+            width: self.width,
+            height: self.height,
+            tiles_per_thread: self.tiles_per_thread,
+            aovs: Default::default(),
+        }
+        .validate()?;
+        if self.frames.is_empty() {
+            return Err(Error::arg("frames", "no frame to measure"));
+        }
+        Ok(())
+    }
+
+    fn settings(&self) -> RenderSettings {
+        RenderSettings {
+            width: self.width,
+            height: self.height,
+            tiles_per_thread: self.tiles_per_thread,
+            aovs: Default::default(),
+        }
+    }
+}
+
+/// One row of the report: a structure (with its knob settings) or the oracle floor.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    /// The structure's report name ([`Accel::name`]).
+    pub structure: String,
+    /// The `AccelKind` name it was chosen by (empty for rows added by code).
+    pub kind: String,
+    /// Mean update (build or refit) time per frame.
+    pub update_ms: f64,
+    /// Mean trace time per frame.
+    pub trace_ms: f64,
+    /// Rays traced per frame.
+    pub rays_per_frame: u64,
+    /// Ray–triangle tests per ray (`None` without the `stats` feature or when not counted).
+    pub tri_tests_per_ray: Option<f64>,
+    /// Traversal steps per ray (`None` without the `stats` feature or when not counted).
+    pub steps_per_ray: Option<f64>,
+    /// Sampled rays against the reference, over all frames.
+    pub tally: Tally,
+    /// Bytes held after the last update.
+    pub memory_bytes: usize,
+}
+
+impl Row {
+    /// `update + trace`.
+    pub fn frame_ms(&self) -> f64 {
+        self.update_ms + self.trace_ms
+    }
+    /// Million rays per second of trace time.
+    pub fn mrays_per_s(&self) -> f64 {
+        if self.trace_ms > 0.0 {
+            self.rays_per_frame as f64 / (self.trace_ms * 1e3)
+        } else {
+            0.0
+        }
+    }
+    /// Real disagreements over sampled rays.
+    pub fn disagreement_rate(&self) -> f64 {
+        if self.tally.rays == 0 {
+            0.0
+        } else {
+            self.tally.disagreements() as f64 / self.tally.rays as f64
+        }
+    }
+    /// True when the structure disagrees with the reference on any sampled ray.
+    pub fn flagged(&self) -> bool {
+        self.tally.disagreements() > 0
+    }
+}
+
+/// The oracle floor of the measured frames.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Oracle {
+    /// Mean time per frame to test each ray against its true hit triangle only.
+    pub trace_ms: f64,
+    /// Rays per frame.
+    pub rays_per_frame: u64,
+    /// Fraction of rays that hit something.
+    pub hit_fraction: f64,
+}
+
+/// The whole report.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Report {
+    pub config: BenchConfig,
+    pub triangles: usize,
+    pub threads: usize,
+    /// True when built with the `stats` feature (tests and steps per ray are counted).
+    pub stats: bool,
+    pub rows: Vec<Row>,
+    pub oracle: Option<Oracle>,
+    /// Structures not run, with the reason.
+    pub skipped: Vec<(String, String)>,
+    /// Which row's per-pixel hits defined the oracle's triangles.
+    pub oracle_source: String,
+}
+
+/// Frames evaluated once and shared by every structure, with the sampled rays and their
+/// reference hits.
+pub struct Fixture {
+    pub frames: Vec<Frame>,
+    /// Per frame: sampled pixel indices (row-major), their rays and reference hits.
+    pub samples: Vec<Sample>,
+    cameras: Vec<crate::scene::Camera>,
+}
+
+/// The checked rays of one frame.
+pub struct Sample {
+    pub pixels: Vec<usize>,
+    pub rays: Vec<Ray>,
+    pub want: Vec<Option<Hit>>,
+}
+
+impl Fixture {
+    /// Evaluates `config.frames` of `scene` and traces the sampled rays with the reference.
+    pub fn new(scene: &Scene, config: &BenchConfig) -> Result<Self> {
+        config.validate()?;
+        let mut frames = Vec::with_capacity(config.frames.len());
+        let mut samples = Vec::with_capacity(config.frames.len());
+        let mut cameras = Vec::with_capacity(config.frames.len());
+        let n_pixels = config.width as usize * config.height as usize;
+        for (fi, &f) in config.frames.iter().enumerate() {
+            let mut frame = scene.frame();
+            scene.evaluate(scene.frame_time(f), &mut frame);
+            let camera = scene.camera.at(frame.time);
+            let basis = camera.basis(config.width, config.height);
+            let mut rng = Rng::new(config.seed ^ (fi as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let pixels: Vec<usize> = if config.check_rays >= n_pixels {
+                (0..n_pixels).collect()
+            } else {
+                (0..config.check_rays)
+                    .map(|_| (rng.next_u64() % n_pixels as u64) as usize)
+                    .collect()
+            };
+            let rays: Vec<Ray> = pixels
+                .iter()
+                .map(|&p| {
+                    let (x, y) = (
+                        (p % config.width as usize) as u32,
+                        (p / config.width as usize) as u32,
+                    );
+                    Ray::new(basis.eye, basis.dir(x, y))
+                })
+                .collect();
+            let want = rays
+                .par_iter()
+                .map(|r| Reference.intersect64(&frame, r).map(|h| h.hit))
+                .collect();
+            frames.push(frame);
+            samples.push(Sample { pixels, rays, want });
+            cameras.push(camera);
+        }
+        Ok(Self {
+            frames,
+            samples,
+            cameras,
+        })
+    }
+}
+
+/// Per-pixel hit triangles (row-major) of every frame, kept from one exact structure to define
+/// the oracle floor.
+type PixelTris = Vec<Vec<Option<u32>>>;
+
+/// Runs `accel` over the fixture's frames: returns its row and, when asked, its per-pixel hits.
+pub fn run_structure<A: Accel>(
+    mut accel: A,
+    kind: &str,
+    fixture: &Fixture,
+    config: &BenchConfig,
+    keep_hits: bool,
+) -> Result<(Row, Option<PixelTris>)> {
+    let settings = config.settings();
+    let mut renderer = Renderer::<A>::new();
+    let mut update = 0.0;
+    let mut trace = 0.0;
+    let mut tally = Tally::default();
+    let mut memory = 0;
+    let mut kept = keep_hits.then(Vec::new);
+    let _ = renderer.take_counters();
+    for ((frame, sample), camera) in fixture
+        .frames
+        .iter()
+        .zip(&fixture.samples)
+        .zip(&fixture.cameras)
+    {
+        let t0 = Instant::now();
+        let st = accel.update(frame)?;
+        let t1 = Instant::now();
+        renderer.trace(&accel, frame, camera, &settings)?;
+        let t2 = Instant::now();
+        update += (t1 - t0).as_secs_f64() * 1e3;
+        trace += (t2 - t1).as_secs_f64() * 1e3;
+        memory = st.memory_bytes;
+        let hits = renderer.hits_row_major();
+        for ((&p, r), w) in sample.pixels.iter().zip(&sample.rays).zip(&sample.want) {
+            let (v, e) = compare(frame, r, hits[p].as_ref(), w.as_ref());
+            tally.add(v, e);
+        }
+        if let Some(k) = kept.as_mut() {
+            k.push(hits.iter().map(|h| h.map(|h| h.tri)).collect());
+        }
+    }
+    let counters = renderer.take_counters();
+    let nf = fixture.frames.len().max(1) as f64;
+    let per_ray = |x: u64| {
+        (cfg!(feature = "stats") && counters.rays > 0).then(|| x as f64 / counters.rays as f64)
+    };
+    let row = Row {
+        structure: accel.name(),
+        kind: kind.to_string(),
+        update_ms: update / nf,
+        trace_ms: trace / nf,
+        rays_per_frame: config.width as u64 * config.height as u64,
+        tri_tests_per_ray: per_ray(counters.tri_tests),
+        steps_per_ray: per_ray(counters.steps),
+        tally,
+        memory_bytes: memory,
+    };
+    Ok((row, kept))
+}
+
+/// Times the oracle floor over the fixture's frames with the per-pixel triangles `tris`.
+pub fn run_oracle(fixture: &Fixture, config: &BenchConfig, tris: &PixelTris) -> Oracle {
+    let threads = rayon::current_num_threads().max(1) as u32;
+    let layout = TileLayout::new(
+        config.width,
+        config.height,
+        threads * config.tiles_per_thread,
+    );
+    let mut total = 0.0;
+    let mut hits = 0u64;
+    for ((frame, camera), tri) in fixture.frames.iter().zip(&fixture.cameras).zip(tris) {
+        let basis = camera.basis(config.width, config.height);
+        let t0 = Instant::now();
+        let found: u64 = (0..layout.tiles())
+            .into_par_iter()
+            .with_max_len(1)
+            .map_init(Vec::new, |dirs, ti| {
+                let (x0, y0, w, h) = layout.tile_rect(ti);
+                dirs.clear();
+                for y in y0..y0 + h {
+                    for x in x0..x0 + w {
+                        dirs.push(basis.dir(x, y));
+                    }
+                }
+                let tile = TileRays {
+                    origin: basis.eye,
+                    dirs,
+                    width: w,
+                    t_max: f32::INFINITY,
+                };
+                let mut n = 0u64;
+                for (i, _) in tile.dirs.iter().enumerate() {
+                    let (x, y) = (x0 + i as u32 % w, y0 + i as u32 / w);
+                    let ray = tile.ray(i);
+                    let pre = RayPre::new(&ray);
+                    let target = tri[(y * config.width + x) as usize];
+                    if let Some(t) = target {
+                        let [a, b, c] = frame.tri(t);
+                        n += intersect_f32(&pre, a, b, c).is_some() as u64;
+                    } else {
+                        n += std::hint::black_box(&pre).t_max.is_nan() as u64;
+                    }
+                }
+                n
+            })
+            .sum();
+        total += t0.elapsed().as_secs_f64() * 1e3;
+        hits += found;
+    }
+    let nf = fixture.frames.len().max(1) as f64;
+    let rays = config.width as u64 * config.height as u64;
+    Oracle {
+        trace_ms: total / nf,
+        rays_per_frame: rays,
+        hit_fraction: hits as f64 / (rays as f64 * nf),
+    }
+}
+
+/// True for the structures that test every triangle for every ray.
+pub fn is_brute_force(kind: AccelKind) -> bool {
+    matches!(
+        kind,
+        AccelKind::Reference | AccelKind::Brute | AccelKind::BruteMt
+    )
+}
+
+struct RunKind<'a> {
+    name: &'static str,
+    fixture: &'a Fixture,
+    config: &'a BenchConfig,
+    keep: bool,
+}
+
+impl AccelVisitor for RunKind<'_> {
+    type Output = Result<(Row, Option<PixelTris>)>;
+    fn visit<A: Accel + 'static>(self, accel: A) -> Self::Output {
+        run_structure(accel, self.name, self.fixture, self.config, self.keep)
+    }
+}
+
+impl Report {
+    /// Runs `kinds` on `scene` as `config` says, on the current rayon pool.
+    pub fn run(scene: &Scene, kinds: &[AccelKind], config: &BenchConfig) -> Result<Report> {
+        let fixture = Fixture::new(scene, config)?;
+        let mut report = Report::empty(scene.triangle_count(), config.clone());
+        let work = scene.triangle_count() as u64 * config.width as u64 * config.height as u64;
+        for &kind in kinds {
+            if is_brute_force(kind) && work > config.brute_max_work {
+                report.skipped.push((
+                    kind.name().to_string(),
+                    format!(
+                        "brute force: {} triangles x {} rays = {:.1e} tests per frame exceeds --brute-max-work {:.1e} (the f64 reference still checks the {} sampled rays per frame)",
+                        scene.triangle_count(),
+                        config.width as u64 * config.height as u64,
+                        work as f64,
+                        config.brute_max_work as f64,
+                        config.check_rays
+                    ),
+                ));
+                continue;
+            }
+            let keep = report.oracle.is_none();
+            let (row, hits) = kind.visit(RunKind {
+                name: kind.name(),
+                fixture: &fixture,
+                config,
+                keep,
+            })?;
+            // The oracle's triangles come from the first structure that agrees on every sampled
+            // ray (its per-pixel hits are then exact up to edge ambiguity).
+            if let (Some(h), false) = (hits, row.flagged()) {
+                report.oracle = Some(run_oracle(&fixture, config, &h));
+                report.oracle_source = row.structure.clone();
+            }
+            report.rows.push(row);
+        }
+        Ok(report)
+    }
+
+    /// A report with no rows yet (add rows with [`Report::push`]).
+    pub fn empty(triangles: usize, config: BenchConfig) -> Report {
+        Report {
+            config,
+            triangles,
+            threads: rayon::current_num_threads(),
+            stats: cfg!(feature = "stats"),
+            rows: Vec::new(),
+            oracle: None,
+            skipped: Vec::new(),
+            oracle_source: String::new(),
+        }
+    }
+
+    /// Adds a row (e.g. a structure run with [`run_structure`] that is not an `AccelKind`).
+    pub fn push(&mut self, row: Row) {
+        self.rows.push(row);
+    }
+
+    /// The row of the coherent 16-ray Embree packets, the bar on primary rays, if it was run.
+    pub fn embree16(&self) -> Option<&Row> {
+        self.rows
+            .iter()
+            .filter(|r| r.structure.starts_with("embree") && r.structure.ends_with("_16"))
+            .min_by(|a, b| a.frame_ms().total_cmp(&b.frame_ms()))
+    }
+}

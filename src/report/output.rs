@@ -1,0 +1,337 @@
+//! Writing the report: CSV (one row per structure, then the oracle floor), Markdown, an SVG plot
+//! of speed against disagreement rate (plotters, SVG backend only) and JSON.
+
+use super::{Report, Row};
+use crate::error::{Error, Result};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// CSV columns, in order.
+pub const CSV_HEADER: &str = "structure,kind,update_ms,trace_ms,frame_ms,mrays_per_s,tri_tests_per_ray,steps_per_ray,checked_rays,hit_miss,wrong_triangle,t_error,edge_ambiguous,ties,max_rel_t_err,disagreement_rate,flagged,x_embree16,x_oracle";
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".to_string(), |x| format!("{x:.2}"))
+}
+
+fn write(path: &Path, text: &str) -> Result<()> {
+    std::fs::write(path, text).map_err(|e| Error::io(path, e))
+}
+
+impl Report {
+    /// `trace_ms` of this row over that of Embree's 16-ray packets (> 1: slower than Embree).
+    pub fn ratio_embree16(&self, row: &Row) -> Option<f64> {
+        let e = self.embree16()?;
+        (e.trace_ms > 0.0).then(|| row.trace_ms / e.trace_ms)
+    }
+
+    /// `trace_ms` of this row over the oracle floor's.
+    pub fn ratio_oracle(&self, row: &Row) -> Option<f64> {
+        let o = self.oracle?;
+        (o.trace_ms > 0.0).then(|| row.trace_ms / o.trace_ms)
+    }
+
+    /// The report as CSV: [`CSV_HEADER`], one line per structure, then `oracle_floor`.
+    pub fn to_csv(&self) -> String {
+        let mut s = String::from(CSV_HEADER);
+        s.push('\n');
+        for r in &self.rows {
+            let t = &r.tally;
+            let _ = writeln!(
+                s,
+                "{},{},{:.3},{:.3},{:.3},{:.3},{},{},{},{},{},{},{},{},{:.3e},{:.6},{},{},{}",
+                r.structure,
+                r.kind,
+                r.update_ms,
+                r.trace_ms,
+                r.frame_ms(),
+                r.mrays_per_s(),
+                opt(r.tri_tests_per_ray),
+                opt(r.steps_per_ray),
+                t.rays,
+                t.hit_miss,
+                t.wrong_triangle,
+                t.t_error,
+                t.edge_ambiguous,
+                t.ties,
+                t.max_rel_t_err,
+                r.disagreement_rate(),
+                r.flagged(),
+                opt(self.ratio_embree16(r)),
+                opt(self.ratio_oracle(r)),
+            );
+        }
+        if let Some(o) = self.oracle {
+            let mrays = if o.trace_ms > 0.0 {
+                o.rays_per_frame as f64 / (o.trace_ms * 1e3)
+            } else {
+                0.0
+            };
+            let _ = writeln!(
+                s,
+                "oracle_floor,oracle,0.000,{:.3},{:.3},{:.3},1.00,0.00,0,0,0,0,0,0,0.000e0,0.000000,false,{},1.00",
+                o.trace_ms,
+                o.trace_ms,
+                mrays,
+                opt(self
+                    .embree16()
+                    .and_then(|e| (e.trace_ms > 0.0).then(|| o.trace_ms / e.trace_ms))),
+            );
+        }
+        s
+    }
+
+    /// The report as a Markdown document with the table, the flags and what was skipped.
+    pub fn to_markdown(&self) -> String {
+        let c = &self.config;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "# dynray bench: `{}`, {} triangles, {}x{}, {} frame(s) {:?}, {} thread(s)\n",
+            c.scene_name,
+            self.triangles,
+            c.width,
+            c.height,
+            c.frames.len(),
+            c.frames,
+            self.threads
+        );
+        let _ = writeln!(
+            s,
+            "Times are means per frame. Errors: {} sampled rays per frame checked against the f64 watertight reference. `x embree16` and `x oracle` are trace-time ratios (lower is faster).{}\n",
+            c.check_rays,
+            if self.stats {
+                ""
+            } else {
+                " Tests/ray and steps/ray show `-`: build with `--features stats` to count them."
+            }
+        );
+        s.push_str("| structure | update ms | trace ms | frame ms | Mrays/s | tests/ray | steps/ray | hit/miss | wrong tri | t err | edge-amb. | max rel t err | x embree16 | x oracle | |\n");
+        s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n");
+        for r in &self.rows {
+            let t = &r.tally;
+            let _ = writeln!(
+                s,
+                "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} | {:.1e} | {} | {} | {} |",
+                r.structure,
+                r.update_ms,
+                r.trace_ms,
+                r.frame_ms(),
+                r.mrays_per_s(),
+                opt(r.tri_tests_per_ray),
+                opt(r.steps_per_ray),
+                t.hit_miss,
+                t.wrong_triangle,
+                t.t_error,
+                t.edge_ambiguous,
+                t.max_rel_t_err,
+                opt(self.ratio_embree16(r)),
+                opt(self.ratio_oracle(r)),
+                if r.flagged() {
+                    format!(
+                        "**DISAGREES** ({:.3}% of checked rays)",
+                        100.0 * r.disagreement_rate()
+                    )
+                } else {
+                    String::new()
+                }
+            );
+        }
+        if let Some(o) = self.oracle {
+            let _ = writeln!(
+                s,
+                "| *oracle floor* | - | {:.2} | {:.2} | {:.2} | 1 | 0 | - | - | - | - | - | {} | 1.00 | |",
+                o.trace_ms,
+                o.trace_ms,
+                o.rays_per_frame as f64 / (o.trace_ms.max(1e-9) * 1e3),
+                opt(self
+                    .embree16()
+                    .and_then(|e| (e.trace_ms > 0.0).then(|| o.trace_ms / e.trace_ms))),
+            );
+            let _ = writeln!(
+                s,
+                "\nOracle floor: each ray of the same tiles tested against only its true hit triangle (scalar watertight kernel; misses cost the ray setup); triangles taken from `{}`; {:.1}% of rays hit.",
+                self.oracle_source,
+                100.0 * o.hit_fraction
+            );
+        }
+        let flagged: Vec<_> = self.rows.iter().filter(|r| r.flagged()).collect();
+        if !flagged.is_empty() {
+            s.push_str("\n**Structures that disagree with the reference:**\n");
+            for r in flagged {
+                let _ = writeln!(s, "- `{}`: {}", r.structure, r.tally);
+            }
+        }
+        if !self.skipped.is_empty() {
+            s.push_str("\nNot timed:\n");
+            for (k, why) in &self.skipped {
+                let _ = writeln!(s, "- `{k}`: {why}");
+            }
+        }
+        s
+    }
+
+    /// The report as JSON (for machines).
+    pub fn to_json(&self) -> String {
+        let rows: Vec<_> = self
+            .rows
+            .iter()
+            .map(|r| {
+                let t = &r.tally;
+                serde_json::json!({
+                    "structure": r.structure,
+                    "kind": r.kind,
+                    "update_ms": r.update_ms,
+                    "trace_ms": r.trace_ms,
+                    "frame_ms": r.frame_ms(),
+                    "mrays_per_s": r.mrays_per_s(),
+                    "tri_tests_per_ray": r.tri_tests_per_ray,
+                    "steps_per_ray": r.steps_per_ray,
+                    "memory_bytes": r.memory_bytes,
+                    "checked_rays": t.rays,
+                    "agree": t.agree,
+                    "ties": t.ties,
+                    "edge_ambiguous": t.edge_ambiguous,
+                    "hit_miss": t.hit_miss,
+                    "wrong_triangle": t.wrong_triangle,
+                    "t_error": t.t_error,
+                    "max_rel_t_err": t.max_rel_t_err,
+                    "disagreement_rate": r.disagreement_rate(),
+                    "flagged": r.flagged(),
+                    "ratio_embree16": self.ratio_embree16(r),
+                    "ratio_oracle": self.ratio_oracle(r),
+                })
+            })
+            .collect();
+        let c = &self.config;
+        let v = serde_json::json!({
+            "scene": c.scene_name,
+            "triangles": self.triangles,
+            "width": c.width,
+            "height": c.height,
+            "frames": c.frames,
+            "threads": self.threads,
+            "check_rays_per_frame": c.check_rays,
+            "stats": self.stats,
+            "rows": rows,
+            "oracle": self.oracle.map(|o| serde_json::json!({
+                "trace_ms": o.trace_ms,
+                "rays_per_frame": o.rays_per_frame,
+                "hit_fraction": o.hit_fraction,
+                "source": self.oracle_source,
+            })),
+            "skipped": self.skipped.iter().map(|(k, w)| serde_json::json!({"kind": k, "reason": w})).collect::<Vec<_>>(),
+        });
+        serde_json::to_string_pretty(&v).unwrap_or_default()
+    }
+
+    /// Writes `report.csv`.
+    pub fn write_csv(&self, path: &Path) -> Result<()> {
+        write(path, &self.to_csv())
+    }
+
+    /// Writes `report.md`.
+    pub fn write_markdown(&self, path: &Path) -> Result<()> {
+        write(path, &self.to_markdown())
+    }
+
+    /// Writes the speed-against-error plot: Mrays/s (x) against the disagreement rate in percent
+    /// (y), one labelled point per structure, the oracle floor as a vertical line.
+    pub fn write_svg(&self, path: &Path) -> Result<()> {
+        use plotters::prelude::*;
+        let err = |e: &dyn std::fmt::Display| Error::Image {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        };
+        let oracle_mrays = self
+            .oracle
+            .filter(|o| o.trace_ms > 0.0)
+            .map(|o| o.rays_per_frame as f64 / (o.trace_ms * 1e3));
+        let x_max = self
+            .rows
+            .iter()
+            .map(|r| r.mrays_per_s())
+            .chain(oracle_mrays)
+            .fold(0.0f64, f64::max)
+            .max(1e-3)
+            * 1.15;
+        let y_max = self
+            .rows
+            .iter()
+            .map(|r| 100.0 * r.disagreement_rate())
+            .fold(0.0f64, f64::max)
+            .max(0.01)
+            * 1.2;
+        let mut svg = String::new();
+        {
+            let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
+            root.fill(&WHITE).map_err(|e| err(&e))?;
+            let caption = format!(
+                "{}: {} tris, {}x{}, {} thread(s)",
+                self.config.scene_name,
+                self.triangles,
+                self.config.width,
+                self.config.height,
+                self.threads
+            );
+            let mut chart = ChartBuilder::on(&root)
+                .caption(caption, ("sans-serif", 20))
+                .margin(20)
+                .x_label_area_size(45)
+                .y_label_area_size(70)
+                .build_cartesian_2d(0.0..x_max, 0.0..y_max)
+                .map_err(|e| err(&e))?;
+            chart
+                .configure_mesh()
+                .x_desc("speed (Mrays/s, higher is better)")
+                .y_desc("disagreement with f64 reference (% of checked rays)")
+                .draw()
+                .map_err(|e| err(&e))?;
+            if let Some(m) = oracle_mrays {
+                chart
+                    .draw_series(LineSeries::new(
+                        [(m, 0.0), (m, y_max)],
+                        BLUE.stroke_width(2),
+                    ))
+                    .map_err(|e| err(&e))?
+                    .label("oracle floor")
+                    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE));
+            }
+            for r in &self.rows {
+                let p = (r.mrays_per_s(), 100.0 * r.disagreement_rate());
+                let color = if r.flagged() { RED } else { BLACK };
+                chart
+                    .draw_series(std::iter::once(Circle::new(p, 5, color.filled())))
+                    .map_err(|e| err(&e))?;
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        r.structure.clone(),
+                        p,
+                        ("sans-serif", 13).into_font().color(&color),
+                    )))
+                    .map_err(|e| err(&e))?;
+            }
+            if oracle_mrays.is_some() {
+                chart
+                    .configure_series_labels()
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(|e| err(&e))?;
+            }
+            root.present().map_err(|e| err(&e))?;
+        }
+        write(path, &svg)
+    }
+
+    /// Writes `report.csv`, `report.md` and `speed-vs-error.svg` (and `report.json` when `json`)
+    /// into `dir`, creating it.
+    pub fn write_all(&self, dir: &Path, json: bool) -> Result<()> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        self.write_csv(&dir.join("report.csv"))?;
+        self.write_markdown(&dir.join("report.md"))?;
+        self.write_svg(&dir.join("speed-vs-error.svg"))?;
+        if json {
+            write(&dir.join("report.json"), &self.to_json())?;
+        }
+        Ok(())
+    }
+}
