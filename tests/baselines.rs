@@ -182,7 +182,7 @@ mod embree {
             let frames = [0, n / 2, n - 1];
             for build in [EmbreeBuild::Low, EmbreeBuild::Refit] {
                 for packet in [EmbreePacket::Single, EmbreePacket::Packet16] {
-                    let mut accel = EmbreeAccel::new(build, packet).expect("embree device");
+                    let mut accel = EmbreeAccel::new(build, packet);
                     let tally = check_structure(&mut accel, &scene, &frames);
                     println!("{} {}: {tally}", p.name(), accel.name());
                     // Embree's f32 test is not watertight in our sense: rays through shared

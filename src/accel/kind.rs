@@ -3,6 +3,8 @@
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
 use super::{Accel, BruteF32, Kernel, ObvhsBvh, ObvhsMode, Reference};
+#[cfg(feature = "embree")]
+use super::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 use crate::error::{Error, Result};
 
 /// The structures the CLI and the report can run.
@@ -20,6 +22,18 @@ pub enum AccelKind {
     ObvhsRefit,
     /// obvhs CWBVH rebuilt every frame.
     ObvhsCwbvh,
+    /// Embree 3, rebuilt per frame (`RTC_BUILD_QUALITY_LOW`), `rtcIntersect1`.
+    #[cfg(feature = "embree")]
+    EmbreeLow1,
+    /// Embree 3, rebuilt per frame, coherent `rtcIntersect16` packets.
+    #[cfg(feature = "embree")]
+    EmbreeLow16,
+    /// Embree 3, refitted per frame (`RTC_BUILD_QUALITY_REFIT`), `rtcIntersect1`.
+    #[cfg(feature = "embree")]
+    EmbreeRefit1,
+    /// Embree 3, refitted per frame, coherent `rtcIntersect16` packets.
+    #[cfg(feature = "embree")]
+    EmbreeRefit16,
 }
 
 impl AccelKind {
@@ -31,6 +45,14 @@ impl AccelKind {
         AccelKind::ObvhsRebuild,
         AccelKind::ObvhsRefit,
         AccelKind::ObvhsCwbvh,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeLow1,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeLow16,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeRefit1,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeRefit16,
     ];
 
     /// The name used on the command line and in reports.
@@ -42,6 +64,14 @@ impl AccelKind {
             AccelKind::ObvhsRebuild => "obvhs-rebuild",
             AccelKind::ObvhsRefit => "obvhs-refit",
             AccelKind::ObvhsCwbvh => "obvhs-cwbvh",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeLow1 => "embree-low-1",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeLow16 => "embree-low-16",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRefit1 => "embree-refit-1",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRefit16 => "embree-refit-16",
         }
     }
 
@@ -74,6 +104,22 @@ impl AccelKind {
             AccelKind::ObvhsRebuild => v.visit(ObvhsBvh::new(ObvhsMode::Rebuild)),
             AccelKind::ObvhsRefit => v.visit(ObvhsBvh::new(ObvhsMode::Refit)),
             AccelKind::ObvhsCwbvh => v.visit(ObvhsBvh::new(ObvhsMode::Cwbvh)),
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeLow1 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Single))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeLow16 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Packet16))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRefit1 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Single))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRefit16 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Packet16))
+            }
         }
     }
 }

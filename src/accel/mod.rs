@@ -7,12 +7,16 @@
 mod brute;
 mod bvh_obvhs;
 mod counters;
+#[cfg(feature = "embree")]
+mod embree;
 mod kind;
 mod reference;
 
 pub use brute::{BruteF32, Kernel};
 pub use bvh_obvhs::{ObvhsBvh, ObvhsMode};
 pub use counters::{Counters, Scratch};
+#[cfg(feature = "embree")]
+pub use embree::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 pub use kind::{AccelKind, AccelVisitor};
 pub use reference::{RefHit, Reference};
 

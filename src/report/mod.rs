@@ -14,6 +14,8 @@
 
 mod output;
 
+pub use output::CSV_HEADER;
+
 use crate::accel::{Accel, AccelKind, AccelVisitor, Reference, TileRays};
 use crate::error::{Error, Result};
 use crate::geom::watertight::{intersect_f32, RayPre};
@@ -243,6 +245,12 @@ pub fn run_structure<A: Accel>(
     let mut tally = Tally::default();
     let mut memory = 0;
     let mut kept = keep_hits.then(Vec::new);
+    // Warm-up, untimed: the first frame once (thread pools, page faults, a refit's first build),
+    // so that the timed frames measure the steady per-frame cost.
+    if let (Some(frame), Some(camera)) = (fixture.frames.first(), fixture.cameras.first()) {
+        accel.update(frame)?;
+        renderer.trace(&accel, frame, camera, &settings)?;
+    }
     let _ = renderer.take_counters();
     for ((frame, sample), camera) in fixture
         .frames
