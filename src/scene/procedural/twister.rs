@@ -167,10 +167,10 @@ pub fn build(triangles: usize) -> Result<Scene> {
         tris,
         Arc::new(Twister { verts }),
         CameraTrack::Fixed(Camera {
-            eye: Vec3A::new(0.0, 1.1, 2.2),
+            eye: Vec3A::new(0.0, 1.0, 1.95),
             target: Vec3A::new(0.0, 0.6, 0.0),
             up: Vec3A::Y,
-            vfov_deg: 50.0,
+            vfov_deg: 48.0,
         }),
         (0.0, 2.0),
         24.0,
