@@ -746,3 +746,110 @@ fn tri_cases_t1_to_t13() {
     // T4 (closed mesh) and T13 (f32 vs f64 oracle) hold for the 4-lane kernel because it is
     // bit-identical to the scalar kernel (random test above), which the foundation tests check.
 }
+
+// ---------------------------------------------------------------------------------------------
+// Wide packets (AVX2 / AVX-512 / 4-lane chunks)
+
+use dynray::simd::{intersect_tri_n_isa, slab_n_isa, Isa, RayN, RayPreN};
+
+fn check_wide<const N: usize>(isa: Isa, seed: u64, packets: usize) -> (usize, usize) {
+    let mut r = Rng::new(seed);
+    let (mut bad, mut hits) = (0, 0);
+    for _ in 0..packets {
+        // Slab: adversarial rays.
+        let rays: Vec<Ray> = (0..N).map(|_| adversarial_ray(&mut r)).collect();
+        let b = random_box(&mut r);
+        let rn = RayN::<N>::from_rays(&rays);
+        let t_max: [f32; N] = std::array::from_fn(|i| {
+            if r.below(3) == 0 {
+                r.range(0.0, 5.0)
+            } else {
+                rays[i].t_max
+            }
+        });
+        let s = slab_n_isa(isa, &rn, &b, &t_max);
+        for i in 0..N {
+            let want = if rays[i].is_valid() {
+                b.intersect_ray(&rays[i].with_range(rays[i].t_min, t_max[i]))
+            } else {
+                None
+            };
+            let got = s.hit >> i & 1 != 0;
+            bad += match want {
+                Some((w0, w1)) => !(got && s.t_near[i] == w0 && s.t_far[i] == w1) as usize,
+                None => got as usize,
+            };
+        }
+        // Triangle: four 4-ray cases glued together (mixed and uniform axes).
+        let mut tr = Vec::with_capacity(N);
+        let mut tri = [Vec3A::ZERO; 3];
+        let uniform = r.below(2) == 0;
+        while tr.len() < N {
+            let (rays4, v) = random_tri_case(&mut r);
+            if tr.is_empty() {
+                tri = v;
+            }
+            for ray in rays4 {
+                if uniform {
+                    // Force one dominant axis (+z) for the whole packet.
+                    let mut ray = ray;
+                    ray.dir.z = ray.dir.x.abs() + ray.dir.y.abs() + 0.5;
+                    tr.push(ray);
+                } else {
+                    tr.push(ray);
+                }
+            }
+        }
+        tr.truncate(N);
+        let rn = RayN::<N>::from_rays(&tr);
+        let pre = RayPreN::new(&rn);
+        if uniform {
+            // The wide kernels (not the 4-lane fallback) run on these packets.
+            let huge = tr.iter().any(|x| x.dir.abs().max_element() > 1e6);
+            assert!(pre.is_uniform() || huge);
+        }
+        let tm: [f32; N] = std::array::from_fn(|i| tr[i].t_max);
+        let h = intersect_tri_n_isa(isa, &pre, tri[0], tri[1], tri[2], &tm);
+        for (i, ray) in tr.iter().enumerate() {
+            let want = ray
+                .is_valid()
+                .then(|| intersect_f32(&RayPre::new(ray), tri[0], tri[1], tri[2]))
+                .flatten();
+            let got = h.hit >> i & 1 != 0;
+            bad += match want {
+                Some(w) => {
+                    hits += 1;
+                    !(got
+                        && w.t.to_bits() == h.t[i].to_bits()
+                        && w.u.to_bits() == h.u[i].to_bits()
+                        && w.v.to_bits() == h.v[i].to_bits()) as usize
+                }
+                None => got as usize,
+            };
+        }
+    }
+    (bad, hits)
+}
+
+#[test]
+fn wide_paths_match_scalar_on_every_available_isa() {
+    let isas = Isa::available();
+    println!("available: {:?}, detected {:?}", isas, Isa::detect());
+    if cfg!(feature = "force-scalar") {
+        assert_eq!(isas, vec![Isa::Lane4]);
+    }
+    for isa in isas {
+        let (bad, hits): (usize, usize) = (0..32u64)
+            .into_par_iter()
+            .map(|c| {
+                let a = check_wide::<16>(isa, 0x16_000 + c, N / 32 / 16 / 2);
+                let b = check_wide::<8>(isa, 0x8_000 + c, N / 32 / 8 / 4);
+                let d = check_wide::<4>(isa, 0x4_000 + c, N / 32 / 4 / 4);
+                (a.0 + b.0 + d.0, a.1 + b.1 + d.1)
+            })
+            .reduce(|| (0, 0), |x, y| (x.0 + y.0, x.1 + y.1));
+        println!("{}: {hits} triangle hits, {bad} mismatches", isa.name());
+        assert!(hits > 10_000);
+        assert_eq!(bad, 0, "{isa:?}");
+    }
+}

@@ -13,6 +13,9 @@
 //! * No FMA contraction anywhere: `a * b + c` rounds twice, as the scalar kernels do.
 //! * [`Ray4`], [`slab4`], [`slab4_signs`], [`RayPre4`], [`intersect_tri4`]: packet slab and
 //!   watertight triangle tests, equal lane by lane to the scalar kernels.
+//! * [`RayN`] (`Ray8`, `Ray16`), [`slab_n`], [`intersect_tri_n`]: the same tests on `N` lanes,
+//!   run on AVX-512F (16 per register) or AVX2 (8) when [`Isa::detect`] finds them (checked
+//!   once at run time, cached), else as 4-lane chunks; identical bits on every ISA.
 //! * [`Frustum`]: common-origin packet frustum with box / projected / split-plane / triangle
 //!   classification.
 //!
@@ -48,6 +51,7 @@
 mod frustum;
 mod ray4;
 pub mod scalar;
+mod wide;
 
 #[cfg(all(target_arch = "aarch64", not(feature = "force-scalar")))]
 mod neon;
@@ -66,6 +70,10 @@ pub use sse::{F32x4, M32x4};
 
 pub use frustum::{Frustum, FRUSTUM_EPS};
 pub use ray4::{intersect_tri4, slab4, slab4_signs, PacketSigns, Ray4, RayPre4};
+pub use wide::{
+    intersect_tri_n, intersect_tri_n_isa, slab_n, slab_n_isa, Isa, Ray16, Ray8, RayN, RayPreN,
+    SlabN, TriN,
+};
 
 /// The backend of [`F32x4`]/[`M32x4`] in this build: `"sse2"`, `"sse4.1"`, `"neon"` or
 /// `"scalar"`.

@@ -247,12 +247,16 @@ impl RayPre4 {
     /// Precomputes the four lanes of `rays` exactly as [`RayPre::new`] does per ray.
     pub fn new(rays: &Ray4) -> Self {
         let lanes = [0, 1, 2, 3].map(|i| RayPre::new(&rays.lane(i)));
+        Self::build(lanes, rays.active4())
+    }
+
+    fn build(lanes: [RayPre; 4], active: M32x4) -> Self {
         let f = |g: &dyn Fn(&RayPre) -> f32| {
             F32x4::new(g(&lanes[0]), g(&lanes[1]), g(&lanes[2]), g(&lanes[3]))
         };
         let mut uniform = None;
         let mut mixed = false;
-        for i in (0..4).filter(|&i| rays.active[i]) {
+        for i in (0..4).filter(|&i| active.lane(i)) {
             let k = (lanes[i].kx, lanes[i].ky, lanes[i].kz);
             match uniform {
                 None => uniform = Some(k),
@@ -269,7 +273,7 @@ impl RayPre4 {
             sy: f(&|p| p.sy),
             sz: f(&|p| p.sz),
             t_min: f(&|p| p.t_min),
-            active: rays.active4(),
+            active,
             uniform: if mixed {
                 None
             } else {
@@ -278,6 +282,12 @@ impl RayPre4 {
             sel,
             lanes,
         }
+    }
+
+    /// Builds the packet from per-lane [`RayPre`]s (as [`RayPre::new`] gives them) and the
+    /// active lanes.
+    pub fn from_lanes(lanes: [RayPre; 4], active: [bool; 4]) -> Self {
+        Self::build(lanes, M32x4::from_array(active))
     }
 
     /// The scalar precomputation of lane `i`.

@@ -3,7 +3,7 @@
 //! (`-C target-feature=+sse4.1` or a `target-cpu` that has it) and `and/andnot/or` otherwise;
 //! both give identical bits. Semantics are those of [`super::scalar`], bit for bit.
 // On Rust >= 1.87 value-only intrinsics are safe where their feature is statically enabled;
-// the `unsafe` blocks keep the crate building on its MSRV (1.85).
+// the `unsafe` blocks keep older compilers happy.
 #![allow(unused_unsafe)]
 
 use std::arch::x86_64::*;
