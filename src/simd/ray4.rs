@@ -356,16 +356,17 @@ pub fn intersect_tri4(
     let neg = u.cmplt(zero) | v.cmplt(zero) | w.cmplt(zero);
     let pos = u.cmpgt(zero) | v.cmpgt(zero) | w.cmpgt(zero);
     let det = u + v + w;
+    let inside = p.active.andnot(neg & pos).andnot(det.cmpeq(zero));
+    if inside.none() {
+        // Most (ray packet, triangle) pairs end here, before the division.
+        return (inside, det, det, det);
+    }
     let t_scaled = u * (p.sz * a_z) + v * (p.sz * b_z) + w * (p.sz * c_z);
     let rcp = F32x4::splat(1.0) / det;
     let t = t_scaled * rcp;
     let bu = v * rcp;
     let bv = w * rcp;
-    let ok = p.active.andnot(neg & pos).andnot(det.cmpeq(zero))
-        & t.cmpge(p.t_min)
-        & t.cmple(t_max)
-        & t.is_finite()
-        & (bu + bv).is_finite();
+    let ok = inside & t.cmpge(p.t_min) & t.cmple(t_max) & t.is_finite() & (bu + bv).is_finite();
     (ok, t, bu, bv)
 }
 

@@ -469,16 +469,19 @@ mod x86 {
                         ld(&p.org[1][c..c + W]),
                         ld(&p.org[2][c..c + W]),
                     ];
-                    let rel = |v: [f32; 3]| {
-                        [
-                            sub(splat(v[0]), o[0]),
-                            sub(splat(v[1]), o[1]),
-                            sub(splat(v[2]), o[2]),
-                        ]
-                    };
-                    let [a_x, a_y, a_z] = rel(va);
-                    let [b_x, b_y, b_z] = rel(vb);
-                    let [c_x, c_y, c_z] = rel(vc);
+                    // A macro, not a closure: closures would not inherit the target feature.
+                    macro_rules! rel {
+                        ($v:expr) => {
+                            [
+                                sub(splat($v[0]), o[0]),
+                                sub(splat($v[1]), o[1]),
+                                sub(splat($v[2]), o[2]),
+                            ]
+                        };
+                    }
+                    let [a_x, a_y, a_z] = rel!(va);
+                    let [b_x, b_y, b_z] = rel!(vb);
+                    let [c_x, c_y, c_z] = rel!(vc);
                     let sx = ld(&p.sx[c..c + W]);
                     let sy = ld(&p.sy[c..c + W]);
                     let sz = ld(&p.sz[c..c + W]);
@@ -509,6 +512,12 @@ mod x86 {
                     let neg = lt(u, zero) | lt(v, zero) | lt(w, zero);
                     let pos = gt(u, zero) | gt(v, zero) | gt(w, zero);
                     let det = add(add(u, v), w);
+                    let inside = active & !(neg & pos) & !eq(det, zero);
+                    if inside & LANE_BITS == 0 {
+                        // Most (packet, triangle) pairs end here, before the division.
+                        c += W;
+                        continue;
+                    }
                     let t_scaled = add(
                         add(mul(u, mul(sz, a_z)), mul(v, mul(sz, b_z))),
                         mul(w, mul(sz, c_z)),
@@ -517,9 +526,7 @@ mod x86 {
                     let t = mul(t_scaled, rcp);
                     let bu = mul(v, rcp);
                     let bv = mul(w, rcp);
-                    let ok = active
-                        & !(neg & pos)
-                        & !eq(det, zero)
+                    let ok = inside
                         & ge(t, ld(&p.t_min[c..c + W]))
                         & le(t, ld(&t_max[c..c + W]))
                         & lt(abs(t), inf)
