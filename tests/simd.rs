@@ -451,11 +451,14 @@ fn b10_f32_slab_is_superset_of_f64_on_tiny_far_boxes() {
             let (mut missed, mut hits) = (0, 0);
             for _ in 0..N / 32 / 4 {
                 let c = Vec3A::new(r.range(-1e4, 1e4), r.range(-1e4, 1e4), r.range(-1e4, 1e4));
-                let b = Aabb::new(
-                    c,
-                    c + Vec3A::splat(1e-6).max(Vec3A::splat(r.range(0.0, 2e-6))),
-                );
-                let b = Aabb::new(b.min, b.max.max(b.min));
+                // At 1e4 the f32 spacing is 9.8e-4, so a 1e-6 wide box rounds to a point / flat
+                // box; every other box is a few ulps wide instead.
+                let w = if r.below(2) == 0 {
+                    Vec3A::new(1e-6, r.range(0.0, 2e-6), 1e-6)
+                } else {
+                    Vec3A::new(r.range(0.0, 4e-3), r.range(0.0, 4e-3), r.range(0.0, 4e-3))
+                };
+                let b = Aabb::new(c, c + w);
                 let rays: [Ray; 4] = std::array::from_fn(|_| {
                     let o = c + r.unit_vec() * r.range(1.0, 1e3);
                     // Aim at a random point of the box (rounded), so about half the rays hit.

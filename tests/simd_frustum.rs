@@ -120,7 +120,7 @@ fn box_culling_is_conservative() {
             let mut r = Rng::new(0xf00 + c);
             let (mut plane, mut proj, mut corner) =
                 (Tally::default(), Tally::default(), Tally::default());
-            for _ in 0..PAIRS / chunks / PER_PACKET {
+            for _ in 0..PAIRS.div_ceil(chunks * PER_PACKET) {
                 let (o, dirs) = packet(&mut r, RAYS);
                 let Some(f) = Frustum::from_rays(o, &dirs) else {
                     panic!("equal-sign packet rejected");
@@ -151,7 +151,7 @@ fn box_culling_is_conservative() {
             t.fp_rate()
         );
     }
-    assert!(plane.pairs >= PAIRS - PAIRS / 100 && plane.touched > plane.pairs / 10);
+    assert!(plane.pairs >= PAIRS && plane.touched > plane.pairs / 10);
     assert_eq!(plane.false_neg, 0);
     assert_eq!(proj.false_neg, 0);
     // Both exact tests cull most boxes that no ray touches.
@@ -166,7 +166,7 @@ fn triangle_culling_is_conservative() {
         .map(|c| {
             let mut r = Rng::new(0x7a1 + c);
             let (mut t, mut f32_fn) = (Tally::default(), 0u64);
-            for _ in 0..PAIRS / chunks / PER_PACKET {
+            for _ in 0..PAIRS.div_ceil(chunks * PER_PACKET) {
                 let (o, dirs) = packet(&mut r, RAYS);
                 let f = Frustum::from_rays(o, &dirs).expect("equal-sign packet");
                 let pre: Vec<(RayPre64, RayPre)> = dirs
@@ -196,7 +196,7 @@ fn triangle_culling_is_conservative() {
         "cull_triangle: {} pairs, {} hit, false negatives {} (f64 oracle) / {} (f32 kernel), false-positive rate {:.4}",
         t.pairs, t.touched, t.false_neg, f32_fn, t.fp_rate()
     );
-    assert!(t.touched > t.pairs / 20);
+    assert!(t.pairs >= PAIRS && t.touched > t.pairs / 20);
     assert_eq!(t.false_neg, 0);
     assert_eq!(f32_fn, 0);
 }
