@@ -247,12 +247,16 @@ impl RayPre4 {
     /// Precomputes the four lanes of `rays` exactly as [`RayPre::new`] does per ray.
     pub fn new(rays: &Ray4) -> Self {
         let lanes = [0, 1, 2, 3].map(|i| RayPre::new(&rays.lane(i)));
+        Self::build(lanes, rays.active4())
+    }
+
+    fn build(lanes: [RayPre; 4], active: M32x4) -> Self {
         let f = |g: &dyn Fn(&RayPre) -> f32| {
             F32x4::new(g(&lanes[0]), g(&lanes[1]), g(&lanes[2]), g(&lanes[3]))
         };
         let mut uniform = None;
         let mut mixed = false;
-        for i in (0..4).filter(|&i| rays.active[i]) {
+        for i in (0..4).filter(|&i| active.lane(i)) {
             let k = (lanes[i].kx, lanes[i].ky, lanes[i].kz);
             match uniform {
                 None => uniform = Some(k),
@@ -269,7 +273,7 @@ impl RayPre4 {
             sy: f(&|p| p.sy),
             sz: f(&|p| p.sz),
             t_min: f(&|p| p.t_min),
-            active: rays.active4(),
+            active,
             uniform: if mixed {
                 None
             } else {
@@ -278,6 +282,12 @@ impl RayPre4 {
             sel,
             lanes,
         }
+    }
+
+    /// Builds the packet from per-lane [`RayPre`]s (as [`RayPre::new`] gives them) and the
+    /// active lanes.
+    pub fn from_lanes(lanes: [RayPre; 4], active: [bool; 4]) -> Self {
+        Self::build(lanes, M32x4::from_array(active))
     }
 
     /// The scalar precomputation of lane `i`.
@@ -346,16 +356,17 @@ pub fn intersect_tri4(
     let neg = u.cmplt(zero) | v.cmplt(zero) | w.cmplt(zero);
     let pos = u.cmpgt(zero) | v.cmpgt(zero) | w.cmpgt(zero);
     let det = u + v + w;
+    let inside = p.active.andnot(neg & pos).andnot(det.cmpeq(zero));
+    if inside.none() {
+        // Most (ray packet, triangle) pairs end here, before the division.
+        return (inside, det, det, det);
+    }
     let t_scaled = u * (p.sz * a_z) + v * (p.sz * b_z) + w * (p.sz * c_z);
     let rcp = F32x4::splat(1.0) / det;
     let t = t_scaled * rcp;
     let bu = v * rcp;
     let bv = w * rcp;
-    let ok = p.active.andnot(neg & pos).andnot(det.cmpeq(zero))
-        & t.cmpge(p.t_min)
-        & t.cmple(t_max)
-        & t.is_finite()
-        & (bu + bv).is_finite();
+    let ok = inside & t.cmpge(p.t_min) & t.cmple(t_max) & t.is_finite() & (bu + bv).is_finite();
     (ok, t, bu, bv)
 }
 
