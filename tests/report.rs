@@ -178,7 +178,9 @@ impl Accel for Lossy {
         self.0.update(frame)
     }
     fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut Counters) -> Option<Hit> {
-        self.0.intersect(frame, ray, s).filter(|h| h.tri % 2 == 0)
+        self.0
+            .intersect(frame, ray, s)
+            .filter(|h| h.tri.is_multiple_of(2))
     }
 }
 

@@ -102,7 +102,7 @@ pub type Ray16 = RayN<16>;
 
 impl<const N: usize> RayN<N> {
     const LANES_OK: () = assert!(
-        N > 0 && N % 4 == 0 && N <= 32,
+        N > 0 && N.is_multiple_of(4) && N <= 32,
         "RayN: N must be 4, 8, …, 32"
     );
 
@@ -193,12 +193,12 @@ pub fn slab_n_isa<const N: usize>(
     };
     #[cfg(all(target_arch = "x86_64", not(feature = "force-scalar")))]
     {
-        if isa == Isa::Avx512 && N % 16 == 0 {
+        if isa == Isa::Avx512 && N.is_multiple_of(16) {
             // SAFETY: AVX-512F was detected at run time (`is_available`).
             out.hit = unsafe { x86::avx512::slab(rays, b, t_max, &mut out.t_near, &mut out.t_far) };
             return out;
         }
-        if isa >= Isa::Avx2 && N % 8 == 0 && is_avx2() {
+        if isa >= Isa::Avx2 && N.is_multiple_of(8) && is_avx2() {
             // SAFETY: AVX2 was detected at run time (`is_avx2`).
             out.hit = unsafe { x86::avx2::slab(rays, b, t_max, &mut out.t_near, &mut out.t_far) };
             return out;
@@ -348,13 +348,13 @@ pub fn intersect_tri_n_isa<const N: usize>(
     if let Some(k) = p.perm {
         let vk = |v: Vec3A| [v[k[0]], v[k[1]], v[k[2]]];
         let (a, b, c) = (vk(v0), vk(v1), vk(v2));
-        if isa == Isa::Avx512 && N % 16 == 0 {
+        if isa == Isa::Avx512 && N.is_multiple_of(16) {
             // SAFETY: AVX-512F was detected at run time (`is_available`).
             out.hit =
                 unsafe { x86::avx512::tri(p, a, b, c, t_max, &mut out.t, &mut out.u, &mut out.v) };
             return out;
         }
-        if isa >= Isa::Avx2 && N % 8 == 0 && is_avx2() {
+        if isa >= Isa::Avx2 && N.is_multiple_of(8) && is_avx2() {
             // SAFETY: AVX2 was detected at run time (`is_avx2`).
             out.hit =
                 unsafe { x86::avx2::tri(p, a, b, c, t_max, &mut out.t, &mut out.u, &mut out.v) };
@@ -632,10 +632,7 @@ mod x86 {
         kernels!("avx2");
     }
 
-    // The AVX-512F intrinsics are stable since Rust 1.89, above the crate's declared
-    // `rust-version` (1.85); this module needs 1.89+ (raising `rust-version` is the lead's call,
-    // see the simd report).
-    #[allow(clippy::incompatible_msrv)]
+    // The AVX-512F intrinsics are stable since Rust 1.89, hence the crate's `rust-version`.
     pub(super) mod avx512 {
         use std::arch::x86_64::*;
         type V = __m512;

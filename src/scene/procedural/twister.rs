@@ -52,7 +52,11 @@ fn skin_matrices(t: f32) -> [[Affine3A; BONES]; CHAINS] {
                 m *= Affine3A::from_translation(Vec3::new(0.0, BONE_LEN, 0.0));
             }
             // Alternate the bending axis between local z and x: the chain bends and twists.
-            let axis = if j % 2 == 0 { Vec3::Z } else { Vec3::X };
+            let axis = if j.is_multiple_of(2) {
+                Vec3::Z
+            } else {
+                Vec3::X
+            };
             m *= Affine3A::from_axis_angle(axis, joint_angle(c, j, t));
             let rest_inv = Affine3A::from_translation(Vec3::new(0.0, -(j as f32) * BONE_LEN, 0.0));
             *s = m * rest_inv;
