@@ -2,7 +2,7 @@
 //! object safe; the edge of the program names a structure with [`AccelKind`] and hands the
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
-use super::{Accel, BruteF32, Kernel, Reference};
+use super::{Accel, BruteF32, Grid, Kernel, Reference};
 use crate::error::{Error, Result};
 
 /// The structures the CLI and the report can run.
@@ -14,12 +14,24 @@ pub enum AccelKind {
     Brute,
     /// f32 Möller–Trumbore brute force (not watertight).
     BruteMt,
+    /// Per-frame uniform grid, 3D-DDA per ray.
+    Grid,
+    /// Per-frame uniform grid, coherent grid traversal of `n × n` packets (2, 4, 8, 16).
+    GridCgt(u32),
 }
 
 impl AccelKind {
     /// Every kind, in report order.
-    pub const ALL: &'static [AccelKind] =
-        &[AccelKind::Reference, AccelKind::Brute, AccelKind::BruteMt];
+    pub const ALL: &'static [AccelKind] = &[
+        AccelKind::Reference,
+        AccelKind::Brute,
+        AccelKind::BruteMt,
+        AccelKind::Grid,
+        AccelKind::GridCgt(8),
+        AccelKind::GridCgt(2),
+        AccelKind::GridCgt(4),
+        AccelKind::GridCgt(16),
+    ];
 
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
@@ -27,6 +39,11 @@ impl AccelKind {
             AccelKind::Reference => "reference",
             AccelKind::Brute => "brute",
             AccelKind::BruteMt => "brute-mt",
+            AccelKind::Grid => "grid",
+            AccelKind::GridCgt(2) => "grid-cgt2",
+            AccelKind::GridCgt(4) => "grid-cgt4",
+            AccelKind::GridCgt(16) => "grid-cgt16",
+            AccelKind::GridCgt(_) => "grid-cgt",
         }
     }
 
@@ -56,6 +73,8 @@ impl AccelKind {
             AccelKind::BruteMt => v.visit(BruteF32 {
                 kernel: Kernel::MollerTrumbore,
             }),
+            AccelKind::Grid => v.visit(Grid::dda()),
+            AccelKind::GridCgt(n) => v.visit(Grid::cgt(n).unwrap_or_default()),
         }
     }
 }

@@ -6,11 +6,13 @@
 
 mod brute;
 mod counters;
+pub mod grid;
 mod kind;
 mod reference;
 
 pub use brute::{BruteF32, Kernel};
 pub use counters::{Counters, Scratch};
+pub use grid::{Grid, GridConfig, GridScratch, Traversal};
 pub use kind::{AccelKind, AccelVisitor};
 pub use reference::{RefHit, Reference};
 

@@ -1,0 +1,352 @@
+//! Uniform grid rebuilt from scratch every frame, traversed per ray with the 3D-DDA of
+//! Amanatides & Woo ("A Fast Voxel Traversal Algorithm for Ray Tracing", Eurographics 1987) or per
+//! packet with the coherent grid traversal of Wald, Ize, Kensler, Knoll & Parker ("Ray Tracing
+//! Animated Scenes using Coherent Grid Traversal", SIGGRAPH 2006).
+//!
+//! **Resolution** (Wald et al. 2006 / Cleary & Wyvill): `R_i = d_i · ∛(λN / V)` over the
+//! non-degenerate axes of the scene box (`d_i` its extents, `V` their product, `N` the finite
+//! triangles), clamped to `1..=MAX_RES` and to [`MAX_CELLS`] cells in all. λ is
+//! [`GridConfig::lambda`] (default [`DEFAULT_LAMBDA`], measured with `benches/grid.rs`).
+//!
+//! **Layout**: CSR, `cell_start[c]..cell_start[c+1]` indexes `tri_ids`; within a cell triangle ids
+//! ascend, whatever the number of build threads. The outermost index axis is the one of largest
+//! resolution, so the build splits it into slabs, one per thread, without atomics.
+//!
+//! **Exactness**: all cell arithmetic (insertion and traversal) is done in f64 in grid coordinates
+//! `g = (p − origin) / cell`, relative to the grid origin, so cell indices stay stable far from the
+//! world origin. A triangle goes into every cell its box touches, widened by [`CELL_EPS`] of a
+//! cell (so boundary triangles land on both sides), and both traversals visit every cell the ray
+//! (or the packet's frustum) touches, widened by the same margin. Hits use the watertight f32
+//! kernel, and a hit ends traversal only when it lies before the exit of the current cell (DDA) or
+//! before the next slice (CGT); so results equal the f64 reference up to the kernel's rounding.
+
+mod build;
+mod frustum;
+mod traverse;
+
+pub use build::{resolution, tri_box_overlap, DEFAULT_LAMBDA, MAX_CELLS, MAX_RES};
+
+use super::{Accel, Counters, Hit4, Scratch, TileRays, UpdateStats};
+use crate::error::{Error, Result};
+use crate::math::{Hit, Ray};
+use crate::scene::Frame;
+use crate::simd::Ray4;
+use glam::DVec3;
+
+/// Margin, in cells, by which triangle boxes are widened at insertion and ray footprints at
+/// traversal: far above the f64 rounding of the cell arithmetic, far below a cell.
+pub const CELL_EPS: f64 = 1e-4;
+
+/// How rays walk the grid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Traversal {
+    /// Amanatides–Woo 3D-DDA, one ray at a time.
+    Dda,
+    /// Coherent grid traversal of `packet × packet` rays (2, 4, 8 or 16), slice by slice.
+    Cgt { packet: u32 },
+}
+
+/// Build and traversal knobs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridConfig {
+    /// Cells per triangle (λ in the resolution formula).
+    pub lambda: f32,
+    /// Exact triangle–box overlap (Akenine-Möller 2001) instead of box–box overlap at insertion.
+    pub exact_overlap: bool,
+    /// Per-ray DDA or CGT packets for [`Accel::trace_tile`].
+    pub traversal: Traversal,
+    /// Frustum culling of triangles before the packet's rays are tested (CGT).
+    pub frustum_cull: bool,
+    /// Cells per axis forced instead of the resolution formula (each clamped to `1..=MAX_RES`;
+    /// tests and experiments).
+    pub fixed_res: Option<[u32; 3]>,
+}
+
+impl Default for GridConfig {
+    fn default() -> Self {
+        Self {
+            lambda: DEFAULT_LAMBDA,
+            exact_overlap: false,
+            traversal: Traversal::Cgt { packet: 8 },
+            frustum_cull: true,
+            fixed_res: None,
+        }
+    }
+}
+
+/// Grid geometry of one frame, in f64: `g = (p − origin) · inv_cell`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Layout {
+    pub origin: DVec3,
+    pub cell: DVec3,
+    pub inv_cell: DVec3,
+    pub res: [u32; 3],
+    pub stride: [usize; 3],
+    /// The outermost index axis (largest stride).
+    pub outer: usize,
+}
+
+impl Layout {
+    const EMPTY: Layout = Layout {
+        origin: DVec3::ZERO,
+        cell: DVec3::ONE,
+        inv_cell: DVec3::ONE,
+        res: [0; 3],
+        stride: [0; 3],
+        outer: 0,
+    };
+
+    /// Number of cells.
+    #[inline]
+    pub fn cells(&self) -> usize {
+        self.res.iter().map(|&r| r as usize).product()
+    }
+
+    /// Flat index of cell `c`.
+    #[inline]
+    pub fn index(&self, c: [u32; 3]) -> usize {
+        c[0] as usize * self.stride[0]
+            + c[1] as usize * self.stride[1]
+            + c[2] as usize * self.stride[2]
+    }
+
+    /// Grid coordinates of a world point.
+    #[inline]
+    pub fn grid_point(&self, p: DVec3) -> DVec3 {
+        (p - self.origin) * self.inv_cell
+    }
+}
+
+/// A uniform grid over the triangles of one frame, rebuilt by every [`Accel::update`].
+#[derive(Clone, Debug)]
+pub struct Grid {
+    config: GridConfig,
+    layout: Layout,
+    /// CSR offsets, `cells + 1` entries.
+    cell_start: Vec<u32>,
+    /// Triangle ids of all cells, concatenated.
+    tri_ids: Vec<u32>,
+    /// Build scratch: the box of each triangle (`Aabb::EMPTY` for non-finite ones).
+    boxes: Vec<crate::math::Aabb>,
+    /// Triangles of the frame the grid was built for.
+    tri_count: usize,
+}
+
+impl Default for Grid {
+    fn default() -> Self {
+        Self::new(GridConfig::default())
+    }
+}
+
+impl Grid {
+    /// An empty grid with `config`; call [`Accel::update`] before tracing.
+    pub fn new(config: GridConfig) -> Self {
+        Self {
+            config,
+            layout: Layout::EMPTY,
+            cell_start: vec![0],
+            tri_ids: Vec::new(),
+            boxes: Vec::new(),
+            tri_count: 0,
+        }
+    }
+
+    /// A grid traversed per ray with the 3D-DDA.
+    pub fn dda() -> Self {
+        Self::new(GridConfig {
+            traversal: Traversal::Dda,
+            ..GridConfig::default()
+        })
+    }
+
+    /// A grid traversed with CGT packets of `packet × packet` rays (2, 4, 8 or 16).
+    pub fn cgt(packet: u32) -> Result<Self> {
+        if !matches!(packet, 2 | 4 | 8 | 16) {
+            return Err(Error::arg(
+                "packet",
+                format!("{packet} is not one of 2, 4, 8, 16"),
+            ));
+        }
+        Ok(Self::new(GridConfig {
+            traversal: Traversal::Cgt { packet },
+            ..GridConfig::default()
+        }))
+    }
+
+    /// The knobs.
+    pub fn config(&self) -> &GridConfig {
+        &self.config
+    }
+
+    /// Changes the knobs; build knobs take effect at the next update.
+    pub fn set_config(&mut self, config: GridConfig) -> Result<()> {
+        if !(config.lambda.is_finite() && config.lambda > 0.0 && config.lambda <= 1024.0) {
+            return Err(Error::arg(
+                "lambda",
+                format!("{} is outside (0, 1024]", config.lambda),
+            ));
+        }
+        if let Traversal::Cgt { packet } = config.traversal {
+            if !matches!(packet, 2 | 4 | 8 | 16) {
+                return Err(Error::arg(
+                    "packet",
+                    format!("{packet} is not one of 2, 4, 8, 16"),
+                ));
+            }
+        }
+        self.config = config;
+        Ok(())
+    }
+
+    /// Cells per axis (`[0, 0, 0]` for an empty grid).
+    pub fn resolution(&self) -> [u32; 3] {
+        self.layout.res
+    }
+
+    /// The CSR offsets (`cells + 1` entries).
+    pub fn cell_starts(&self) -> &[u32] {
+        &self.cell_start
+    }
+
+    /// The concatenated triangle ids of all cells.
+    pub fn cell_triangles(&self) -> &[u32] {
+        &self.tri_ids
+    }
+
+    /// Triangle ids in cell `(x, y, z)` (empty outside the grid).
+    pub fn cell(&self, c: [u32; 3]) -> &[u32] {
+        if (0..3).any(|a| c[a] >= self.layout.res[a]) {
+            return &[];
+        }
+        let i = self.layout.index(c);
+        &self.tri_ids[self.cell_start[i] as usize..self.cell_start[i + 1] as usize]
+    }
+
+    /// Bytes of heap capacity held (stops growing once frame sizes are stable).
+    pub fn capacity_bytes(&self) -> usize {
+        self.cell_start.capacity() * 4
+            + self.tri_ids.capacity() * 4
+            + self.boxes.capacity() * std::mem::size_of::<crate::math::Aabb>()
+    }
+
+    #[inline]
+    fn cell_tris(&self, idx: usize) -> &[u32] {
+        &self.tri_ids[self.cell_start[idx] as usize..self.cell_start[idx + 1] as usize]
+    }
+
+    #[inline]
+    fn is_empty(&self) -> bool {
+        self.layout.res[0] == 0
+    }
+}
+
+/// Per-thread state of grid traversal: the mailbox (one generation stamp per ray or packet), the
+/// packet's ray buffers and the counters.
+#[derive(Clone, Debug, Default)]
+pub struct GridScratch {
+    counters: Counters,
+    mailbox: Vec<u32>,
+    stamp: u32,
+    packet: frustum::PacketBuf,
+}
+
+impl GridScratch {
+    /// A fresh stamp for a ray or packet, with the mailbox sized for `tris` triangles.
+    #[inline]
+    fn next_stamp(&mut self, tris: usize) -> u32 {
+        if self.mailbox.len() < tris {
+            self.mailbox.resize(tris, 0);
+        }
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.mailbox.fill(0);
+            self.stamp = 1;
+        }
+        self.stamp
+    }
+}
+
+impl Scratch for GridScratch {
+    fn counters(&self) -> &Counters {
+        &self.counters
+    }
+    fn counters_mut(&mut self) -> &mut Counters {
+        &mut self.counters
+    }
+}
+
+impl Accel for Grid {
+    type Scratch = GridScratch;
+
+    fn name(&self) -> String {
+        let overlap = if self.config.exact_overlap {
+            "-exact"
+        } else {
+            ""
+        };
+        match self.config.traversal {
+            Traversal::Dda => format!("grid_dda{overlap}"),
+            Traversal::Cgt { packet } => {
+                let cull = if self.config.frustum_cull {
+                    ""
+                } else {
+                    "-nocull"
+                };
+                format!("grid_cgt{packet}{overlap}{cull}")
+            }
+        }
+    }
+
+    fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
+        self.rebuild(frame)
+    }
+
+    fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut GridScratch) -> Option<Hit> {
+        if frame.len() != self.tri_count {
+            return None;
+        }
+        traverse::intersect_dda(self, frame, ray, s)
+    }
+
+    fn intersect4(&self, frame: &Frame, rays: &Ray4, s: &mut GridScratch) -> Hit4 {
+        let mut out: Hit4 = [None; 4];
+        if frame.len() != self.tri_count {
+            return out;
+        }
+        let lanes: [Ray; 4] = std::array::from_fn(|i| {
+            let r = rays.lane(i);
+            if rays.is_active(i) {
+                r
+            } else {
+                // An inactive lane never hits: an invalid ray.
+                Ray {
+                    dir: glam::Vec3A::ZERO,
+                    ..r
+                }
+            }
+        });
+        frustum::trace_rays(self, frame, &lanes, &mut out, s);
+        out
+    }
+
+    fn trace_tile(
+        &self,
+        frame: &Frame,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut GridScratch,
+    ) {
+        if frame.len() != self.tri_count {
+            out.fill(None);
+            return;
+        }
+        match self.config.traversal {
+            Traversal::Dda => {
+                for (i, o) in out.iter_mut().enumerate() {
+                    *o = traverse::intersect_dda(self, frame, &tile.ray(i), s);
+                }
+            }
+            Traversal::Cgt { packet } => frustum::trace_tile(self, frame, tile, packet, out, s),
+        }
+    }
+}
