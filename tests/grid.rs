@@ -28,6 +28,13 @@ fn variants() -> Vec<Grid> {
         })
         .unwrap();
     v.push(nocull);
+    let mut nomb = Grid::cgt(8).unwrap();
+    nomb.set_config(GridConfig {
+        mailbox: false,
+        ..*nomb.config()
+    })
+    .unwrap();
+    v.push(nomb);
     v
 }
 

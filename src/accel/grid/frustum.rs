@@ -314,7 +314,7 @@ fn run_packet(grid: &Grid, frame: &Frame, common: bool, buf: &mut PacketBuf, s: 
                     let idx = base + j * stride_v + i * stride_u;
                     for &tri in grid.cell_tris(idx) {
                         let mb = &mut s.mailbox[tri as usize];
-                        if *mb == stamp {
+                        if *mb == stamp && grid.config.mailbox {
                             crate::count!(s, mailbox_hits += 1);
                             continue;
                         }

@@ -60,6 +60,8 @@ pub struct GridConfig {
     /// Cells per axis forced instead of the resolution formula (each clamped to `1..=MAX_RES`;
     /// tests and experiments).
     pub fixed_res: Option<[u32; 3]>,
+    /// Mailboxing (skip a triangle already tested by this ray or packet); off only to measure it.
+    pub mailbox: bool,
 }
 
 impl Default for GridConfig {
@@ -70,6 +72,7 @@ impl Default for GridConfig {
             traversal: Traversal::Cgt { packet: 8 },
             frustum_cull: true,
             fixed_res: None,
+            mailbox: true,
         }
     }
 }
@@ -285,7 +288,14 @@ impl Accel for Grid {
             ""
         };
         match self.config.traversal {
-            Traversal::Dda => format!("grid_dda{overlap}"),
+            Traversal::Dda => {
+                let mb = if self.config.mailbox {
+                    ""
+                } else {
+                    "-nomailbox"
+                };
+                format!("grid_dda{overlap}{mb}")
+            }
             Traversal::Cgt { packet } => {
                 let cull = if self.config.frustum_cull {
                     ""

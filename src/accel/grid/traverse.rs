@@ -68,7 +68,7 @@ pub(super) fn intersect_dda(
             c[0] as usize * l.stride[0] + c[1] as usize * l.stride[1] + c[2] as usize * l.stride[2];
         for &tri in grid.cell_tris(idx) {
             let mb = &mut s.mailbox[tri as usize];
-            if *mb == stamp {
+            if *mb == stamp && grid.config.mailbox {
                 crate::count!(s, mailbox_hits += 1);
                 continue;
             }
