@@ -2,7 +2,9 @@
 //! object safe; the edge of the program names a structure with [`AccelKind`] and hands the
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
-use super::{Accel, BruteF32, Grid, Kernel, Reference};
+use super::{Accel, BruteF32, Grid, Kernel, ObvhsBvh, ObvhsMode, Reference};
+#[cfg(feature = "embree")]
+use super::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 use crate::error::{Error, Result};
 
 /// The structures the CLI and the report can run.
@@ -18,6 +20,24 @@ pub enum AccelKind {
     Grid,
     /// Per-frame uniform grid, coherent grid traversal of `n × n` packets (2, 4, 8, 16).
     GridCgt(u32),
+    /// obvhs Bvh2 rebuilt every frame (fastest preset).
+    ObvhsRebuild,
+    /// obvhs Bvh2 refitted every frame (topology of the first frame).
+    ObvhsRefit,
+    /// obvhs CWBVH rebuilt every frame.
+    ObvhsCwbvh,
+    /// Embree 3, rebuilt per frame (`RTC_BUILD_QUALITY_LOW`), `rtcIntersect1`.
+    #[cfg(feature = "embree")]
+    EmbreeLow1,
+    /// Embree 3, rebuilt per frame, coherent `rtcIntersect16` packets.
+    #[cfg(feature = "embree")]
+    EmbreeLow16,
+    /// Embree 3, refitted per frame (`RTC_BUILD_QUALITY_REFIT`), `rtcIntersect1`.
+    #[cfg(feature = "embree")]
+    EmbreeRefit1,
+    /// Embree 3, refitted per frame, coherent `rtcIntersect16` packets.
+    #[cfg(feature = "embree")]
+    EmbreeRefit16,
 }
 
 impl AccelKind {
@@ -31,6 +51,17 @@ impl AccelKind {
         AccelKind::GridCgt(2),
         AccelKind::GridCgt(4),
         AccelKind::GridCgt(16),
+        AccelKind::ObvhsRebuild,
+        AccelKind::ObvhsRefit,
+        AccelKind::ObvhsCwbvh,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeLow1,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeLow16,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeRefit1,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeRefit16,
     ];
 
     /// The name used on the command line and in reports.
@@ -44,6 +75,17 @@ impl AccelKind {
             AccelKind::GridCgt(4) => "grid-cgt4",
             AccelKind::GridCgt(16) => "grid-cgt16",
             AccelKind::GridCgt(_) => "grid-cgt",
+            AccelKind::ObvhsRebuild => "obvhs-rebuild",
+            AccelKind::ObvhsRefit => "obvhs-refit",
+            AccelKind::ObvhsCwbvh => "obvhs-cwbvh",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeLow1 => "embree-low-1",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeLow16 => "embree-low-16",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRefit1 => "embree-refit-1",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRefit16 => "embree-refit-16",
         }
     }
 
@@ -75,6 +117,25 @@ impl AccelKind {
             }),
             AccelKind::Grid => v.visit(Grid::dda()),
             AccelKind::GridCgt(n) => v.visit(Grid::cgt(n).unwrap_or_default()),
+            AccelKind::ObvhsRebuild => v.visit(ObvhsBvh::new(ObvhsMode::Rebuild)),
+            AccelKind::ObvhsRefit => v.visit(ObvhsBvh::new(ObvhsMode::Refit)),
+            AccelKind::ObvhsCwbvh => v.visit(ObvhsBvh::new(ObvhsMode::Cwbvh)),
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeLow1 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Single))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeLow16 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Packet16))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRefit1 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Single))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRefit16 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Packet16))
+            }
         }
     }
 }
