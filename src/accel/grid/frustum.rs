@@ -12,23 +12,23 @@
 //! Frustum culling (common origin only): the four side planes `a_U ≥ σ_min·b`, `a_U ≤ σ_max·b`,
 //! and the same in `V`, where `a = p − o` and `b = s_K·(p_K − o_K)`, with slopes widened by
 //! `1e-5·(1 + |σ|)` to cover f32 rounding; a triangle is culled when its three vertices are out of
-//! the same plane. Mailboxing: one stamp per packet. Ray `r` retires at the slice whose near plane
+//! the same plane. Each surviving triangle is tested against the packet's live rays four at a time
+//! ([`intersect_tri4`], lane by lane equal to the scalar kernel). Mailboxing: one stamp per packet. Ray `r` retires at the slice whose near plane
 //! lies beyond its hit (`t_hit < t_near,r`): a triangle first met in slice `k` can only be hit in
 //! slabs `≥ k`. Packets whose rays have no common sign on any axis fall back to per-ray DDA.
 
 use super::traverse::{clip_to_grid, intersect_dda};
 use super::{Grid, GridScratch, CELL_EPS};
 use crate::accel::TileRays;
-use crate::geom::watertight::{intersect_f32, RayPre};
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
+use crate::simd::{intersect_tri4, F32x4, Ray4, RayPre4};
 use glam::{DVec3, Vec3A};
 
 /// One ray of a packet.
 #[derive(Clone, Copy, Debug)]
 struct PRay {
     ray: Ray,
-    pre: RayPre,
     /// Grid-space origin.
     o: DVec3,
     /// `1 / d_K` in grid space.
@@ -40,11 +40,25 @@ struct PRay {
     slot: u32,
 }
 
+/// Four rays of a packet tested together with the 4-wide watertight kernel.
+#[derive(Clone, Copy, Debug)]
+struct Group {
+    pre: RayPre4,
+    /// Per-lane upper bound: the ray's `t_max`, then its best hit's `t`; `-inf` once retired
+    /// (and in filler lanes).
+    t_max: F32x4,
+    /// Indices into the packet's rays (filler lanes repeat the last one and are inactive).
+    idx: [u16; 4],
+    /// Lanes not yet retired.
+    live: u32,
+}
+
 /// Reused packet buffers (in the thread's scratch).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct PacketBuf {
     rays: Vec<PRay>,
     live: Vec<u16>,
+    groups: Vec<Group>,
 }
 
 /// Four frustum side planes in world space, relative to the common origin.
@@ -154,7 +168,6 @@ fn push_ray(buf: &mut PacketBuf, ray: Ray, slot: u32) {
     if ray.is_valid() {
         buf.rays.push(PRay {
             ray,
-            pre: RayPre::new(&ray),
             o: DVec3::ZERO,
             inv_dk: 0.0,
             t_exit: f64::NEG_INFINITY,
@@ -266,6 +279,25 @@ fn run_packet(grid: &Grid, frame: &Frame, common: bool, buf: &mut PacketBuf, s: 
         }
     });
 
+    // 4-ray groups of the live rays.
+    buf.groups.clear();
+    for chunk in buf.live.chunks(4) {
+        let mut lanes = [Ray::new(Vec3A::ZERO, Vec3A::ZERO); 4];
+        let mut idx = [chunk[0]; 4];
+        let mut t_max = [f32::NEG_INFINITY; 4];
+        for (j, &i) in chunk.iter().enumerate() {
+            lanes[j] = buf.rays[i as usize].ray;
+            idx[j] = i;
+            t_max[j] = lanes[j].t_max;
+        }
+        buf.groups.push(Group {
+            pre: RayPre4::new(&Ray4::from_rays(&lanes)),
+            t_max: F32x4::from_array(t_max),
+            idx,
+            live: (1u32 << chunk.len()) - 1,
+        });
+    }
+
     let rk = l.res[k] as i64;
     let top = rk - 1;
     let z_of = |zeta: f64| sk * zeta;
@@ -287,12 +319,24 @@ fn run_packet(grid: &Grid, frame: &Frame, common: bool, buf: &mut PacketBuf, s: 
         };
         // Retire rays whose hit lies before this slab, or whose range ended.
         let rays = &buf.rays;
-        buf.live.retain(|&i| {
-            let r = &rays[i as usize];
-            let t_near = (z_near - r.o[k]) * r.inv_dk;
-            t_near <= r.t_exit && !r.best.is_some_and(|h| (h.t as f64) < t_near)
-        });
-        if buf.live.is_empty() {
+        let mut any = false;
+        for g in buf.groups.iter_mut().filter(|g| g.live != 0) {
+            let mut tm = g.t_max.to_array();
+            for lane in 0..4 {
+                if g.live & (1 << lane) == 0 {
+                    continue;
+                }
+                let r = &rays[g.idx[lane] as usize];
+                let t_near = (z_near - r.o[k]) * r.inv_dk;
+                if t_near > r.t_exit || r.best.is_some_and(|h| (h.t as f64) < t_near) {
+                    g.live &= !(1 << lane);
+                    tm[lane] = f32::NEG_INFINITY;
+                }
+            }
+            g.t_max = F32x4::from_array(tm);
+            any |= g.live != 0;
+        }
+        if !any {
             break;
         }
         crate::count!(s, steps += 1);
@@ -326,22 +370,33 @@ fn run_packet(grid: &Grid, frame: &Frame, common: bool, buf: &mut PacketBuf, s: 
                                 continue;
                             }
                         }
-                        crate::count!(s, tri_tests += buf.live.len());
-                        for &ri in &buf.live {
-                            let r = &mut buf.rays[ri as usize];
-                            if let Some(h) = intersect_f32(&r.pre, t[0], t[1], t[2]) {
+                        for g in buf.groups.iter_mut().filter(|g| g.live != 0) {
+                            crate::count!(s, tri_tests += g.live.count_ones());
+                            let (ok, th, tu, tv) =
+                                intersect_tri4(&g.pre, t[0], t[1], t[2], g.t_max);
+                            let mut m = ok.bitmask() & g.live;
+                            if m == 0 {
+                                continue;
+                            }
+                            let (th, tu, tv) = (th.to_array(), tu.to_array(), tv.to_array());
+                            let mut tm = g.t_max.to_array();
+                            while m != 0 {
+                                let lane = m.trailing_zeros() as usize;
+                                m &= m - 1;
                                 let hit = Hit {
-                                    t: h.t,
+                                    t: th[lane],
                                     tri,
                                     mesh: 0,
-                                    u: h.u,
-                                    v: h.v,
+                                    u: tu[lane],
+                                    v: tv[lane],
                                 };
+                                let r = &mut buf.rays[g.idx[lane] as usize];
                                 if r.best.is_none_or(|b| hit.closer_than(&b)) {
-                                    r.pre.t_max = h.t;
+                                    tm[lane] = hit.t;
                                     r.best = Some(hit);
                                 }
                             }
+                            g.t_max = F32x4::from_array(tm);
                         }
                     }
                 }
