@@ -8,7 +8,7 @@
 //! `GRID_REPORT=1 cargo bench --bench grid [--features stats]` instead prints one table (best of
 //! a few runs, all variants in the same run, so ratios are comparable on a noisy machine), with
 //! per-ray counters when the `stats` feature is on. `GRID_SIZES=10000,100000` and
-//! `GRID_RES=1024` choose the fixtures.
+//! `GRID_RES=1024` choose the fixtures. `GRID_REPORT=lambda` prints frame time against λ.
 
 use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
 use dynray::accel::{Accel, Counters, Grid, GridConfig, Traversal};
@@ -186,6 +186,51 @@ fn report() {
     }
 }
 
+/// `GRID_REPORT=build`: four rebuilds of each fixture and nothing else (for
+/// `valgrind --tool=callgrind --toggle-collect='*rebuild*'` instruction counts).
+fn build_only() {
+    for p in SCENES {
+        for n in env_list("GRID_SIZES", &[10_000, 100_000]) {
+            let (_, frame, _) = fixture(p, n);
+            let mut g = Grid::default();
+            for _ in 0..4 {
+                g.update(&frame).expect("build");
+            }
+            println!("{} {} built", p.name(), frame.len());
+        }
+    }
+}
+
+/// `GRID_REPORT=lambda`: frame time (rebuild + CGT 8×8 trace) against λ.
+fn lambda_sweep() {
+    let sizes = env_list("GRID_SIZES", &[16_000, 100_000]);
+    let res = env_list("GRID_RES", &[1024])[0] as u32;
+    let lambdas = [1.0f32, 2.0, 3.0, 4.0, 6.0];
+    println!("frame ms (rebuild + cgt8 trace, {res}x{res}) against lambda");
+    println!(
+        "| scene | tris | {} |",
+        lambdas.map(|l| format!("λ={l}")).join(" | ")
+    );
+    println!("|---|---|{}", "---|".repeat(lambdas.len()));
+    for p in SCENES {
+        for &n in &sizes {
+            let (_, frame, cam) = fixture(p, n);
+            let mut row = Vec::new();
+            for &lambda in &lambdas {
+                let mut g = with(Traversal::Cgt { packet: 8 }, |c| c.lambda = lambda);
+                g.update(&frame).expect("build");
+                let mut r = Renderer::<Grid>::new();
+                let t = best_of(3, || {
+                    drop(g.update(&frame));
+                    drop(r.trace(&g, &frame, &cam, &settings(res)));
+                });
+                row.push(format!("{:.1}", t * 1e3));
+            }
+            println!("| {} | {} | {} |", p.name(), frame.len(), row.join(" | "));
+        }
+    }
+}
+
 fn bench_build(c: &mut Criterion) {
     let mut g = c.benchmark_group("build");
     g.sample_size(10).measurement_time(Duration::from_secs(2));
@@ -262,9 +307,11 @@ fn bench_trace(c: &mut Criterion) {
 criterion_group!(benches, bench_build, bench_trace);
 
 fn main() {
-    if std::env::var_os("GRID_REPORT").is_some() {
-        report();
-        return;
+    match std::env::var("GRID_REPORT").as_deref() {
+        Ok("lambda") => return lambda_sweep(),
+        Ok("build") => return build_only(),
+        Ok(_) => return report(),
+        Err(_) => {}
     }
     benches();
     Criterion::default().configure_from_args().final_summary();

@@ -8,14 +8,14 @@
 //! each slab scans all triangle boxes in order, so cell lists come out ascending and identical for
 //! any thread count, with no atomics.
 
-use super::{Grid, Layout, CELL_EPS};
+use super::{cell_floor, Grid, Layout, CELL_EPS};
 use crate::accel::UpdateStats;
 use crate::error::{Error, Result};
 use crate::math::Aabb;
 use crate::scene::Frame;
 use glam::DVec3;
 
-/// Default cells per triangle. Measured with `cargo bench --bench grid -- lambda` (frame time
+/// Default cells per triangle. Measured with `GRID_REPORT=lambda cargo bench --bench grid` (frame time
 /// = rebuild + CGT 8×8 trace, wave/marbles/twister at 16K and 100K); the paper's range is 3..5.
 pub const DEFAULT_LAMBDA: f32 = 2.0;
 /// Largest resolution along one axis.
@@ -108,8 +108,8 @@ pub(super) fn cell_range(l: &Layout, b: &Aabb) -> ([u32; 3], [u32; 3]) {
     let mut ch = [0u32; 3];
     for a in 0..3 {
         let top = (l.res[a] - 1) as f64;
-        cl[a] = (lo[a] - CELL_EPS).floor().clamp(0.0, top) as u32;
-        ch[a] = (hi[a] + CELL_EPS).floor().clamp(0.0, top) as u32;
+        cl[a] = cell_floor(lo[a] - CELL_EPS, top);
+        ch[a] = cell_floor(hi[a] + CELL_EPS, top);
     }
     (cl, ch)
 }

@@ -18,7 +18,7 @@
 //! slabs `≥ k`. Packets whose rays have no common sign on any axis fall back to per-ray DDA.
 
 use super::traverse::{clip_to_grid, intersect_dda};
-use super::{Grid, GridScratch, CELL_EPS};
+use super::{cell_floor, Grid, GridScratch, CELL_EPS};
 use crate::accel::TileRays;
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
@@ -302,8 +302,8 @@ fn run_packet(grid: &Grid, frame: &Frame, common: bool, buf: &mut PacketBuf, s: 
     let top = rk - 1;
     let z_of = |zeta: f64| sk * zeta;
     let (k_first, k_last) = (
-        (z_of(zeta_lo).floor() as i64).clamp(0, top),
-        (z_of(zeta_hi).floor() as i64).clamp(0, top),
+        cell_floor(z_of(zeta_lo), top as f64) as i64,
+        cell_floor(z_of(zeta_hi), top as f64) as i64,
     );
     let step: i64 = if sk > 0.0 { 1 } else { -1 };
     let stamp = s.next_stamp(frame.len());
@@ -347,10 +347,10 @@ fn run_packet(grid: &Grid, frame: &Frame, common: bool, buf: &mut PacketBuf, s: 
         let vlo = av.0 + (da * sv.0).min(db * sv.0) - CELL_EPS;
         let vhi = av.1 + (da * sv.1).max(db * sv.1) + CELL_EPS;
         if uhi >= 0.0 && ulo < ru && vhi >= 0.0 && vlo < rv {
-            let i0 = ulo.floor().clamp(0.0, ru - 1.0) as usize;
-            let i1 = uhi.floor().clamp(0.0, ru - 1.0) as usize;
-            let j0 = vlo.floor().clamp(0.0, rv - 1.0) as usize;
-            let j1 = vhi.floor().clamp(0.0, rv - 1.0) as usize;
+            let i0 = cell_floor(ulo, ru - 1.0) as usize;
+            let i1 = cell_floor(uhi, ru - 1.0) as usize;
+            let j0 = cell_floor(vlo, rv - 1.0) as usize;
+            let j1 = cell_floor(vhi, rv - 1.0) as usize;
             let base = slab as usize * stride_k;
             for j in j0..=j1 {
                 for i in i0..=i1 {

@@ -37,6 +37,14 @@ use glam::DVec3;
 /// traversal: far above the f64 rounding of the cell arithmetic, far below a cell.
 pub const CELL_EPS: f64 = 1e-4;
 
+/// `clamp(floor(x), 0, top)` for an integer `top ≥ 0` (0 for NaN): clamping first makes the
+/// truncating cast a floor, avoiding the library `floor` call on targets without SSE4.1
+/// (measured with callgrind: `floor` was 20% of the rebuild's instructions).
+#[inline]
+pub(crate) fn cell_floor(x: f64, top: f64) -> u32 {
+    x.clamp(0.0, top) as u32
+}
+
 /// How rays walk the grid.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Traversal {

@@ -5,7 +5,7 @@
 //! (`t_hit ≤ min_a t_next_a`): a triangle hit beyond the exit may be beaten by one in a later cell.
 //! Per-ray mailboxing: one stamp per ray in the thread's mailbox.
 
-use super::{Grid, GridScratch, Layout, CELL_EPS};
+use super::{cell_floor, Grid, GridScratch, Layout, CELL_EPS};
 use crate::geom::watertight::{intersect_f32, RayPre};
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
@@ -48,7 +48,7 @@ pub(super) fn intersect_dda(
     let mut inv = [0f64; 3];
     let mut t_next = [f64::INFINITY; 3];
     for a in 0..3 {
-        c[a] = (p[a].floor() as i64).clamp(0, l.res[a] as i64 - 1);
+        c[a] = cell_floor(p[a], (l.res[a] - 1) as f64) as i64;
         inv[a] = 1.0 / d[a];
         if d[a] > 0.0 {
             step[a] = 1;
