@@ -2,7 +2,7 @@
 //! object safe; the edge of the program names a structure with [`AccelKind`] and hands the
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
-use super::{Accel, BruteF32, Kernel, ObvhsBvh, ObvhsMode, Reference};
+use super::{Accel, BruteF32, Grid, Kernel, ObvhsBvh, ObvhsMode, Reference};
 #[cfg(feature = "embree")]
 use super::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 use crate::error::{Error, Result};
@@ -16,6 +16,10 @@ pub enum AccelKind {
     Brute,
     /// f32 Möller–Trumbore brute force (not watertight).
     BruteMt,
+    /// Per-frame uniform grid, 3D-DDA per ray.
+    Grid,
+    /// Per-frame uniform grid, coherent grid traversal of `n × n` packets (2, 4, 8, 16).
+    GridCgt(u32),
     /// obvhs Bvh2 rebuilt every frame (fastest preset).
     ObvhsRebuild,
     /// obvhs Bvh2 refitted every frame (topology of the first frame).
@@ -42,6 +46,11 @@ impl AccelKind {
         AccelKind::Reference,
         AccelKind::Brute,
         AccelKind::BruteMt,
+        AccelKind::Grid,
+        AccelKind::GridCgt(8),
+        AccelKind::GridCgt(2),
+        AccelKind::GridCgt(4),
+        AccelKind::GridCgt(16),
         AccelKind::ObvhsRebuild,
         AccelKind::ObvhsRefit,
         AccelKind::ObvhsCwbvh,
@@ -61,6 +70,11 @@ impl AccelKind {
             AccelKind::Reference => "reference",
             AccelKind::Brute => "brute",
             AccelKind::BruteMt => "brute-mt",
+            AccelKind::Grid => "grid",
+            AccelKind::GridCgt(2) => "grid-cgt2",
+            AccelKind::GridCgt(4) => "grid-cgt4",
+            AccelKind::GridCgt(16) => "grid-cgt16",
+            AccelKind::GridCgt(_) => "grid-cgt",
             AccelKind::ObvhsRebuild => "obvhs-rebuild",
             AccelKind::ObvhsRefit => "obvhs-refit",
             AccelKind::ObvhsCwbvh => "obvhs-cwbvh",
@@ -101,6 +115,8 @@ impl AccelKind {
             AccelKind::BruteMt => v.visit(BruteF32 {
                 kernel: Kernel::MollerTrumbore,
             }),
+            AccelKind::Grid => v.visit(Grid::dda()),
+            AccelKind::GridCgt(n) => v.visit(Grid::cgt(n).unwrap_or_default()),
             AccelKind::ObvhsRebuild => v.visit(ObvhsBvh::new(ObvhsMode::Rebuild)),
             AccelKind::ObvhsRefit => v.visit(ObvhsBvh::new(ObvhsMode::Refit)),
             AccelKind::ObvhsCwbvh => v.visit(ObvhsBvh::new(ObvhsMode::Cwbvh)),

@@ -9,6 +9,7 @@ mod bvh_obvhs;
 mod counters;
 #[cfg(feature = "embree")]
 mod embree;
+pub mod grid;
 mod kind;
 mod reference;
 
@@ -17,6 +18,7 @@ pub use bvh_obvhs::{ObvhsBvh, ObvhsMode};
 pub use counters::{Counters, Scratch};
 #[cfg(feature = "embree")]
 pub use embree::{EmbreeAccel, EmbreeBuild, EmbreePacket};
+pub use grid::{Grid, GridConfig, GridScratch, Traversal};
 pub use kind::{AccelKind, AccelVisitor};
 pub use reference::{RefHit, Reference};
 
