@@ -8,11 +8,13 @@ mod brute;
 mod counters;
 mod kind;
 mod reference;
+pub mod spacetime;
 
 pub use brute::{BruteF32, Kernel};
 pub use counters::{Counters, Scratch};
 pub use kind::{AccelKind, AccelVisitor};
 pub use reference::{RefHit, Reference};
+pub use spacetime::{SpaceTimeKd, SpaceTimeParams};
 
 use crate::error::Result;
 use crate::math::{Hit, Ray};

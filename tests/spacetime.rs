@@ -1,0 +1,419 @@
+//! The space-time kd-tree against the f64 reference: every sampled frame of the procedural
+//! scenes, cluster seams, near-singular cluster motion, the rigid decomposition, and the error
+//! left between sampled frames (measured and printed).
+
+use dynray::accel::spacetime::{ClusterParams, PerFrameBoxKd, SpaceTimeKd, SpaceTimeParams};
+use dynray::accel::{Accel, BruteF32, Counters, Reference, Scratch};
+use dynray::math::Ray;
+use dynray::scene::procedural::Procedural;
+use dynray::scene::{Camera, CameraTrack, Frame, Keyframes, Mesh, MotionKind, Scene};
+use dynray::verify::{check_rays, Tally};
+use glam::{DVec3, Vec3A};
+use std::sync::Arc;
+
+fn camera_rays(scene: &Scene, t: f32, res: u32) -> Vec<Ray> {
+    let b = scene.camera.at(t).basis(res, res);
+    (0..res * res)
+        .map(|i| Ray::new(b.eye, b.dir(i % res, i / res)))
+        .collect()
+}
+
+fn trace<A: Accel>(a: &A, frame: &Frame, rays: &[Ray]) -> Vec<Option<dynray::math::Hit>> {
+    let mut s = A::Scratch::default();
+    rays.iter().map(|r| a.intersect(frame, r, &mut s)).collect()
+}
+
+fn params(sampled: usize) -> SpaceTimeParams {
+    SpaceTimeParams {
+        sampled_frames: sampled,
+        cluster: ClusterParams::default(),
+    }
+}
+
+/// Checks every sampled frame of `scene`; returns the merged tally.
+fn check_sampled(scene: &Scene, st: &mut SpaceTimeKd, res: u32) -> Tally {
+    let mut total = Tally::default();
+    let mut frame = scene.frame();
+    for &t in st.sampled_times().to_vec().iter() {
+        scene.evaluate(t, &mut frame);
+        st.update(&frame).unwrap();
+        let rays = camera_rays(scene, t, res);
+        let hits = trace(st, &frame, &rays);
+        let (tally, bad) = check_rays(&frame, &rays, &hits);
+        assert_eq!(
+            tally.disagreements(),
+            0,
+            "{} t={t}: {tally} first bad {:?}",
+            scene.name,
+            bad.first()
+        );
+        assert!(hits.iter().any(|h| h.is_some()), "camera sees nothing");
+        total.merge(&tally);
+    }
+    assert!(
+        total.edge_ambiguous * 200 <= total.rays,
+        "too many edge-ambiguous: {total}"
+    );
+    total
+}
+
+#[test]
+fn agrees_with_reference_at_every_sampled_frame() {
+    for (p, n) in [
+        (Procedural::Twister, 4000),
+        (Procedural::Wave, 4000),
+        (Procedural::Marbles, 4000),
+        (Procedural::Explode, 2000),
+    ] {
+        let scene = p.build(n, 3).unwrap();
+        let mut st = SpaceTimeKd::build(&scene, params(8)).unwrap();
+        let tally = check_sampled(&scene, &mut st, 64);
+        println!(
+            "{} {} tris: {} clusters, {}",
+            scene.name,
+            scene.triangle_count(),
+            st.cluster_count(),
+            tally
+        );
+    }
+}
+
+#[test]
+fn every_frame_of_the_scene_is_exact_with_default_sampling() {
+    // sampled_frames = 0 samples every frame of the animation: each frame time is exact.
+    let scene = Procedural::Twister.build(1500, 1).unwrap();
+    let mut st = SpaceTimeKd::build(&scene, SpaceTimeParams::default()).unwrap();
+    assert_eq!(st.sampled_times().len(), scene.frame_count() as usize);
+    let mut frame = scene.frame();
+    let mut total = Tally::default();
+    for f in (0..scene.frame_count()).step_by(7) {
+        let t = scene.frame_time(f);
+        scene.evaluate(t, &mut frame);
+        st.update(&frame).unwrap();
+        let rays = camera_rays(&scene, t, 32);
+        let hits = trace(&st, &frame, &rays);
+        let (tally, _) = check_rays(&frame, &rays, &hits);
+        assert_eq!(tally.disagreements(), 0, "frame {f}: {tally}");
+        total.merge(&tally);
+    }
+    println!("twister every frame: {total}");
+}
+
+#[test]
+fn rigid_marbles_decompose_into_one_cluster_per_object() {
+    let scene = Procedural::Marbles.build(2000, 5).unwrap();
+    let st = SpaceTimeKd::build(&scene, params(10)).unwrap();
+    // Objects: the floor (triangles 0..2), then marbles of equal triangle count.
+    let marbles = 16usize;
+    let per = (scene.triangle_count() - 2) / marbles;
+    assert_eq!(2 + per * marbles, scene.triangle_count());
+    let object = |t: usize| if t < 2 { 0 } else { 1 + (t - 2) / per };
+    let co = st.cluster_of();
+    println!("history: {:?}", st.prep_stats().history);
+    let mut cluster_of_object = vec![None; marbles + 1];
+    let mut object_of_cluster = vec![None; st.cluster_count()];
+    for (t, &c) in co.iter().enumerate() {
+        let o = object(t);
+        assert_eq!(
+            *cluster_of_object[o].get_or_insert(c),
+            c,
+            "object {o} split over clusters"
+        );
+        assert_eq!(
+            *object_of_cluster[c as usize].get_or_insert(o),
+            o,
+            "cluster {c} mixes objects"
+        );
+    }
+    assert_eq!(st.cluster_count(), marbles + 1);
+    println!("history: {:?}", st.prep_stats().history);
+    // Zero residual: every vertex is M(t)·v(t0) within f32 rounding.
+    let mut frame = scene.frame();
+    let rest = frame.positions.clone();
+    let mut max_err: f64 = 0.0;
+    for (f, &t) in st.sampled_times().iter().enumerate() {
+        scene.evaluate(t, &mut frame);
+        let tr: Vec<_> = st.transforms_at(f).copied().collect();
+        for (tri, &c) in scene.triangles.iter().zip(co) {
+            for &v in tri {
+                let p = tr[c as usize].apply(rest[v as usize].as_dvec3());
+                let e = (p - frame.positions[v as usize].as_dvec3()).length();
+                if e > 1e-5 {
+                    println!("f {f} cluster {c} err {e} {:?}", tr[c as usize]);
+                }
+                max_err = max_err.max(e);
+            }
+        }
+    }
+    println!("max residual {max_err:e}");
+    assert!(max_err < 1e-5, "residual {max_err}");
+}
+
+#[test]
+fn rays_at_vertices_and_edges_on_cluster_seams_hit() {
+    let scene = Procedural::Twister.build(4000, 1).unwrap();
+    let st0 = SpaceTimeKd::build(&scene, params(6)).unwrap();
+    assert!(
+        st0.cluster_count() > 1,
+        "twister should split into clusters"
+    );
+    let co = st0.cluster_of().to_vec();
+    // Seam edges: edges whose two triangles lie in different clusters.
+    let mut edges = std::collections::HashMap::new();
+    for (i, t) in scene.triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            edges
+                .entry((a.min(b), a.max(b)))
+                .or_insert_with(Vec::new)
+                .push(i);
+        }
+    }
+    let seams: Vec<(u32, u32)> = edges
+        .iter()
+        .filter(|(_, ts)| ts.len() == 2 && co[ts[0]] != co[ts[1]])
+        .map(|(e, _)| *e)
+        .collect();
+    assert!(seams.len() > 20, "only {} seam edges", seams.len());
+    let mut st = st0;
+    let mut frame = scene.frame();
+    let mut rays_total = 0;
+    let mut ref_hits = 0;
+    let mut hits_found = 0;
+    for &t in st.sampled_times().to_vec().iter() {
+        scene.evaluate(t, &mut frame);
+        st.update(&frame).unwrap();
+        let eye = scene.camera.at(t).eye;
+        let mut rays = Vec::new();
+        for &(a, b) in &seams {
+            let (pa, pb) = (frame.positions[a as usize], frame.positions[b as usize]);
+            for target in [pa, (pa + pb) * 0.5, pa * 0.25 + pb * 0.75] {
+                rays.push(Ray::new(eye, target - eye));
+            }
+        }
+        let hits = trace(&st, &frame, &rays);
+        for (r, h) in rays.iter().zip(&hits) {
+            // The point aimed at is on the surface: whenever the f64 reference hits (the f32 ray
+            // may pass just outside a silhouette), the structure hits too, at or before it.
+            // The world-space f32 watertight kernel over all triangles (brute force) is the
+            // bar: the structure must find exactly its hit, seams or not.
+            let brute = BruteF32::default().intersect(&frame, r, &mut Counters::default());
+            assert_eq!(*h, brute, "seam ray at t={t}: {r:?}");
+            if Reference.intersect64(&frame, r).is_none() {
+                continue;
+            }
+            ref_hits += 1;
+            if h.is_some_and(|h| h.t <= 1.0 + 1e-4) {
+                hits_found += 1;
+            }
+        }
+        // Against f64, the disagreements are those of the f32 kernel itself (asserted equal to
+        // brute force above), at vertices the f32 test rounds differently.
+        let (tally, _) = check_rays(&frame, &rays, &hits);
+        println!("t={t}: {tally}");
+        rays_total += rays.len();
+    }
+    println!(
+        "{} seam edges, {rays_total} seam rays, {ref_hits} hit in f64, {hits_found} of those hit",
+        seams.len()
+    );
+    // Misses where f64 hits are f32 rounding at a silhouette vertex (the brute-force kernel
+    // misses them too, and `check_rays` counts them as edge-ambiguous): rare.
+    assert!(
+        ref_hits * 10 >= rays_total * 9,
+        "{ref_hits} of {rays_total}"
+    );
+    assert!(
+        hits_found * 100 >= ref_hits * 99,
+        "{hits_found} of {ref_hits}"
+    );
+}
+
+/// A wavy sheet that collapses to a plane (scale 1e-7 in y) at the middle key and recovers.
+fn collapsing_scene() -> Scene {
+    let mut rest = Vec::new();
+    let mut tris = Vec::new();
+    let n = 12;
+    for obj in 0..1 {
+        let base = rest.len() as u32;
+        let x0 = obj as f32 * 2.0;
+        for j in 0..=n {
+            for i in 0..=n {
+                let (u, v) = (i as f32 / n as f32, j as f32 / n as f32);
+                // A wavy sheet, so the cluster is not planar at rest.
+                rest.push(Vec3A::new(x0 + u, 0.3 * (6.0 * u).sin() * v, v - 0.5));
+            }
+        }
+        for j in 0..n {
+            for i in 0..n {
+                let a = base + j * (n + 1) + i;
+                tris.push([a, a + 1, a + n + 2]);
+                tris.push([a, a + n + 2, a + n + 1]);
+            }
+        }
+    }
+    let half = 0;
+    let squash = |s: f32| -> Vec<Vec3A> {
+        rest.iter()
+            .enumerate()
+            .map(|(i, p)| {
+                if i >= half {
+                    Vec3A::new(p.x, p.y * s, p.z)
+                } else {
+                    *p
+                }
+            })
+            .collect()
+    };
+    let keys = vec![squash(1.0), squash(1e-7), squash(1.0)];
+    let anim = Keyframes::new(vec![0.0, 1.0, 2.0], keys, MotionKind::Deforming).unwrap();
+    let nt = tris.len() as u32;
+    let nv = rest.len() as u32;
+    Scene::new(
+        "collapse",
+        vec![Mesh {
+            name: "sheets".into(),
+            color: [1.0; 3],
+            tris: 0..nt,
+            verts: 0..nv,
+        }],
+        tris,
+        Arc::new(anim),
+        CameraTrack::Fixed(Camera {
+            eye: Vec3A::new(1.5, 3.0, 0.2),
+            target: Vec3A::new(1.5, 0.0, 0.0),
+            up: Vec3A::Z,
+            vfov_deg: 60.0,
+        }),
+        (0.0, 2.0),
+        2.0,
+    )
+    .unwrap()
+}
+
+#[test]
+fn near_singular_cluster_motion_is_handled() {
+    let scene = collapsing_scene();
+    // Samples at 0, 0.5, 1, 1.5, 2: frame 1.0 is the collapsed one.
+    let mut st = SpaceTimeKd::build(&scene, params(5)).unwrap();
+    println!("{:?}", st.prep_stats());
+    assert!(
+        st.prep_stats().translation_fallbacks > 0,
+        "the collapsed fit was not detected"
+    );
+    for f in 0..st.sampled_times().len() {
+        for m in st.transforms_at(f) {
+            assert!(m.m.is_finite() && m.b.is_finite());
+            assert!(
+                m.is_well_conditioned(),
+                "kept a near-singular transform {m:?}"
+            );
+        }
+    }
+    for tree in st.trees() {
+        assert!(tree.bounds.is_finite());
+    }
+    let tally = check_sampled(&scene, &mut st, 48);
+    println!("collapse: {} clusters, {tally}", st.cluster_count());
+}
+
+#[test]
+fn cluster_space_ray_keeps_t() {
+    // H9: o' + t·d' = M⁻¹(o + t·d − b) without renormalising, for random affine maps.
+    use dynray::accel::spacetime::Affine64;
+    use glam::DMat3;
+    let mut rng = dynray::scene::procedural::Rng::new(9);
+    for _ in 0..200 {
+        let mut r = || rng.range(-1.0, 1.0) as f64;
+        let m = DMat3::from_cols(
+            DVec3::new(1.0 + r(), r() * 0.5, r() * 0.5),
+            DVec3::new(r() * 0.5, 1.0 + r(), r() * 0.5),
+            DVec3::new(r() * 0.5, r() * 0.5, 1.0 + r()),
+        );
+        let a = Affine64 {
+            m,
+            b: DVec3::new(r(), r(), r()) * 10.0,
+        };
+        let Some(inv) = a.inverse() else {
+            continue;
+        };
+        let (o, d) = (DVec3::new(r(), r(), r()) * 5.0, DVec3::new(r(), r(), r()));
+        let t = r().abs() * 10.0;
+        let world = o + d * t;
+        let local = inv.apply(o) + inv.apply_dir(d) * t;
+        let back = a.apply(local);
+        assert!((back - world).length() <= 1e-9 * (1.0 + world.length()) * a.condition());
+    }
+    // Near-singular maps are rejected.
+    let flat = Affine64 {
+        m: DMat3::from_diagonal(DVec3::new(1.0, 1e-6, 1.0)),
+        b: DVec3::ZERO,
+    };
+    assert!(flat.inverse().is_none());
+    let tiny = Affine64 {
+        m: DMat3::from_diagonal(DVec3::splat(1e-6)),
+        b: DVec3::ZERO,
+    };
+    assert!(tiny.inverse().is_none());
+}
+
+#[test]
+fn in_between_times_error_against_sampled_frames() {
+    // Not guaranteed between samples: measure the disagreements at mid-sample times as a
+    // function of the number of sampled frames.
+    let scene = Procedural::Twister.build(3000, 2).unwrap();
+    let mut frame = scene.frame();
+    let mut rates = Vec::new();
+    for n in [3usize, 5, 9, 17] {
+        let mut st = SpaceTimeKd::build(&scene, params(n)).unwrap();
+        let times = st.sampled_times().to_vec();
+        let mut tally = Tally::default();
+        for w in times.windows(2).take(4) {
+            let t = 0.5 * (w[0] + w[1]);
+            scene.evaluate(t, &mut frame);
+            st.update(&frame).unwrap();
+            let rays = camera_rays(&scene, t, 48);
+            let hits = trace(&st, &frame, &rays);
+            tally.merge(&check_rays(&frame, &rays, &hits).0);
+        }
+        println!(
+            "sampled {n:2}: {} clusters, in-between: {tally}",
+            st.cluster_count()
+        );
+        rates.push(tally.disagreements() as f64 / tally.rays as f64);
+    }
+    // The bounds tighten with sampling: 17 samples leave no more errors than 3.
+    assert!(rates[3] <= rates[0], "{rates:?}");
+}
+
+#[test]
+fn per_frame_baseline_agrees_and_update_reuses_buffers() {
+    let scene = Procedural::Wave.build(3000, 1).unwrap();
+    let mut frame = scene.frame();
+    let mut base = PerFrameBoxKd::default();
+    let mut st = SpaceTimeKd::build(&scene, params(4)).unwrap();
+    let mut caps = Vec::new();
+    for &t in st.sampled_times().to_vec().iter() {
+        scene.evaluate(t, &mut frame);
+        base.update(&frame).unwrap();
+        let stats = st.update(&frame).unwrap();
+        caps.push(stats.memory_bytes);
+        let rays = camera_rays(&scene, t, 40);
+        let hits = trace(&base, &frame, &rays);
+        let (tally, _) = check_rays(&frame, &rays, &hits);
+        assert_eq!(tally.disagreements(), 0, "baseline: {tally}");
+        // occluded agrees with intersect.
+        let mut s = <SpaceTimeKd as Accel>::Scratch::default();
+        for r in rays.iter().step_by(7) {
+            assert_eq!(
+                st.occluded(&frame, r, &mut s),
+                st.intersect(&frame, r, &mut s).is_some()
+            );
+        }
+        let _ = s.counters();
+    }
+    assert!(caps.windows(2).skip(1).all(|w| w[0] == w[1]), "{caps:?}");
+    // A frame of another scene is an error, not a panic.
+    let other = Procedural::Wave.build(500, 1).unwrap().frame();
+    assert!(st.update(&other).is_err());
+}
