@@ -417,3 +417,62 @@ fn per_frame_baseline_agrees_and_update_reuses_buffers() {
     let other = Procedural::Wave.build(500, 1).unwrap().frame();
     assert!(st.update(&other).is_err());
 }
+
+/// Counters (with `--features stats`) and memory against the box kd-tree rebuilt per frame; also
+/// checks both against the reference on the frames it measures.
+#[test]
+fn counters_and_memory_against_per_frame_kd() {
+    for (p, n) in [
+        (Procedural::Twister, 6000),
+        (Procedural::Marbles, 6000),
+        (Procedural::Wave, 6000),
+        (Procedural::Explode, 3000),
+    ] {
+        let scene = p.build(n, 1).unwrap();
+        let mut st = SpaceTimeKd::build(&scene, SpaceTimeParams::default()).unwrap();
+        let mut base = PerFrameBoxKd::default();
+        let mut frame = scene.frame();
+        let (mut cs, mut cb) = (
+            <SpaceTimeKd as Accel>::Scratch::default(),
+            <PerFrameBoxKd as Accel>::Scratch::default(),
+        );
+        let mut base_mem = 0usize;
+        let nf = scene.frame_count();
+        let mut st_mem = 0;
+        for f in [0, nf / 3, 2 * nf / 3] {
+            let t = scene.frame_time(f);
+            scene.evaluate(t, &mut frame);
+            st_mem = st.update(&frame).unwrap().memory_bytes;
+            base_mem = base.update(&frame).unwrap().memory_bytes;
+            let rays = camera_rays(&scene, t, 64);
+            let hs: Vec<_> = rays
+                .iter()
+                .map(|r| st.intersect(&frame, r, &mut cs))
+                .collect();
+            let hb: Vec<_> = rays
+                .iter()
+                .map(|r| base.intersect(&frame, r, &mut cb))
+                .collect();
+            assert_eq!(check_rays(&frame, &rays, &hs).0.disagreements(), 0);
+            assert_eq!(check_rays(&frame, &rays, &hb).0.disagreements(), 0);
+        }
+        let (a, b) = (cs.counters(), cb.counters());
+        let per = |x: u64, r: u64| x as f64 / r.max(1) as f64;
+        let prep = st.prep_stats();
+        println!(
+            "| {} | {} | {} | {:.2}+{:.2} s | {:.1} / {:.1} | {:.1} / {:.1} | {:.2} MB / {} × {:.2} MB |",
+            scene.name,
+            scene.triangle_count(),
+            st.cluster_count(),
+            prep.decompose_s,
+            prep.build_s,
+            per(a.steps, a.rays),
+            per(b.steps, b.rays),
+            per(a.tri_tests, a.rays),
+            per(b.tri_tests, b.rays),
+            st_mem as f64 / 1e6,
+            nf,
+            base_mem as f64 / 1e6,
+        );
+    }
+}

@@ -2,8 +2,9 @@
 //! object safe; the edge of the program names a structure with [`AccelKind`] and hands the
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
-use super::{Accel, BruteF32, Kernel, Reference};
+use super::{Accel, BruteF32, Kernel, Reference, SpaceTimeKd, SpaceTimeParams};
 use crate::error::{Error, Result};
+use crate::scene::Scene;
 
 /// The structures the CLI and the report can run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -14,12 +15,19 @@ pub enum AccelKind {
     Brute,
     /// f32 Möller–Trumbore brute force (not watertight).
     BruteMt,
+    /// Space-time kd-tree by motion decomposition: built once from the whole scene, so it needs
+    /// [`AccelKind::visit_scene`].
+    SpaceTime,
 }
 
 impl AccelKind {
     /// Every kind, in report order.
-    pub const ALL: &'static [AccelKind] =
-        &[AccelKind::Reference, AccelKind::Brute, AccelKind::BruteMt];
+    pub const ALL: &'static [AccelKind] = &[
+        AccelKind::Reference,
+        AccelKind::Brute,
+        AccelKind::BruteMt,
+        AccelKind::SpaceTime,
+    ];
 
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
@@ -27,6 +35,7 @@ impl AccelKind {
             AccelKind::Reference => "reference",
             AccelKind::Brute => "brute",
             AccelKind::BruteMt => "brute-mt",
+            AccelKind::SpaceTime => "spacetime",
         }
     }
 
@@ -56,6 +65,19 @@ impl AccelKind {
             AccelKind::BruteMt => v.visit(BruteF32 {
                 kernel: Kernel::MollerTrumbore,
             }),
+            // Not preprocessed: its `update` reports that it needs the scene.
+            AccelKind::SpaceTime => v.visit(SpaceTimeKd::default()),
+        }
+    }
+
+    /// Like [`AccelKind::visit`], but structures that preprocess the whole animation (the
+    /// space-time kd-tree) are built from `scene` first.
+    pub fn visit_scene<V: AccelVisitor>(self, scene: &Scene, v: V) -> Result<V::Output> {
+        match self {
+            AccelKind::SpaceTime => {
+                Ok(v.visit(SpaceTimeKd::build(scene, SpaceTimeParams::default())?))
+            }
+            k => Ok(k.visit(v)),
         }
     }
 }

@@ -301,6 +301,13 @@ impl Accel for SpaceTimeKd {
     }
 
     fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
+        if self.times.is_empty() {
+            return Err(Error::arg(
+                "accel",
+                "the space-time kd-tree is built from the whole animation: use \
+                 SpaceTimeKd::build(scene, params) (AccelKind::visit_scene)",
+            ));
+        }
         if frame.len() != self.triangle_count {
             return Err(Error::arg(
                 "frame",

@@ -121,10 +121,13 @@ pub fn run(a: RenderArgs) -> Result<()> {
     }
     let pool = pool.build().context("starting the thread pool")?;
     pool.install(|| {
-        kind.visit(RenderJob {
-            scene: &scene,
-            job: &job,
-        })
+        kind.visit_scene(
+            &scene,
+            RenderJob {
+                scene: &scene,
+                job: &job,
+            },
+        )?
     })
 }
 

@@ -1,0 +1,88 @@
+//! Space-time kd-tree against the same box kd-tree rebuilt per frame: preprocessing, per-frame
+//! update, and single-threaded trace of 128² camera rays. Fixtures are checked against the f64
+//! reference on a subset of rays before anything is timed.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use dynray::accel::spacetime::{PerFrameBoxKd, SpaceTimeKd, SpaceTimeParams};
+use dynray::accel::{Accel, Scratch};
+use dynray::math::{Hit, Ray};
+use dynray::scene::procedural::Procedural;
+use dynray::scene::{Frame, Scene};
+use dynray::verify::check_rays;
+use std::hint::black_box;
+use std::time::Duration;
+
+const RES: u32 = 128;
+const TRIS: usize = 8_000;
+
+fn rays(scene: &Scene, t: f32) -> Vec<Ray> {
+    let b = scene.camera.at(t).basis(RES, RES);
+    (0..RES * RES)
+        .map(|i| Ray::new(b.eye, b.dir(i % RES, i / RES)))
+        .collect()
+}
+
+fn trace<A: Accel>(a: &A, f: &Frame, rays: &[Ray], s: &mut A::Scratch) -> usize {
+    rays.iter()
+        .filter(|r| a.intersect(f, r, s).is_some())
+        .count()
+}
+
+fn validate<A: Accel>(a: &A, f: &Frame, rays: &[Ray]) {
+    let sub: Vec<Ray> = rays.iter().step_by(17).copied().collect();
+    let mut s = A::Scratch::default();
+    let hits: Vec<Option<Hit>> = sub.iter().map(|r| a.intersect(f, r, &mut s)).collect();
+    let (tally, _) = check_rays(f, &sub, &hits);
+    assert_eq!(tally.disagreements(), 0, "{}: {tally}", a.name());
+    let _ = s.counters();
+}
+
+fn bench(c: &mut Criterion) {
+    for p in [Procedural::Twister, Procedural::Marbles, Procedural::Wave] {
+        let scene = p.build(TRIS, 1).expect("scene");
+        let name = format!("{}_{}k", scene.name, TRIS / 1000);
+        let params = SpaceTimeParams::default();
+        let mut g = c.benchmark_group("prep");
+        g.sample_size(10).measurement_time(Duration::from_secs(8));
+        g.bench_function(format!("prep/spacetime/{name}"), |b| {
+            b.iter(|| SpaceTimeKd::build(black_box(&scene), params).expect("build"))
+        });
+        g.finish();
+
+        let mut st = SpaceTimeKd::build(&scene, params).expect("build");
+        let mut base = PerFrameBoxKd::default();
+        let mut frame = scene.frame();
+        let t = scene.frame_time(scene.frame_count() / 2);
+        scene.evaluate(t, &mut frame);
+        st.update(&frame).expect("update");
+        base.update(&frame).expect("update");
+        let rs = rays(&scene, t);
+        validate(&st, &frame, &rs);
+        validate(&base, &frame, &rs);
+
+        let mut g = c.benchmark_group("update");
+        g.sample_size(20).measurement_time(Duration::from_secs(3));
+        g.bench_function(format!("update/spacetime/{name}"), |b| {
+            b.iter(|| st.update(black_box(&frame)).expect("update"))
+        });
+        g.bench_function(format!("update/boxkd_rebuild/{name}"), |b| {
+            b.iter(|| base.update(black_box(&frame)).expect("update"))
+        });
+        g.finish();
+
+        let mut g = c.benchmark_group("trace");
+        g.sample_size(10).measurement_time(Duration::from_secs(4));
+        let mut s = Default::default();
+        g.bench_function(format!("trace/spacetime/{name}_{RES}"), |b| {
+            b.iter(|| trace(&st, &frame, black_box(&rs), &mut s))
+        });
+        let mut s = Default::default();
+        g.bench_function(format!("trace/boxkd/{name}_{RES}"), |b| {
+            b.iter(|| trace(&base, &frame, black_box(&rs), &mut s))
+        });
+        g.finish();
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
