@@ -16,16 +16,31 @@
 //!
 //! **Termination rule** (the paper's is not published): grow until every triangle's residual
 //! displacement is below `residual_tol × scene diagonal` (the motion is captured: rigid scenes
-//! stop at one cluster per object, and that clustering is kept), or `max_clusters` is reached, or
-//! the largest residual has not improved by `min_improvement` for `patience` insertions (the
-//! lecture notes' "until the enhancement is below a threshold"). Of the clusterings seen, the
-//! one with the lowest estimated two-level cost ([`two_level_cost`]: cluster boxes hit ×
-//! (entry + log-depth descent) plus the expected number of space-time boxes a ray pierces) is
-//! kept. The cost is what clustering trades — more clusters shrink the space-time boxes but each
-//! costs a box test for every ray — but it is a poor *stopping* signal: it is not monotone
-//! during growth (`marbles`, 2K triangles: 1331, 1674, 2531, 1947 for 1–4 clusters, then far
-//! lower once most marbles have their own cluster), so stopping at its first rise stalled at
-//! one cluster.
+//! stop at one cluster per object), or `max_clusters` is reached, or the mean residual
+//! displacement has not improved by `min_improvement` for `patience` insertions (the lecture
+//! notes' "until the enhancement is below a threshold"); the last clustering is kept. The
+//! *largest* residual was tried first as the signal and is too noisy (on `wave` it stalled at 5
+//! clusters).
+//!
+//! A cost model ([`two_level_cost`]: every ray tests every cluster box; a ray reaching a cluster
+//! pays an entry and a log-depth descent; plus the expected number of space-time boxes it
+//! pierces, `Σ SA(B_t)/SA(root)`) is computed at every step and recorded in the history; keeping
+//! the clustering of lowest estimated cost is the option [`ClusterParams::select_lowest_cost`],
+//! off by default because it misjudges deforming scenes. Measured with
+//! `cargo run --release --features stats --example spacetime_growth` (6K triangles, 64² camera
+//! rays at the middle frame, tri tests per ray for forced 1 / 4 / 8 / 16 / 32 clusters):
+//!
+//! | scene | estimated cost | measured tri tests/ray |
+//! |---|---|---|
+//! | wave | 763 / 1773 / 2599 / 2759 / 2995 | 143 / 157 / 130 / 42 / 27 |
+//! | marbles | 4359 / 7046 / 9671 / 401 / 396 | 3720 / 4436 / 3900 / 4.1 / 3.7 |
+//! | twister | 7332 / 10516 / 923 / 326 / 287 | 3948 / 9356 / 32 / 4.7 / 2.4 |
+//! | explode | 325 / 408 / 479 / 675 / 1389 | 143 / 80 / 78 / 71 / 269 |
+//!
+//! The estimate follows the measurements on the articulated and rigid scenes but rises on `wave`
+//! where the tests fall 5×, and it is not monotone during growth on any of them (first
+//! insertions make compromise fits worse before whole parts separate), so stopping at its first
+//! rise stalled at one cluster.
 
 use super::fit::{Affine64, FitAccum, FitKind};
 use crate::math::Aabb;
@@ -45,8 +60,8 @@ pub struct ClusterParams {
     pub seed_size: usize,
     /// Stop when every residual displacement is below this fraction of the scene diagonal.
     pub residual_tol: f64,
-    /// Insertions without a relative improvement of the largest residual by `min_improvement`
-    /// before giving up.
+    /// Insertions without a relative improvement of the mean residual displacement by
+    /// `min_improvement` before giving up.
     pub patience: usize,
     /// See `patience`.
     pub min_improvement: f64,
@@ -54,6 +69,11 @@ pub struct ClusterParams {
     /// cluster that fits well steals triangles from all over the scene whose motion it happens
     /// to explain better than a poor compromise fit, and its box grows to the whole scene.
     pub spatial_weight: f64,
+    /// Keep the clustering of lowest estimated cost seen during growth (`true`), or the last one.
+    pub select_lowest_cost: bool,
+    /// Compute the estimated cost at every step even when it does not select (for reports; it
+    /// costs a fit over all sampled frames per step).
+    pub record_cost: bool,
 }
 
 impl Default for ClusterParams {
@@ -67,6 +87,8 @@ impl Default for ClusterParams {
             patience: 4,
             min_improvement: 0.01,
             spatial_weight: 0.05,
+            select_lowest_cost: false,
+            record_cost: false,
         }
     }
 }
@@ -75,9 +97,12 @@ impl Default for ClusterParams {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GrowthStep {
     pub clusters: usize,
+    /// Mean residual displacement of the triangle midpoints, relative to the scene diagonal.
+    pub mean_residual: f64,
     /// Largest residual displacement of any triangle midpoint, relative to the scene diagonal.
     pub max_residual: f64,
-    /// The estimated two-level cost ([`two_level_cost`]).
+    /// The estimated two-level cost ([`two_level_cost`]); NaN unless
+    /// [`ClusterParams::record_cost`] or [`ClusterParams::select_lowest_cost`] is set.
     pub cost: f64,
 }
 
@@ -495,21 +520,23 @@ pub fn decompose(samples: &[Vec<Vec3A>], tris: &[[u32; 3]], p: &ClusterParams) -
             }
         }
         let max_res = res.iter().map(|r| r.1).fold(0.0, f64::max) / diag;
-        let cost = if nt == 0 {
-            0.0
+        let cost = if nt == 0 || !(p.select_lowest_cost || p.record_cost) {
+            f64::NAN
         } else {
             evaluate(&cluster_of, k)
         };
         history.push(GrowthStep {
             clusters: k,
+            mean_residual: res.iter().map(|r| r.1).sum::<f64>() / (nt.max(1) as f64 * diag),
             max_residual: max_res,
             cost,
         });
-        if cost < best.0 {
+        if cost < best.0 || !p.select_lowest_cost {
             best = (cost, cluster_of.clone(), k);
         }
-        if max_res < best_res * (1.0 - p.min_improvement) {
-            best_res = max_res;
+        let mean_res = res.iter().map(|r| r.1).sum::<f64>() / (nt.max(1) as f64 * diag);
+        if mean_res < best_res * (1.0 - p.min_improvement) {
+            best_res = mean_res;
             since_best = 0;
         } else {
             since_best += 1;
