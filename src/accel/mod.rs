@@ -5,13 +5,19 @@
 //! same closest hits as the f64 [`Reference`] (tie rule: [`Hit::closer_than`]).
 
 mod brute;
+mod bvh_obvhs;
 mod counters;
+#[cfg(feature = "embree")]
+mod embree;
 mod kind;
 mod reference;
 pub mod spacetime;
 
 pub use brute::{BruteF32, Kernel};
+pub use bvh_obvhs::{ObvhsBvh, ObvhsMode};
 pub use counters::{Counters, Scratch};
+#[cfg(feature = "embree")]
+pub use embree::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 pub use kind::{AccelKind, AccelVisitor};
 pub use reference::{RefHit, Reference};
 pub use spacetime::{SpaceTimeKd, SpaceTimeParams};
