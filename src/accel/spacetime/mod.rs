@@ -351,6 +351,8 @@ impl Accel for SpaceTimeKd {
 #[derive(Clone, Debug, Default)]
 pub struct PerFrameBoxKd {
     inner: SpaceTimeKd,
+    boxes: Vec<Aabb>,
+    items: Vec<u32>,
 }
 
 impl Accel for PerFrameBoxKd {
@@ -361,15 +363,16 @@ impl Accel for PerFrameBoxKd {
     }
 
     fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
-        let boxes: Vec<Aabb> = (0..frame.len() as u32)
-            .map(|i| frame.tri_bounds(i).unwrap_or(Aabb::EMPTY))
-            .collect();
-        let items: Vec<u32> = (0..frame.len() as u32).collect();
+        self.boxes.clear();
+        self.boxes
+            .extend((0..frame.len() as u32).map(|i| frame.tri_bounds(i).unwrap_or(Aabb::EMPTY)));
+        self.items.clear();
+        self.items.extend(0..frame.len() as u32);
         let inner = &mut self.inner;
         if inner.trees.len() != 1 {
             inner.trees = vec![KdTree::default()];
         }
-        inner.trees[0].rebuild(&boxes, &items);
+        inner.trees[0].rebuild(&self.boxes, &self.items);
         inner.times = vec![frame.time];
         inner.transforms = vec![vec![Affine64::IDENTITY]];
         inner.inverses = vec![vec![Affine64::IDENTITY]];
