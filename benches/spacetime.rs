@@ -44,7 +44,7 @@ fn bench(c: &mut Criterion) {
         let params = SpaceTimeParams::default();
         let mut g = c.benchmark_group("prep");
         g.sample_size(10).measurement_time(Duration::from_secs(8));
-        g.bench_function(format!("prep/spacetime/{name}"), |b| {
+        g.bench_function(format!("spacetime/{name}"), |b| {
             b.iter(|| SpaceTimeKd::build(black_box(&scene), params).expect("build"))
         });
         g.finish();
@@ -62,10 +62,10 @@ fn bench(c: &mut Criterion) {
 
         let mut g = c.benchmark_group("update");
         g.sample_size(20).measurement_time(Duration::from_secs(3));
-        g.bench_function(format!("update/spacetime/{name}"), |b| {
+        g.bench_function(format!("spacetime/{name}"), |b| {
             b.iter(|| st.update(black_box(&frame)).expect("update"))
         });
-        g.bench_function(format!("update/boxkd_rebuild/{name}"), |b| {
+        g.bench_function(format!("boxkd_rebuild/{name}"), |b| {
             b.iter(|| base.update(black_box(&frame)).expect("update"))
         });
         g.finish();
@@ -73,11 +73,11 @@ fn bench(c: &mut Criterion) {
         let mut g = c.benchmark_group("trace");
         g.sample_size(10).measurement_time(Duration::from_secs(4));
         let mut s = Default::default();
-        g.bench_function(format!("trace/spacetime/{name}_{RES}"), |b| {
+        g.bench_function(format!("spacetime/{name}_{RES}"), |b| {
             b.iter(|| trace(&st, &frame, black_box(&rs), &mut s))
         });
         let mut s = Default::default();
-        g.bench_function(format!("trace/boxkd/{name}_{RES}"), |b| {
+        g.bench_function(format!("boxkd/{name}_{RES}"), |b| {
             b.iter(|| trace(&base, &frame, black_box(&rs), &mut s))
         });
         g.finish();
