@@ -2,10 +2,13 @@
 //! object safe; the edge of the program names a structure with [`AccelKind`] and hands the
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
-use super::{Accel, BruteF32, Grid, Kernel, ObvhsBvh, ObvhsMode, Reference};
+use super::{
+    Accel, BruteF32, Grid, Kernel, ObvhsBvh, ObvhsMode, Reference, SpaceTimeKd, SpaceTimeParams,
+};
 #[cfg(feature = "embree")]
 use super::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 use crate::error::{Error, Result};
+use crate::scene::Scene;
 
 /// The structures the CLI and the report can run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -38,6 +41,9 @@ pub enum AccelKind {
     /// Embree 3, refitted per frame, coherent `rtcIntersect16` packets.
     #[cfg(feature = "embree")]
     EmbreeRefit16,
+    /// Space-time kd-tree by motion decomposition: built once from the whole scene, so it needs
+    /// [`AccelKind::visit_scene`].
+    SpaceTime,
 }
 
 impl AccelKind {
@@ -62,6 +68,7 @@ impl AccelKind {
         AccelKind::EmbreeRefit1,
         #[cfg(feature = "embree")]
         AccelKind::EmbreeRefit16,
+        AccelKind::SpaceTime,
     ];
 
     /// The name used on the command line and in reports.
@@ -86,6 +93,7 @@ impl AccelKind {
             AccelKind::EmbreeRefit1 => "embree-refit-1",
             #[cfg(feature = "embree")]
             AccelKind::EmbreeRefit16 => "embree-refit-16",
+            AccelKind::SpaceTime => "spacetime",
         }
     }
 
@@ -136,6 +144,19 @@ impl AccelKind {
             AccelKind::EmbreeRefit16 => {
                 v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Packet16))
             }
+            // Not preprocessed: its `update` reports that it needs the scene.
+            AccelKind::SpaceTime => v.visit(SpaceTimeKd::default()),
+        }
+    }
+
+    /// Like [`AccelKind::visit`], but structures that preprocess the whole animation (the
+    /// space-time kd-tree) are built from `scene` first.
+    pub fn visit_scene<V: AccelVisitor>(self, scene: &Scene, v: V) -> Result<V::Output> {
+        match self {
+            AccelKind::SpaceTime => {
+                Ok(v.visit(SpaceTimeKd::build(scene, SpaceTimeParams::default())?))
+            }
+            k => Ok(k.visit(v)),
         }
     }
 }

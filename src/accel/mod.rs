@@ -12,6 +12,7 @@ mod embree;
 pub mod grid;
 mod kind;
 mod reference;
+pub mod spacetime;
 
 pub use brute::{BruteF32, Kernel};
 pub use bvh_obvhs::{ObvhsBvh, ObvhsMode};
@@ -21,6 +22,7 @@ pub use embree::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 pub use grid::{Grid, GridConfig, GridScratch, Traversal};
 pub use kind::{AccelKind, AccelVisitor};
 pub use reference::{RefHit, Reference};
+pub use spacetime::{SpaceTimeKd, SpaceTimeParams};
 
 use crate::error::Result;
 use crate::math::{Hit, Ray};

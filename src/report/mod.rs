@@ -396,12 +396,16 @@ impl Report {
                 continue;
             }
             let keep = report.oracle.is_none();
-            let (row, hits) = kind.visit(RunKind {
-                name: kind.name(),
-                fixture: &fixture,
-                config,
-                keep,
-            })?;
+            // `visit_scene`: the space-time kd-tree preprocesses the whole animation first.
+            let (row, hits) = kind.visit_scene(
+                scene,
+                RunKind {
+                    name: kind.name(),
+                    fixture: &fixture,
+                    config,
+                    keep,
+                },
+            )??;
             // The oracle's triangles come from the first structure that agrees on every sampled
             // ray (its per-pixel hits are then exact up to edge ambiguity).
             if let (Some(h), false) = (hits, row.flagged()) {
