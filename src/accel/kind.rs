@@ -2,6 +2,7 @@
 //! object safe; the edge of the program names a structure with [`AccelKind`] and hands the
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
+use super::kdtree::{KdMode, KdTreeAccel};
 use super::{Accel, BruteF32, Kernel, Reference};
 use crate::error::{Error, Result};
 
@@ -14,12 +15,24 @@ pub enum AccelKind {
     Brute,
     /// f32 Möller–Trumbore brute force (not watertight).
     BruteMt,
+    /// SAH kd-tree rebuilt per frame, single rays.
+    KdTree,
+    /// SAH kd-tree, 4-ray packets.
+    KdTreePacket,
+    /// SAH kd-tree, frustum traversal of tiles (MLRTA-style entry points).
+    KdTreeFrustum,
 }
 
 impl AccelKind {
     /// Every kind, in report order.
-    pub const ALL: &'static [AccelKind] =
-        &[AccelKind::Reference, AccelKind::Brute, AccelKind::BruteMt];
+    pub const ALL: &'static [AccelKind] = &[
+        AccelKind::Reference,
+        AccelKind::Brute,
+        AccelKind::BruteMt,
+        AccelKind::KdTree,
+        AccelKind::KdTreePacket,
+        AccelKind::KdTreeFrustum,
+    ];
 
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
@@ -27,6 +40,9 @@ impl AccelKind {
             AccelKind::Reference => "reference",
             AccelKind::Brute => "brute",
             AccelKind::BruteMt => "brute-mt",
+            AccelKind::KdTree => "kdtree",
+            AccelKind::KdTreePacket => "kdtree-packet",
+            AccelKind::KdTreeFrustum => "kdtree-frustum",
         }
     }
 
@@ -56,6 +72,9 @@ impl AccelKind {
             AccelKind::BruteMt => v.visit(BruteF32 {
                 kernel: Kernel::MollerTrumbore,
             }),
+            AccelKind::KdTree => v.visit(KdTreeAccel::new(KdMode::Single)),
+            AccelKind::KdTreePacket => v.visit(KdTreeAccel::new(KdMode::Packet)),
+            AccelKind::KdTreeFrustum => v.visit(KdTreeAccel::new(KdMode::Frustum)),
         }
     }
 }

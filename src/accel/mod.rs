@@ -6,6 +6,7 @@
 
 mod brute;
 mod counters;
+pub mod kdtree;
 mod kind;
 mod reference;
 

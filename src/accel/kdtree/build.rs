@@ -1,0 +1,787 @@
+//! SAH kd-tree construction in O(N log N) (Wald & Havran, "On building fast kd-trees for ray
+//! tracing, and on doing that in O(N log N)", IEEE RT 2006; algorithms.md §6).
+//!
+//! Cost of splitting voxel `V` at plane `p` into `V_L`, `V_R` with `N_L`, `N_R` primitives on
+//! either side and `N_P` lying in the plane:
+//!
+//! `C(p) = λ(p) · [K_T + K_I · (SA(V_L)/SA(V) · (N_L + N_P) + SA(V_R)/SA(V) · N_R)]`
+//! (or with `N_P` on the right, whichever is cheaper), `λ = 0.8` when one side is empty;
+//! a leaf is made when `min_p C(p) >= K_I · N` or at the depth limit `8 + 1.3·log2 N`.
+//!
+//! Candidates are the bounds of each primitive **clipped to the voxel** ("perfect splits":
+//! triangles are clipped by Sutherland–Hodgman in f64 and rounded outwards). One event list per
+//! axis is sorted once at the root with the order `end < planar < start` at equal positions;
+//! after a split the lists of one-sided primitives are filtered into the children (keeping the
+//! order), and only the straddling primitives are re-clipped, their events sorted and merged.
+//! That is O(N) per level and O(N log N) in total.
+//!
+//! The builder is generic over what it stores ([`KdPrimitives`]): triangles of a
+//! [`Frame`] ([`TrianglePrims`]) or axis-aligned boxes ([`BoxPrims`], e.g. the space-time boxes of
+//! a fuzzy kd-tree). Building over boxes:
+//!
+//! ```
+//! use dynray::accel::kdtree::{BoxPrims, KdParams, KdTree};
+//! use dynray::math::Aabb;
+//! use dynray::glam::Vec3A;
+//!
+//! let boxes: Vec<Aabb> = (0..100)
+//!     .map(|i| {
+//!         let p = Vec3A::new(i as f32, (i % 7) as f32, 0.0);
+//!         Aabb::new(p, p + Vec3A::splat(0.5))
+//!     })
+//!     .collect();
+//! let mut tree = KdTree::new();
+//! tree.rebuild(&BoxPrims(&boxes), &KdParams::default())?;
+//! tree.validate(&BoxPrims(&boxes))?;
+//! assert!(tree.nodes().len() > 1);
+//! # Ok::<(), dynray::Error>(())
+//! ```
+
+use super::node::{split_voxel, KdNode, KdTree, MAX_NODE_FIELD};
+use crate::error::{Error, Result};
+use crate::math::Aabb;
+use crate::scene::Frame;
+use glam::{DVec3, Vec3A};
+
+/// What a kd-tree stores: `len()` primitives with bounds, clippable to a voxel.
+pub trait KdPrimitives: Sync {
+    /// Number of primitives (indices `0..len`).
+    fn len(&self) -> usize;
+    /// True when there is no primitive.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Bounds of primitive `i`; `None` leaves it out of the tree (e.g. a non-finite vertex).
+    fn bounds(&self, i: u32) -> Option<Aabb>;
+    /// Conservative bounds of the part of primitive `i` inside the closed `voxel`; `None` when
+    /// it does not meet the voxel. Must lie within `voxel` and within [`KdPrimitives::bounds`].
+    fn clip(&self, i: u32, voxel: &Aabb) -> Option<Aabb>;
+}
+
+/// The triangles of a frame, clipped exactly to voxels (perfect splits).
+#[derive(Clone, Copy, Debug)]
+pub struct TrianglePrims<'a>(pub &'a Frame);
+
+/// Triangles of a frame with their boxes clipped to voxels (`box ∩ voxel`): cheaper to build,
+/// looser leaves (the [`KdParams::fast`] preset).
+#[derive(Clone, Copy, Debug)]
+pub struct TriangleBoxPrims<'a>(pub &'a Frame);
+
+/// Axis-aligned boxes as primitives (`clip = box ∩ voxel`).
+#[derive(Clone, Copy, Debug)]
+pub struct BoxPrims<'a>(pub &'a [Aabb]);
+
+impl KdPrimitives for TrianglePrims<'_> {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+    #[inline]
+    fn bounds(&self, i: u32) -> Option<Aabb> {
+        self.0.tri_bounds(i)
+    }
+    fn clip(&self, i: u32, voxel: &Aabb) -> Option<Aabb> {
+        let b = self.0.tri_bounds(i)?;
+        if voxel.contains_box(&b) {
+            return Some(b);
+        }
+        clip_triangle(self.0.tri(i), voxel)
+    }
+}
+
+impl KdPrimitives for TriangleBoxPrims<'_> {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+    #[inline]
+    fn bounds(&self, i: u32) -> Option<Aabb> {
+        self.0.tri_bounds(i)
+    }
+    fn clip(&self, i: u32, voxel: &Aabb) -> Option<Aabb> {
+        let b = self.0.tri_bounds(i)?.intersection(*voxel);
+        b.is_valid().then_some(b)
+    }
+}
+
+impl KdPrimitives for BoxPrims<'_> {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+    #[inline]
+    fn bounds(&self, i: u32) -> Option<Aabb> {
+        let b = *self.0.get(i as usize)?;
+        (b.is_finite() && b.is_valid()).then_some(b)
+    }
+    fn clip(&self, i: u32, voxel: &Aabb) -> Option<Aabb> {
+        let b = self.bounds(i)?.intersection(*voxel);
+        b.is_valid().then_some(b)
+    }
+}
+
+/// The largest f32 `<= x` (x finite).
+#[inline]
+fn round_down(x: f64) -> f32 {
+    let f = x as f32;
+    if (f as f64) > x {
+        next_toward_neg(f)
+    } else {
+        f
+    }
+}
+
+/// The smallest f32 `>= x` (x finite).
+#[inline]
+fn round_up(x: f64) -> f32 {
+    let f = x as f32;
+    if (f as f64) < x {
+        next_toward_pos(f)
+    } else {
+        f
+    }
+}
+
+/// The next f32 above finite `f` (`f32::next_up` is newer than the crate's MSRV).
+#[inline]
+fn next_toward_pos(f: f32) -> f32 {
+    if f == 0.0 {
+        return f32::from_bits(1);
+    }
+    let b = f.to_bits();
+    f32::from_bits(if f > 0.0 { b + 1 } else { b - 1 })
+}
+
+/// The next f32 below finite `f`.
+#[inline]
+fn next_toward_neg(f: f32) -> f32 {
+    -next_toward_pos(-f)
+}
+
+/// Sutherland–Hodgman clip of a triangle against the six planes of the closed `voxel`, in f64;
+/// the polygon's bounds are rounded outwards to f32 and intersected with the voxel.
+pub fn clip_triangle(tri: [Vec3A; 3], voxel: &Aabb) -> Option<Aabb> {
+    let mut poly: [DVec3; 9] = [DVec3::ZERO; 9];
+    let mut tmp: [DVec3; 9] = [DVec3::ZERO; 9];
+    let mut n = 3;
+    for (k, v) in tri.iter().enumerate() {
+        poly[k] = v.as_dvec3();
+    }
+    for axis in 0..3 {
+        for side in 0..2 {
+            let (plane, keep_above) = if side == 0 {
+                (voxel.min[axis] as f64, true)
+            } else {
+                (voxel.max[axis] as f64, false)
+            };
+            let inside = |p: &DVec3| {
+                if keep_above {
+                    p[axis] >= plane
+                } else {
+                    p[axis] <= plane
+                }
+            };
+            let mut m = 0;
+            for j in 0..n {
+                let a = poly[j];
+                let b = poly[(j + 1) % n];
+                let (ia, ib) = (inside(&a), inside(&b));
+                if ia {
+                    tmp[m] = a;
+                    m += 1;
+                }
+                if ia != ib && m < 9 {
+                    let t = (plane - a[axis]) / (b[axis] - a[axis]);
+                    let mut p = a + (b - a) * t;
+                    p[axis] = plane;
+                    tmp[m] = p;
+                    m += 1;
+                }
+            }
+            n = m;
+            if n == 0 {
+                return None;
+            }
+            std::mem::swap(&mut poly, &mut tmp);
+        }
+    }
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for p in &poly[..n] {
+        lo = lo.min(*p);
+        hi = hi.max(*p);
+    }
+    let b = Aabb::new(
+        Vec3A::new(round_down(lo.x), round_down(lo.y), round_down(lo.z)),
+        Vec3A::new(round_up(hi.x), round_up(hi.y), round_up(hi.z)),
+    )
+    .intersection(*voxel);
+    b.is_valid().then_some(b)
+}
+
+/// SAH constants and limits of the builder.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KdParams {
+    /// Cost of one traversal step (`K_T`).
+    pub k_t: f32,
+    /// Cost of one primitive intersection (`K_I`).
+    pub k_i: f32,
+    /// Cost factor `λ` when one side of a split is empty (0.8 = a 20% bonus).
+    pub empty_bonus: f32,
+    /// Depth limit = `depth_base + depth_slope · log2 N`, capped at [`MAX_DEPTH`].
+    pub depth_base: f32,
+    pub depth_slope: f32,
+    /// Subtrees with at least this many primitives are built in parallel (feature `parallel`).
+    pub parallel_min: usize,
+}
+
+/// Hard cap of the tree depth (the traversal stacks are this deep).
+pub const MAX_DEPTH: u32 = 48;
+
+impl Default for KdParams {
+    /// Wald & Havran 2006: `K_T = 15`, `K_I = 20`, `λ = 0.8`, depth `8 + 1.3·log2 N`.
+    fn default() -> Self {
+        Self {
+            k_t: 15.0,
+            k_i: 20.0,
+            empty_bonus: 0.8,
+            depth_base: 8.0,
+            depth_slope: 1.3,
+            parallel_min: 8192,
+        }
+    }
+}
+
+impl KdParams {
+    /// The paper's constants (same as `default()`).
+    pub fn wald_havran() -> Self {
+        Self::default()
+    }
+    /// For per-frame rebuilds: a shallower depth limit (`6 + 1.0·log2 N`); use it with
+    /// [`TriangleBoxPrims`] to skip triangle clipping as well.
+    pub fn fast() -> Self {
+        Self {
+            depth_base: 6.0,
+            depth_slope: 1.0,
+            ..Self::default()
+        }
+    }
+    /// The depth limit for `n` primitives.
+    pub fn max_depth(&self, n: usize) -> u32 {
+        let d = self.depth_base + self.depth_slope * (n.max(1) as f32).log2();
+        if d.is_finite() {
+            (d.max(0.0) as u32).min(MAX_DEPTH)
+        } else {
+            MAX_DEPTH
+        }
+    }
+    fn check(&self) -> Result<()> {
+        let ok = |x: f32| x.is_finite() && x >= 0.0;
+        if !(ok(self.k_t)
+            && ok(self.k_i)
+            && self.k_i > 0.0
+            && ok(self.empty_bonus)
+            && ok(self.depth_base)
+            && ok(self.depth_slope))
+        {
+            return Err(Error::arg(
+                "kd-params",
+                format!("SAH constants must be finite and non-negative (K_I > 0): {self:?}"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What a build produced.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct KdBuildStats {
+    pub nodes: usize,
+    pub leaves: usize,
+    pub refs: usize,
+    pub depth: u32,
+}
+
+const END: u32 = 0;
+const PLANAR: u32 = 1;
+const START: u32 = 2;
+
+/// A split candidate: position and `(local primitive index << 2) | type`.
+#[derive(Clone, Copy, Debug)]
+struct Event {
+    pos: f32,
+    key: u32,
+}
+
+impl Event {
+    #[inline]
+    fn new(pos: f32, local: u32, ty: u32) -> Self {
+        // `+ 0.0` turns -0 into +0 so that equal positions compare equal and sort together.
+        Self {
+            pos: pos + 0.0,
+            key: (local << 2) | ty,
+        }
+    }
+    #[inline]
+    fn ty(&self) -> u32 {
+        self.key & 3
+    }
+    #[inline]
+    fn local(&self) -> usize {
+        (self.key >> 2) as usize
+    }
+    #[inline]
+    fn before(&self, o: &Event) -> bool {
+        self.pos < o.pos
+            || (self.pos == o.pos
+                && (self.ty() < o.ty() || (self.ty() == o.ty() && self.key < o.key)))
+    }
+}
+
+fn sort_events(v: &mut [Event]) {
+    v.sort_unstable_by(|a, b| {
+        a.pos
+            .total_cmp(&b.pos)
+            .then((a.key & 3).cmp(&(b.key & 3)))
+            .then(a.key.cmp(&b.key))
+    });
+}
+
+/// Recycled vectors of the builder, kept across rebuilds.
+#[derive(Debug, Default)]
+pub struct BuildPool {
+    events: Vec<Vec<Event>>,
+    words: Vec<Vec<u32>>,
+    boxes: Vec<Vec<Aabb>>,
+}
+
+impl BuildPool {
+    fn ev(&mut self) -> Vec<Event> {
+        let mut v = self.events.pop().unwrap_or_default();
+        v.clear();
+        v
+    }
+    fn words(&mut self) -> Vec<u32> {
+        let mut v = self.words.pop().unwrap_or_default();
+        v.clear();
+        v
+    }
+    fn boxes(&mut self) -> Vec<Aabb> {
+        let mut v = self.boxes.pop().unwrap_or_default();
+        v.clear();
+        v
+    }
+    fn put_ev(&mut self, v: Vec<Event>) {
+        self.events.push(v);
+    }
+    fn put_words(&mut self, v: Vec<u32>) {
+        self.words.push(v);
+    }
+    fn put_boxes(&mut self, v: Vec<Aabb>) {
+        self.boxes.push(v);
+    }
+}
+
+/// One node to build: its primitives (global indices; the position is the local index used
+/// in events), its three sorted event lists and its voxel.
+struct Task {
+    prims: Vec<u32>,
+    ev: [Vec<Event>; 3],
+    voxel: Aabb,
+    depth: u32,
+}
+
+impl Task {
+    fn recycle(self, pool: &mut BuildPool) {
+        pool.put_words(self.prims);
+        for e in self.ev {
+            pool.put_ev(e);
+        }
+    }
+}
+
+#[derive(Default)]
+struct Out {
+    nodes: Vec<KdNode>,
+    refs: Vec<u32>,
+    depth: u32,
+    leaves: usize,
+}
+
+impl Out {
+    fn append(&mut self, sub: Out, root: KdNode) -> Result<KdNode> {
+        let nb = to_field(self.nodes.len())?;
+        let rb = u32::try_from(self.refs.len())
+            .map_err(|_| Error::Unsupported("kd-tree with more than 2^32 references".into()))?;
+        self.nodes
+            .extend(sub.nodes.iter().map(|n| n.relocated(nb, rb)));
+        self.refs.extend_from_slice(&sub.refs);
+        self.depth = self.depth.max(sub.depth);
+        self.leaves += sub.leaves;
+        Ok(root.relocated(nb, rb))
+    }
+}
+
+fn to_field(n: usize) -> Result<u32> {
+    u32::try_from(n)
+        .ok()
+        .filter(|&x| x <= MAX_NODE_FIELD)
+        .ok_or_else(|| Error::Unsupported(format!("kd-tree too large ({n} > 2^30 entries)")))
+}
+
+struct Ctx<'a, P: KdPrimitives> {
+    prims: &'a P,
+    params: KdParams,
+    max_depth: u32,
+}
+
+/// The best split of a task: axis, position, cost, planar primitives to the left?
+struct Split {
+    axis: usize,
+    pos: f32,
+    cost: f32,
+    planar_left: bool,
+}
+
+#[inline]
+fn sah(params: &KdParams, pl: f32, pr: f32, nl: usize, nr: usize) -> f32 {
+    let lambda = if nl == 0 || nr == 0 {
+        params.empty_bonus
+    } else {
+        1.0
+    };
+    lambda * (params.k_t + params.k_i * (pl * nl as f32 + pr * nr as f32))
+}
+
+fn find_split(task: &Task, params: &KdParams) -> Option<Split> {
+    let n = task.prims.len();
+    let v = &task.voxel;
+    let sa = v.surface_area();
+    if sa.is_nan() || sa <= 0.0 || !sa.is_finite() {
+        return None;
+    }
+    let inv_sa = 1.0 / sa;
+    let mut best: Option<Split> = None;
+    for (k, ev) in task.ev.iter().enumerate() {
+        let (lo, hi) = (v.min[k], v.max[k]);
+        if lo >= hi || lo.is_nan() || hi.is_nan() {
+            continue;
+        }
+        let (mut nl, mut nr) = (0usize, n);
+        let mut i = 0;
+        while i < ev.len() {
+            let p = ev[i].pos;
+            let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
+            while i < ev.len() && ev[i].pos == p && ev[i].ty() == END {
+                pe += 1;
+                i += 1;
+            }
+            while i < ev.len() && ev[i].pos == p && ev[i].ty() == PLANAR {
+                pp += 1;
+                i += 1;
+            }
+            while i < ev.len() && ev[i].pos == p && ev[i].ty() == START {
+                ps += 1;
+                i += 1;
+            }
+            let np = pp;
+            nr -= pp + pe;
+            if p > lo && p < hi {
+                let (vl, vr) = split_voxel(v, k, p);
+                let pl = vl.surface_area() * inv_sa;
+                let pr = vr.surface_area() * inv_sa;
+                let cl = sah(params, pl, pr, nl + np, nr);
+                let cr = sah(params, pl, pr, nl, nr + np);
+                let (cost, planar_left) = if cl <= cr { (cl, true) } else { (cr, false) };
+                if best.as_ref().is_none_or(|b| cost < b.cost) {
+                    best = Some(Split {
+                        axis: k,
+                        pos: p,
+                        cost,
+                        planar_left,
+                    });
+                }
+            }
+            nl += ps + pp;
+        }
+    }
+    best
+}
+
+const BOTH: u8 = 0;
+const LEFT: u8 = 1;
+const RIGHT: u8 = 2;
+
+fn make_leaf(task: Task, out: &mut Out, pool: &mut BuildPool) -> Result<KdNode> {
+    let first = u32::try_from(out.refs.len())
+        .map_err(|_| Error::Unsupported("kd-tree with more than 2^32 references".into()))?;
+    let count = to_field(task.prims.len())?;
+    out.refs.extend_from_slice(&task.prims);
+    out.depth = out.depth.max(task.depth);
+    out.leaves += 1;
+    task.recycle(pool);
+    Ok(KdNode::leaf(first, count))
+}
+
+fn push_box_events(ev: &mut [Vec<Event>; 3], b: &Aabb, local: u32) {
+    for (k, e) in ev.iter_mut().enumerate() {
+        if b.min[k] == b.max[k] {
+            e.push(Event::new(b.min[k], local, PLANAR));
+        } else {
+            e.push(Event::new(b.min[k], local, START));
+            e.push(Event::new(b.max[k], local, END));
+        }
+    }
+}
+
+fn merge_into(a: &[Event], b: &[Event], out: &mut Vec<Event>) {
+    out.reserve(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        if b[j].before(&a[i]) {
+            out.push(b[j]);
+            j += 1;
+        } else {
+            out.push(a[i]);
+            i += 1;
+        }
+    }
+    out.extend_from_slice(&a[i..]);
+    out.extend_from_slice(&b[j..]);
+}
+
+/// Splits `task` at `s` into the two child tasks.
+fn split_task<P: KdPrimitives>(
+    task: Task,
+    s: &Split,
+    ctx: &Ctx<'_, P>,
+    pool: &mut BuildPool,
+) -> Result<(Task, Task)> {
+    let n = task.prims.len();
+    let (k, p) = (s.axis, s.pos);
+    // Classification (one pass over the split axis' events).
+    let mut side = pool.words();
+    side.resize(n, BOTH as u32);
+    for e in &task.ev[k] {
+        let l = e.local();
+        match e.ty() {
+            END if e.pos <= p => side[l] = LEFT as u32,
+            START if e.pos >= p => side[l] = RIGHT as u32,
+            PLANAR => {
+                if e.pos < p || (e.pos == p && s.planar_left) {
+                    side[l] = LEFT as u32;
+                } else if e.pos > p || (e.pos == p && !s.planar_left) {
+                    side[l] = RIGHT as u32;
+                }
+            }
+            _ => {}
+        }
+    }
+    let (vl, vr) = split_voxel(&task.voxel, k, p);
+    // Straddling primitives: clip to each child; give every child primitive its local index.
+    let mut clip_l = pool.boxes();
+    let mut clip_r = pool.boxes();
+    let mut remap_l = pool.words();
+    let mut remap_r = pool.words();
+    let mut prims_l = pool.words();
+    let mut prims_r = pool.words();
+    let mut new_l: [Vec<Event>; 3] = [pool.ev(), pool.ev(), pool.ev()];
+    let mut new_r: [Vec<Event>; 3] = [pool.ev(), pool.ev(), pool.ev()];
+    remap_l.resize(n, u32::MAX);
+    remap_r.resize(n, u32::MAX);
+    for i in 0..n {
+        let g = task.prims[i];
+        let sd = side[i] as u8;
+        if sd == LEFT || sd == BOTH {
+            let cl = if sd == BOTH {
+                ctx.prims.clip(g, &vl)
+            } else {
+                None
+            };
+            if sd == LEFT || cl.is_some() {
+                let li = prims_l.len() as u32;
+                remap_l[i] = li;
+                prims_l.push(g);
+                if let Some(b) = cl {
+                    push_box_events(&mut new_l, &b, li);
+                    clip_l.push(b);
+                }
+            }
+        }
+        if sd == RIGHT || sd == BOTH {
+            let cr = if sd == BOTH {
+                ctx.prims.clip(g, &vr)
+            } else {
+                None
+            };
+            if sd == RIGHT || cr.is_some() {
+                let ri = prims_r.len() as u32;
+                remap_r[i] = ri;
+                prims_r.push(g);
+                if let Some(b) = cr {
+                    push_box_events(&mut new_r, &b, ri);
+                    clip_r.push(b);
+                }
+            }
+        }
+    }
+    to_field(prims_l.len().max(prims_r.len()))?;
+    let mut ev_l: [Vec<Event>; 3] = [pool.ev(), pool.ev(), pool.ev()];
+    let mut ev_r: [Vec<Event>; 3] = [pool.ev(), pool.ev(), pool.ev()];
+    let mut keep_l = pool.ev();
+    let mut keep_r = pool.ev();
+    for axis in 0..3 {
+        keep_l.clear();
+        keep_r.clear();
+        for e in &task.ev[axis] {
+            let l = e.local();
+            match side[l] as u8 {
+                LEFT => keep_l.push(Event {
+                    pos: e.pos,
+                    key: (remap_l[l] << 2) | e.ty(),
+                }),
+                RIGHT => keep_r.push(Event {
+                    pos: e.pos,
+                    key: (remap_r[l] << 2) | e.ty(),
+                }),
+                _ => {}
+            }
+        }
+        sort_events(&mut new_l[axis]);
+        sort_events(&mut new_r[axis]);
+        merge_into(&keep_l, &new_l[axis], &mut ev_l[axis]);
+        merge_into(&keep_r, &new_r[axis], &mut ev_r[axis]);
+    }
+    let depth = task.depth + 1;
+    task.recycle(pool);
+    for v in [side, remap_l, remap_r] {
+        pool.put_words(v);
+    }
+    for v in [clip_l, clip_r] {
+        pool.put_boxes(v);
+    }
+    for v in new_l.into_iter().chain(new_r) {
+        pool.put_ev(v);
+    }
+    pool.put_ev(keep_l);
+    pool.put_ev(keep_r);
+    Ok((
+        Task {
+            prims: prims_l,
+            ev: ev_l,
+            voxel: vl,
+            depth,
+        },
+        Task {
+            prims: prims_r,
+            ev: ev_r,
+            voxel: vr,
+            depth,
+        },
+    ))
+}
+
+fn build_node<P: KdPrimitives>(
+    task: Task,
+    ctx: &Ctx<'_, P>,
+    out: &mut Out,
+    pool: &mut BuildPool,
+) -> Result<KdNode> {
+    let n = task.prims.len();
+    if n == 0 || task.depth >= ctx.max_depth {
+        return make_leaf(task, out, pool);
+    }
+    let split = match find_split(&task, &ctx.params) {
+        Some(s) if s.cost < ctx.params.k_i * n as f32 => s,
+        _ => return make_leaf(task, out, pool),
+    };
+    let (lt, rt) = split_task(task, &split, ctx, pool)?;
+    let c = to_field(out.nodes.len())?;
+    out.nodes.push(KdNode::default());
+    out.nodes.push(KdNode::default());
+    let (ln, rn);
+    #[cfg(feature = "parallel")]
+    {
+        if n >= ctx.params.parallel_min {
+            let sub = |t: Task| {
+                let mut o = Out::default();
+                let mut pl = BuildPool::default();
+                build_node(t, ctx, &mut o, &mut pl).map(|root| (root, o))
+            };
+            let (a, b) = rayon::join(|| sub(lt), || sub(rt));
+            let (ra, oa) = a?;
+            let (rb, ob) = b?;
+            ln = out.append(oa, ra)?;
+            rn = out.append(ob, rb)?;
+        } else {
+            ln = build_node(lt, ctx, out, pool)?;
+            rn = build_node(rt, ctx, out, pool)?;
+        }
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        ln = build_node(lt, ctx, out, pool)?;
+        rn = build_node(rt, ctx, out, pool)?;
+    }
+    out.nodes[c as usize] = ln;
+    out.nodes[c as usize + 1] = rn;
+    Ok(KdNode::inner(split.axis, split.pos, c))
+}
+
+impl KdTree {
+    /// Rebuilds the tree over `prims`, reusing the node, reference and event buffers of the
+    /// previous build. Primitives whose [`KdPrimitives::bounds`] is `None` are left out.
+    /// The result does not depend on the number of threads.
+    pub fn rebuild<P: KdPrimitives>(
+        &mut self,
+        prims: &P,
+        params: &KdParams,
+    ) -> Result<KdBuildStats> {
+        params.check()?;
+        let n = prims.len();
+        to_field(n)?;
+        let mut pool = std::mem::take(&mut self.scratch);
+        let mut task = Task {
+            prims: pool.words(),
+            ev: [pool.ev(), pool.ev(), pool.ev()],
+            voxel: Aabb::EMPTY,
+            depth: 0,
+        };
+        for i in 0..n as u32 {
+            if let Some(b) = prims.bounds(i) {
+                let local = task.prims.len() as u32;
+                task.prims.push(i);
+                task.voxel = task.voxel.union(b);
+                push_box_events(&mut task.ev, &b, local);
+            }
+        }
+        for e in &mut task.ev {
+            sort_events(e);
+        }
+        self.bounds = task.voxel;
+        let ctx = Ctx {
+            prims,
+            params: *params,
+            max_depth: params.max_depth(task.prims.len()),
+        };
+        let mut out = Out {
+            nodes: std::mem::take(&mut self.nodes),
+            refs: std::mem::take(&mut self.refs),
+            depth: 0,
+            leaves: 0,
+        };
+        out.nodes.clear();
+        out.refs.clear();
+        out.nodes.push(KdNode::default());
+        let root = build_node(task, &ctx, &mut out, &mut pool);
+        self.scratch = pool;
+        let root = root?;
+        out.nodes[0] = root;
+        self.nodes = out.nodes;
+        self.refs = out.refs;
+        self.depth = out.depth;
+        Ok(KdBuildStats {
+            nodes: self.nodes.len(),
+            leaves: out.leaves,
+            refs: self.refs.len(),
+            depth: self.depth,
+        })
+    }
+}

@@ -1,0 +1,164 @@
+//! SAH kd-tree rebuilt per frame (Wald & Havran 2006 O(N log N) build with perfect splits),
+//! traversed by single rays, 4-ray packets (Wald's "OR" packet traversal) or frusta with
+//! inverse frustum culling and adaptive frustum splitting (Reshetov et al. 2005, MLRTA).
+//!
+//! * `node.rs`: 8-byte nodes and the [`KdTree`] arrays;
+//! * `build.rs`: the builder, generic over [`KdPrimitives`] (triangles or boxes) — see the
+//!   governing SAH formula there;
+//! * `validate.rs`: [`KdTree::validate`];
+//! * `traverse.rs`: single-ray and packet traversal;
+//! * `frustum.rs`: frustum traversal of common-origin tiles.
+//!
+//! [`KdTreeAccel`] wraps it as an [`Accel`]; its [`KdMode`] chooses what `intersect4` and
+//! `trace_tile` use.
+
+mod build;
+mod frustum;
+mod node;
+mod traverse;
+mod validate;
+
+pub use build::{
+    clip_triangle, BoxPrims, KdBuildStats, KdParams, KdPrimitives, TriangleBoxPrims, TrianglePrims,
+    MAX_DEPTH,
+};
+pub use frustum::Beam;
+pub use node::{split_voxel, KdNode, KdTree};
+
+use super::{Accel, Counters, Hit4, TileRays, UpdateStats};
+use crate::error::Result;
+use crate::math::{Hit, Ray};
+use crate::scene::Frame;
+use crate::simd::Ray4;
+
+/// How a [`KdTreeAccel`] traces packets and tiles.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum KdMode {
+    /// Every ray on its own (`intersect4` and `trace_tile` loop over single rays).
+    #[default]
+    Single,
+    /// 4-ray packets (`trace_tile` in 2×2 packets from the root).
+    Packet,
+    /// `trace_tile` by frustum traversal with adaptive splitting; `intersect4` by packets.
+    Frustum,
+}
+
+/// A kd-tree over the frame's triangles, rebuilt in every [`Accel::update`].
+#[derive(Debug, Default)]
+pub struct KdTreeAccel {
+    pub tree: KdTree,
+    pub params: KdParams,
+    pub mode: KdMode,
+    /// Clip triangles to voxels (perfect splits); `false` clips their boxes only.
+    pub box_clipping: bool,
+}
+
+impl KdTreeAccel {
+    /// An empty structure tracing in `mode` with the default (Wald–Havran) parameters.
+    pub fn new(mode: KdMode) -> Self {
+        Self {
+            mode,
+            ..Self::default()
+        }
+    }
+}
+
+impl Accel for KdTreeAccel {
+    type Scratch = Counters;
+
+    fn name(&self) -> String {
+        match self.mode {
+            KdMode::Single => "kdtree".into(),
+            KdMode::Packet => "kdtree-packet".into(),
+            KdMode::Frustum => "kdtree-frustum".into(),
+        }
+    }
+
+    fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
+        let st = if self.box_clipping {
+            self.tree.rebuild(&TriangleBoxPrims(frame), &self.params)?
+        } else {
+            self.tree.rebuild(&TrianglePrims(frame), &self.params)?
+        };
+        Ok(UpdateStats {
+            memory_bytes: self.tree.memory_bytes(),
+            nodes: st.nodes,
+            refs: st.refs,
+        })
+    }
+
+    fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut Counters) -> Option<Hit> {
+        self.tree.intersect(frame, ray, s)
+    }
+
+    fn intersect4(&self, frame: &Frame, rays: &Ray4, s: &mut Counters) -> Hit4 {
+        match self.mode {
+            KdMode::Single => std::array::from_fn(|i| {
+                if rays.is_active(i) {
+                    self.tree.intersect(frame, &rays.lane(i), s)
+                } else {
+                    None
+                }
+            }),
+            KdMode::Packet | KdMode::Frustum => self.tree.intersect4(frame, rays, s),
+        }
+    }
+
+    fn trace_tile(
+        &self,
+        frame: &Frame,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut Counters,
+    ) {
+        match self.mode {
+            KdMode::Single => {
+                for (i, o) in out.iter_mut().enumerate().take(tile.dirs.len()) {
+                    *o = self.tree.intersect(frame, &tile.ray(i), s);
+                }
+            }
+            KdMode::Packet => self.trace_tile_packets(frame, tile, out, s),
+            KdMode::Frustum => self.tree.trace_tile_frustum(frame, tile, out, s),
+        }
+    }
+}
+
+impl KdTreeAccel {
+    /// A tile as 2×2 packets from the root.
+    fn trace_tile_packets(
+        &self,
+        frame: &Frame,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut Counters,
+    ) {
+        let n = tile.dirs.len().min(out.len());
+        let w = tile.width as usize;
+        if w == 0 {
+            return;
+        }
+        let h = n / w;
+        let none = Ray::new(tile.origin, glam::Vec3A::ZERO);
+        for y in (0..h).step_by(2) {
+            for x in (0..w).step_by(2) {
+                let mut idx = [usize::MAX; 4];
+                let mut rays = [none; 4];
+                for (l, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
+                    if x + dx < w && y + dy < h {
+                        idx[l] = (y + dy) * w + x + dx;
+                        rays[l] = tile.ray(idx[l]);
+                    }
+                }
+                let hits = self.tree.intersect4(frame, &Ray4::from_rays(&rays), s);
+                for l in 0..4 {
+                    if idx[l] != usize::MAX {
+                        out[idx[l]] = hits[l];
+                    }
+                }
+            }
+        }
+        for (i, o) in out.iter_mut().enumerate().take(n).skip(h * w) {
+            *o = self.tree.intersect(frame, &tile.ray(i), s);
+        }
+    }
+}
