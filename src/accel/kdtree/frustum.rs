@@ -22,7 +22,7 @@ use super::node::{split_voxel, KdTree};
 use crate::accel::{Counters, TileRays};
 use crate::math::{Aabb, Hit, Ray};
 use crate::scene::Frame;
-use crate::simd::Ray4;
+use crate::simd::{Frustum, Ray4};
 use glam::Vec3A;
 
 /// Relative margin of the cull comparison (rounding of the coordinate differences).
@@ -40,6 +40,9 @@ pub struct Beam {
     /// Sign bit of every ray's `1/d` per axis.
     pub negative: [bool; 3],
     pub t_max: f32,
+    /// The side planes of the same rays (the SIMD core's [`Frustum`], p-vertex test), which
+    /// cull tighter than the intervals when directions are nearly parallel to an axis plane.
+    pub planes: Option<Frustum>,
 }
 
 impl Beam {
@@ -81,6 +84,7 @@ impl Beam {
             inv_max: hi,
             negative,
             t_max,
+            planes: None,
         })
     }
 
@@ -102,6 +106,7 @@ impl Beam {
             exit = exit.min(tf);
         }
         enter > exit + (enter.abs() + exit.abs()) * CULL_PAD
+            || self.planes.as_ref().is_some_and(|f| f.cull_box(b))
     }
 }
 
@@ -173,7 +178,8 @@ impl KdTree {
             depth: 0,
         };
         if tile.origin.is_finite() && !tile.t_max.is_nan() && h > 0 {
-            self.region(frame, tile, (0, 0, w, h), root, out, s);
+            let mut buf = Vec::with_capacity((w * h) as usize);
+            self.region(frame, tile, (0, 0, w, h), root, out, &mut buf, s);
         }
         // Rays of an incomplete last row (or a bad origin, which gives misses).
         for (i, o) in out
@@ -193,12 +199,18 @@ impl KdTree {
         (x0, y0, w, h): (u32, u32, u32, u32),
         entry: Entry,
         out: &mut [Option<Hit>],
+        buf: &mut Vec<Vec3A>,
         s: &mut Counters,
     ) {
         let tw = tile.width;
-        let dirs =
-            (y0..y0 + h).flat_map(|y| (x0..x0 + w).map(move |x| tile.dirs[(y * tw + x) as usize]));
-        let beam = Beam::new(tile.origin, dirs, tile.t_max);
+        buf.clear();
+        buf.extend(
+            (y0..y0 + h).flat_map(|y| (x0..x0 + w).map(move |x| tile.dirs[(y * tw + x) as usize])),
+        );
+        let beam = Beam::new(tile.origin, buf.iter().copied(), tile.t_max).map(|mut b| {
+            b.planes = Frustum::from_rays(tile.origin, buf);
+            b
+        });
         let small = w * h <= MIN_RAYS;
         let entry = match beam {
             Some(b) => match self.entry_point(&b, entry) {
@@ -223,7 +235,7 @@ impl KdTree {
         for (qx, qw) in [(x0, wl), (x0 + wl, w - wl)] {
             for (qy, qh) in [(y0, hl), (y0 + hl, h - hl)] {
                 if qw > 0 && qh > 0 {
-                    self.region(frame, tile, (qx, qy, qw, qh), entry, out, s);
+                    self.region(frame, tile, (qx, qy, qw, qh), entry, out, buf, s);
                 }
             }
         }

@@ -15,7 +15,7 @@ use crate::accel::Counters;
 use crate::geom::watertight::{intersect_f32, RayPre};
 use crate::math::{gamma, Hit, Ray};
 use crate::scene::Frame;
-use crate::simd::Ray4;
+use crate::simd::{intersect_tri4, F32x4, Ray4, RayPre4};
 
 /// Relative rounding bound of a computed `t_split` (three roundings, doubled).
 const SPLIT_PAD: f32 = 2.0 * gamma(3);
@@ -51,6 +51,56 @@ fn leaf_hits(frame: &Frame, refs: &[u32], pre: &RayPre, t_max: f32, best: &mut O
             if best.is_none_or(|b| cand.closer_than(&b)) {
                 *best = Some(cand);
             }
+        }
+    }
+}
+
+/// The packet version of [`leaf_hits`] for the `testing` lanes: one 4-wide watertight test per
+/// triangle ([`intersect_tri4`], bit-exact with the scalar kernel lane by lane).
+#[inline(always)]
+fn leaf_hits4(
+    frame: &Frame,
+    refs: &[u32],
+    pre: &RayPre4,
+    rays: &Ray4,
+    testing: [bool; 4],
+    best: &mut [Option<Hit>; 4],
+) {
+    let mut tmax = [0.0f32; 4];
+    for i in 0..4 {
+        tmax[i] = best[i].map_or(rays.t_max[i], |h| h.t);
+    }
+    let mut tmax4 = F32x4::from_array(tmax);
+    for &tri in refs {
+        let [a, b, c] = frame.tri(tri);
+        let (hit, t, u, v) = intersect_tri4(pre, a, b, c, tmax4);
+        let mut m = hit.bitmask();
+        if m == 0 {
+            continue;
+        }
+        let (t, u, v) = (t.to_array(), u.to_array(), v.to_array());
+        let mut changed = false;
+        while m != 0 {
+            let i = m.trailing_zeros() as usize;
+            m &= m - 1;
+            if !testing[i] {
+                continue;
+            }
+            let cand = Hit {
+                t: t[i],
+                tri,
+                mesh: 0,
+                u: u[i],
+                v: v[i],
+            };
+            if best[i].is_none_or(|b| cand.closer_than(&b)) {
+                best[i] = Some(cand);
+                tmax[i] = t[i];
+                changed = true;
+            }
+        }
+        if changed {
+            tmax4 = F32x4::from_array(tmax);
         }
     }
 }
@@ -207,8 +257,7 @@ impl KdTree {
             return;
         };
         let neg = [0, 1, 2].map(|k| rays.inv_d[k][lead].is_sign_negative() as u32);
-        let pre: [Option<RayPre>; 4] =
-            std::array::from_fn(|i| active[i].then(|| RayPre::new(&rays.lane(i))));
+        let pre4 = RayPre4::new(rays);
         let mut live = active;
         let mut best: [Option<Hit>; 4] = [None; 4];
         let mut stack = [(0u32, [0.0f32; 4], [0.0f32; 4]); STACK];
@@ -257,20 +306,20 @@ impl KdTree {
             }
             crate::count!(s, cells += 1);
             let refs = self.leaf_refs(&n);
+            let testing: [bool; 4] = std::array::from_fn(|i| live[i] && t0[i] <= t1[i]);
+            let lanes = testing.iter().filter(|&&x| x).count();
+            crate::count!(s, tri_tests += refs.len() * lanes);
+            if lanes > 0 {
+                leaf_hits4(frame, refs, &pre4, rays, testing, &mut best);
+            }
             let mut all_done = true;
             for i in 0..4 {
                 if !live[i] {
                     continue;
                 }
-                if t0[i] <= t1[i] {
-                    if let Some(p) = &pre[i] {
-                        crate::count!(s, tri_tests += refs.len());
-                        leaf_hits(frame, refs, p, rays.t_max[i], &mut best[i]);
-                    }
-                    if best[i].is_some_and(|h| h.t <= t1[i]) {
-                        live[i] = false;
-                        continue;
-                    }
+                if testing[i] && best[i].is_some_and(|h| h.t <= t1[i]) {
+                    live[i] = false;
+                    continue;
                 }
                 all_done = false;
             }
