@@ -192,6 +192,7 @@ impl KdTree {
         }
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn region(
         &self,
         frame: &Frame,
