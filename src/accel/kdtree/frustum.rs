@@ -13,7 +13,7 @@
 //! (rounding is monotonic, so they bound every ray's f32 slab values), compared with a small
 //! relative margin. The entry-point search descends from the beam's parent entry while exactly
 //! one child survives culling (an empty leaf counts as culled); the deepest such node contains
-//! every leaf the beam can reach. Tiles are split 2×2 and searched again until 4×4 rays, or until
+//! every leaf the beam can reach. Tiles are split 2×2 and searched again until 8×8 rays, or until
 //! the entry is a leaf, then traced as 2×2 packets from the entry node, each ray starting with
 //! its slab interval in the entry voxel. Regions whose directions do not share signs are split
 //! further; at the smallest size their packets are split by octant.
@@ -29,7 +29,7 @@ use glam::Vec3A;
 const CULL_PAD: f32 = 1e-6;
 
 /// Rays in a region at or below which the beam is no longer split.
-const MIN_RAYS: u32 = 16;
+const MIN_RAYS: u32 = 64;
 
 /// Interval bounds of a beam of rays with a common origin and equal direction signs.
 #[derive(Clone, Copy, Debug)]
@@ -40,8 +40,8 @@ pub struct Beam {
     /// Sign bit of every ray's `1/d` per axis.
     pub negative: [bool; 3],
     pub t_max: f32,
-    /// The side planes of the same rays (the SIMD core's [`Frustum`], p-vertex test), which
-    /// cull tighter than the intervals when directions are nearly parallel to an axis plane.
+    /// Optional side planes of the same rays (the SIMD core's [`Frustum`], p-vertex test),
+    /// tested in addition to the intervals when set (`None` from [`Beam::new`]).
     pub planes: Option<Frustum>,
 }
 
@@ -208,10 +208,10 @@ impl KdTree {
         buf.extend(
             (y0..y0 + h).flat_map(|y| (x0..x0 + w).map(move |x| tile.dirs[(y * tw + x) as usize])),
         );
-        let beam = Beam::new(tile.origin, buf.iter().copied(), tile.t_max).map(|mut b| {
-            b.planes = Frustum::from_rays(tile.origin, buf);
-            b
-        });
+        // Tried: also culling with the SIMD core's plane frustum (`b.planes =
+        // Frustum::from_rays(..)`): the same entry depths (2.53 per ray on wave 100K at 1024²),
+        // slower, so the interval test alone is used.
+        let beam = Beam::new(tile.origin, buf.iter().copied(), tile.t_max);
         let small = w * h <= MIN_RAYS;
         let entry = match beam {
             Some(b) => match self.entry_point(&b, entry) {
