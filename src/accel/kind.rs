@@ -2,6 +2,7 @@
 //! object safe; the edge of the program names a structure with [`AccelKind`] and hands the
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
+use super::kdtree::{KdMode, KdTreeAccel};
 use super::{
     Accel, BruteF32, Grid, Kernel, ObvhsBvh, ObvhsMode, Reference, SpaceTimeKd, SpaceTimeParams,
 };
@@ -23,6 +24,12 @@ pub enum AccelKind {
     Grid,
     /// Per-frame uniform grid, coherent grid traversal of `n × n` packets (2, 4, 8, 16).
     GridCgt(u32),
+    /// SAH kd-tree rebuilt per frame, single rays.
+    KdTree,
+    /// SAH kd-tree, 4-ray packets.
+    KdTreePacket,
+    /// SAH kd-tree, frustum traversal of tiles (MLRTA-style entry points).
+    KdTreeFrustum,
     /// obvhs Bvh2 rebuilt every frame (fastest preset).
     ObvhsRebuild,
     /// obvhs Bvh2 refitted every frame (topology of the first frame).
@@ -57,6 +64,9 @@ impl AccelKind {
         AccelKind::GridCgt(2),
         AccelKind::GridCgt(4),
         AccelKind::GridCgt(16),
+        AccelKind::KdTree,
+        AccelKind::KdTreePacket,
+        AccelKind::KdTreeFrustum,
         AccelKind::ObvhsRebuild,
         AccelKind::ObvhsRefit,
         AccelKind::ObvhsCwbvh,
@@ -82,6 +92,9 @@ impl AccelKind {
             AccelKind::GridCgt(4) => "grid-cgt4",
             AccelKind::GridCgt(16) => "grid-cgt16",
             AccelKind::GridCgt(_) => "grid-cgt",
+            AccelKind::KdTree => "kdtree",
+            AccelKind::KdTreePacket => "kdtree-packet",
+            AccelKind::KdTreeFrustum => "kdtree-frustum",
             AccelKind::ObvhsRebuild => "obvhs-rebuild",
             AccelKind::ObvhsRefit => "obvhs-refit",
             AccelKind::ObvhsCwbvh => "obvhs-cwbvh",
@@ -125,6 +138,9 @@ impl AccelKind {
             }),
             AccelKind::Grid => v.visit(Grid::dda()),
             AccelKind::GridCgt(n) => v.visit(Grid::cgt(n).unwrap_or_default()),
+            AccelKind::KdTree => v.visit(KdTreeAccel::new(KdMode::Single)),
+            AccelKind::KdTreePacket => v.visit(KdTreeAccel::new(KdMode::Packet)),
+            AccelKind::KdTreeFrustum => v.visit(KdTreeAccel::new(KdMode::Frustum)),
             AccelKind::ObvhsRebuild => v.visit(ObvhsBvh::new(ObvhsMode::Rebuild)),
             AccelKind::ObvhsRefit => v.visit(ObvhsBvh::new(ObvhsMode::Refit)),
             AccelKind::ObvhsCwbvh => v.visit(ObvhsBvh::new(ObvhsMode::Cwbvh)),

@@ -10,6 +10,7 @@ mod counters;
 #[cfg(feature = "embree")]
 mod embree;
 pub mod grid;
+pub mod kdtree;
 mod kind;
 mod reference;
 pub mod spacetime;
