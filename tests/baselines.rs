@@ -111,8 +111,12 @@ fn obvhs_handles_axis_parallel_rays_and_shared_edges() {
         glam::Vec3A::new(1.0, 0.0, 0.0),
         glam::Vec3A::new(1.0, 1.0, 0.0),
         glam::Vec3A::new(0.0, 1.0, 0.0),
+        // A degenerate (collinear) triangle above the quad, on the rays' path: never hit.
+        glam::Vec3A::new(0.0, 0.0, 1.0),
+        glam::Vec3A::new(1.0, 1.0, 1.0),
+        glam::Vec3A::new(0.5, 0.5, 1.0),
     ];
-    let frame = Frame::from_triangles(positions, vec![[0, 1, 2], [0, 2, 3]]);
+    let frame = Frame::from_triangles(positions, vec![[0, 1, 2], [0, 2, 3], [4, 5, 6]]);
     for mode in [ObvhsMode::Rebuild, ObvhsMode::Refit, ObvhsMode::Cwbvh] {
         let mut accel = ObvhsBvh::new(mode);
         accel.update(&frame).expect("update");

@@ -18,6 +18,7 @@
 
 use super::{Accel, Counters, UpdateStats};
 use crate::error::Result;
+use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f32, RayPre};
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
@@ -64,6 +65,8 @@ pub struct ObvhsBvh {
     params: BvhBuildParams,
     builder: PlocBuilder,
     boxes: Vec<OAabb>,
+    /// Per triangle of the current frame: degenerate ([`is_degenerate`]), never hit.
+    degenerate: Vec<bool>,
     bvh2: Bvh2,
     cwbvh: Option<CwBvh>,
     /// Triangle count and connectivity the refit topology was built for.
@@ -78,6 +81,7 @@ impl ObvhsBvh {
             params: BvhBuildParams::fastest_build(),
             builder: PlocBuilder::new(),
             boxes: Vec::new(),
+            degenerate: Vec::new(),
             bvh2: Bvh2::default(),
             cwbvh: None,
             built_for: None,
@@ -104,14 +108,18 @@ impl ObvhsBvh {
             Vec3A::ZERO
         };
         self.boxes.clear();
-        self.boxes.extend((0..frame.len() as u32).map(|i| {
-            match frame.tri_bounds(i) {
-                Some(tb) => OAabb::new(tb.min - pad, tb.max + pad),
-                // A triangle with a non-finite vertex is never hit (the kernel rejects it); a
-                // point box keeps the builder's Morton codes finite.
-                None => OAabb::new(fallback, fallback),
-            }
-        }));
+        self.degenerate.clear();
+        for i in 0..frame.len() as u32 {
+            let [a, b, c] = frame.tri(i);
+            let degenerate = is_degenerate(a, b, c);
+            self.degenerate.push(degenerate);
+            self.boxes.push(match frame.tri_bounds(i) {
+                Some(tb) if !degenerate => OAabb::new(tb.min - pad, tb.max + pad),
+                // A degenerate triangle (or one with a non-finite vertex) is never hit; a point
+                // box keeps the builder's Morton codes finite, and the callback skips it.
+                _ => OAabb::new(fallback, fallback),
+            });
+        }
     }
 
     fn rebuild_bvh2(&mut self) {
@@ -250,6 +258,9 @@ impl Accel for ObvhsBvh {
             let Some(&tri) = indices.get(slot) else {
                 return f32::INFINITY;
             };
+            if self.degenerate.get(tri as usize).is_none_or(|&d| d) {
+                return f32::INFINITY;
+            }
             tests += 1;
             let [a, b, c] = frame.tri(tri);
             if let Some(h) = intersect_f32(&pre, a, b, c) {
