@@ -99,7 +99,8 @@ pub struct Row {
     pub trace_ms: f64,
     /// Rays traced per frame.
     pub rays_per_frame: u64,
-    /// Ray–triangle tests per ray (`None` without the `stats` feature or when not counted).
+    /// Ray–triangle tests per ray (`None` without the `stats` feature, or when the structure does
+    /// not count them: a counter that stays at zero).
     pub tri_tests_per_ray: Option<f64>,
     /// Traversal steps per ray (`None` without the `stats` feature or when not counted).
     pub steps_per_ray: Option<f64>,
@@ -277,8 +278,11 @@ pub fn run_structure<A: Accel>(
     }
     let counters = renderer.take_counters();
     let nf = fixture.frames.len().max(1) as f64;
+    // A counter that stayed at zero was not counted by this structure (Embree counts nothing
+    // inside itself, obvhs's traversal no steps): shown as `-`, not as a perfect 0.
     let per_ray = |x: u64| {
-        (cfg!(feature = "stats") && counters.rays > 0).then(|| x as f64 / counters.rays as f64)
+        (cfg!(feature = "stats") && counters.rays > 0 && x > 0)
+            .then(|| x as f64 / counters.rays as f64)
     };
     let row = Row {
         structure: accel.name(),

@@ -100,7 +100,7 @@ impl Report {
             "Times are means per frame. Errors: {} sampled rays per frame checked against the f64 watertight reference. `x embree16` and `x oracle` are trace-time ratios (lower is faster).{}\n",
             c.check_rays,
             if self.stats {
-                ""
+                " `-` under tests/ray or steps/ray: the structure does not count it (Embree; obvhs's own traversal steps)."
             } else {
                 " Tests/ray and steps/ray show `-`: build with `--features stats` to count them."
             }
