@@ -18,11 +18,11 @@ pub use output::CSV_HEADER;
 
 use crate::accel::{Accel, AccelKind, AccelVisitor, Reference, TileRays};
 use crate::error::{Error, Result};
-use crate::geom::watertight::{intersect_f32, RayPre};
 use crate::math::{Hit, Ray};
 use crate::render::{RenderSettings, Renderer, TileLayout};
 use crate::scene::procedural::Rng;
 use crate::scene::{Frame, Scene};
+use crate::simd::{intersect_tri4, F32x4, Ray4, RayPre4};
 use crate::verify::{compare, Tally};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -328,17 +328,35 @@ pub fn run_oracle(fixture: &Fixture, config: &BenchConfig, tris: &PixelTris) -> 
                     width: w,
                     t_max: f32::INFINITY,
                 };
+                // Packets of four consecutive rays of a tile row, as the 4-wide structures trace
+                // them: each packet is tested once per distinct triangle its rays truly hit
+                // (`simd::intersect_tri4`); a packet of misses pays only its ray setup.
                 let mut n = 0u64;
-                for (i, _) in tile.dirs.iter().enumerate() {
-                    let (x, y) = (x0 + i as u32 % w, y0 + i as u32 / w);
-                    let ray = tile.ray(i);
-                    let pre = RayPre::new(&ray);
-                    let target = tri[(y * config.width + x) as usize];
-                    if let Some(t) = target {
-                        let [a, b, c] = frame.tri(t);
-                        n += intersect_f32(&pre, a, b, c).is_some() as u64;
-                    } else {
-                        n += std::hint::black_box(&pre).t_max.is_nan() as u64;
+                for y in 0..h {
+                    for x in (0..w).step_by(4) {
+                        let lanes = (w - x).min(4) as usize;
+                        let base = (y * w + x) as usize;
+                        let rays: [Ray; 4] =
+                            std::array::from_fn(|l| tile.ray(base + l.min(lanes - 1)));
+                        let packet = Ray4::from_slice(&rays[..lanes]);
+                        let pre = RayPre4::new(&packet);
+                        let row = ((y0 + y) * config.width + x0 + x) as usize;
+                        let mut targets: [Option<u32>; 4] = [None; 4];
+                        for (l, t) in targets.iter_mut().enumerate().take(lanes) {
+                            *t = tri[row + l];
+                        }
+                        let mut hit = 0u32;
+                        for l in 0..lanes {
+                            let Some(t) = targets[l] else { continue };
+                            if targets[..l].contains(&Some(t)) {
+                                continue;
+                            }
+                            let [a, b, c] = frame.tri(t);
+                            let (m, _, _, _) =
+                                intersect_tri4(&pre, a, b, c, F32x4::splat(f32::INFINITY));
+                            hit |= m.bitmask();
+                        }
+                        n += std::hint::black_box(hit).count_ones() as u64;
                     }
                 }
                 n
