@@ -100,7 +100,7 @@ impl Report {
             "Times are means per frame. Errors: {} sampled rays per frame checked against the f64 watertight reference. `x embree16` and `x oracle` are trace-time ratios (lower is faster).{}\n",
             c.check_rays,
             if self.stats {
-                ""
+                " `-` under tests/ray or steps/ray: the structure does not count it (Embree; obvhs's own traversal steps)."
             } else {
                 " Tests/ray and steps/ray show `-`: build with `--features stats` to count them."
             }
@@ -149,7 +149,7 @@ impl Report {
             );
             let _ = writeln!(
                 s,
-                "\nOracle floor: each ray of the same tiles tested against only its true hit triangle (scalar watertight kernel; misses cost the ray setup); triangles taken from `{}`; {:.1}% of rays hit.",
+                "\nOracle floor: each ray of the same tiles tested against only its true hit triangle (4-ray packets of a tile row through `simd::intersect_tri4`, one test per distinct true triangle of the packet; misses cost the ray setup); triangles taken from `{}`; {:.1}% of rays hit.",
                 self.oracle_source,
                 100.0 * o.hit_fraction
             );
