@@ -30,3 +30,11 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
     }
     r
 }
+
+#[cfg(feature = "gltf")]
+pub mod gltf;
+mod load;
+#[cfg(feature = "obj")]
+pub mod obj;
+
+pub use load::{load, load_scene, ClipInfo, LoadInfo, LoadOptions, Loaded, DEFAULT_FPS};

@@ -1,6 +1,7 @@
 //! `dynray`: render animated scenes to OpenEXR, measure structures, inspect scenes.
 
 mod args;
+mod info;
 mod render;
 mod scene_arg;
 
@@ -18,12 +19,15 @@ struct Cli {
 enum Command {
     /// Render a frame range to one EXR file per frame.
     Render(render::RenderArgs),
+    /// Print what a scene holds (meshes, joints, morph targets, clips, bounds) and how it moves.
+    Info(info::InfoArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(a) => render::run(a),
+        Command::Info(a) => info::run(a),
     };
     if let Err(e) = result {
         eprintln!("dynray: error: {e:#}");

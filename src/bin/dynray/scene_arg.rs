@@ -17,6 +17,12 @@ pub struct SceneArgs {
     /// Seed of a built-in scene.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Animation clip of a glTF scene, by name or index (default: the first).
+    #[arg(long)]
+    pub clip: Option<String>,
+    /// Frame rate of a loaded scene (and of the files of an OBJ sequence). Default: 30.
+    #[arg(long)]
+    pub fps: Option<f32>,
 }
 
 /// Loads the scene the arguments name.
@@ -30,17 +36,27 @@ pub fn load(a: &SceneArgs) -> Result<Scene> {
             .with_context(|| format!("building scene `{name}`"));
     }
     let path = Path::new(name);
-    if !path.exists() {
+    let pattern = path
+        .file_name()
+        .is_some_and(|n| n.to_string_lossy().contains(['#', '*', '?']));
+    if !path.exists() && !pattern {
         bail!(
             "scene `{name}`: no such file, and not a built-in scene (wave, marbles, twister, explode)"
         );
     }
-    load_file(path)
+    load_file(path, a)
 }
 
-fn load_file(path: &Path) -> Result<Scene> {
-    bail!(
-        "scene `{}`: no loader for this file type in this build",
-        path.display()
-    )
+/// Loads a scene file (glTF, GLB, OBJ, or an OBJ sequence: folder, `####` pattern or glob).
+pub fn load_file(path: &Path, a: &SceneArgs) -> Result<Scene> {
+    Ok(load_file_info(path, a)?.scene)
+}
+
+/// Loads a scene file with what the loader found (for `dynray info`).
+pub fn load_file_info(path: &Path, a: &SceneArgs) -> Result<dynray::io::Loaded> {
+    let opts = dynray::io::LoadOptions {
+        clip: a.clip.clone(),
+        fps: a.fps,
+    };
+    dynray::io::load(path, &opts).with_context(|| format!("loading scene `{}`", path.display()))
 }

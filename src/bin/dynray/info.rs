@@ -1,0 +1,148 @@
+//! `dynray info SCENE`: what a scene holds and how it moves.
+
+use crate::scene_arg::{self, SceneArgs};
+use anyhow::Result;
+use dynray::io::LoadInfo;
+use dynray::scene::{MotionKind, Scene};
+use std::fmt::Write as _;
+use std::path::Path;
+
+#[derive(clap::Args, Debug)]
+pub struct InfoArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Times sampled over the animation for its bounds.
+    #[arg(long, default_value_t = 33)]
+    pub samples: u32,
+    /// List every mesh (default: the first 16).
+    #[arg(long)]
+    pub all_meshes: bool,
+}
+
+fn motion_text(m: MotionKind) -> &'static str {
+    match m {
+        MotionKind::Static => "static",
+        MotionKind::Rigid => "rigid nodes",
+        MotionKind::Deforming => "skinned or morphed deformation",
+        MotionKind::Incoherent => "arbitrary per-vertex",
+    }
+}
+
+/// The report `dynray info` prints.
+pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) -> String {
+    let mut s = String::new();
+    let nv = scene.animation.vertex_count();
+    let _ = writeln!(
+        s,
+        "scene       {}{}",
+        scene.name,
+        if info.format.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", info.format)
+        }
+    );
+    let _ = writeln!(s, "meshes      {}", scene.meshes.len());
+    let shown = if all_meshes { usize::MAX } else { 16 };
+    for m in scene.meshes.iter().take(shown) {
+        let _ = writeln!(
+            s,
+            "  {:<40} {:>8} triangles {:>8} vertices",
+            m.name,
+            m.tris.len(),
+            m.verts.len()
+        );
+    }
+    if scene.meshes.len() > shown {
+        let _ = writeln!(s, "  ... and {} more", scene.meshes.len() - shown);
+    }
+    let _ = write!(s, "triangles   {}", scene.triangle_count());
+    if info.document_triangles != 0 && info.document_triangles != scene.triangle_count() {
+        let _ = write!(s, " (file meshes: {})", info.document_triangles);
+    }
+    let _ = writeln!(s);
+    let _ = writeln!(s, "vertices    {nv}");
+    let _ = writeln!(s, "joints      {} ({} skins)", info.joints, info.skins);
+    let _ = writeln!(s, "morph       {} targets", info.morph_targets);
+    if let Some(n) = info.frames {
+        let _ = writeln!(s, "files       {n} OBJ frames");
+    }
+    if info.clips.is_empty() {
+        let _ = writeln!(s, "clips       none");
+    } else {
+        let _ = writeln!(s, "clips       {}", info.clips.len());
+        for (i, c) in info.clips.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "  {}{i:>3} {:<30} {:>9.3} s {:>4} channels",
+                if info.clip == Some(i) { "*" } else { " " },
+                c.name,
+                c.duration,
+                c.channels
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "time        {:.3} .. {:.3} s at {} fps ({} frames)",
+        scene.time_range.0,
+        scene.time_range.1,
+        scene.fps,
+        scene.frame_count()
+    );
+    let mut frame = scene.frame();
+    let first = frame.bounds();
+    let n = samples.max(1);
+    let mut all = first;
+    let mut changes = false;
+    for i in 0..n {
+        let t = if n == 1 {
+            scene.time_range.0
+        } else {
+            scene.time_range.0
+                + (scene.time_range.1 - scene.time_range.0) * i as f32 / (n - 1) as f32
+        };
+        scene.evaluate(t, &mut frame);
+        let b = frame.bounds();
+        changes |= b.min != first.min || b.max != first.max;
+        all = all.union(b);
+    }
+    if all.is_valid() {
+        let _ = writeln!(
+            s,
+            "bounds      [{:.4}, {:.4}, {:.4}] .. [{:.4}, {:.4}, {:.4}] over {n} times{}",
+            all.min.x,
+            all.min.y,
+            all.min.z,
+            all.max.x,
+            all.max.y,
+            all.max.z,
+            if changes { ", changing" } else { ", constant" }
+        );
+    } else {
+        let _ = writeln!(s, "bounds      empty");
+    }
+    let _ = writeln!(s, "motion      {}", motion_text(scene.animation.motion()));
+    for w in &info.warnings {
+        let _ = writeln!(s, "warning     {w}");
+    }
+    s
+}
+
+pub fn run(a: InfoArgs) -> Result<()> {
+    let (scene, info) = match a.scene.scene.as_deref() {
+        Some(name) if dynray::scene::procedural::Procedural::from_name(name).is_none() => {
+            let l = scene_arg::load_file_info(Path::new(name), &a.scene)?;
+            (l.scene, l.info)
+        }
+        _ => (
+            scene_arg::load(&a.scene)?,
+            LoadInfo {
+                format: "procedural".into(),
+                ..LoadInfo::default()
+            },
+        ),
+    };
+    print!("{}", report(&scene, &info, a.samples, a.all_meshes));
+    Ok(())
+}

@@ -1,0 +1,115 @@
+//! Scene files: one entry point, [`load_scene`], that dispatches on the path (a `.gltf`/`.glb`
+//! file, an `.obj` file, a folder of `.obj` frames, or a numbered pattern / glob of them).
+
+use crate::error::{Error, Result};
+use crate::scene::Scene;
+use std::path::Path;
+
+/// Frame rate used when [`LoadOptions::fps`] is not given.
+pub const DEFAULT_FPS: f32 = 30.0;
+
+/// How to load a scene file.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LoadOptions {
+    /// glTF animation clip, by name or by index (default: the first clip).
+    pub clip: Option<String>,
+    /// Frames per second: the scene's frame rate, and for an OBJ sequence the rate at which its
+    /// files follow each other (default [`DEFAULT_FPS`]).
+    pub fps: Option<f32>,
+}
+
+/// One animation clip of a file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClipInfo {
+    pub name: String,
+    /// The longest sampler input of the clip, in seconds.
+    pub duration: f32,
+    /// Channels that animate something drawn or a joint.
+    pub channels: usize,
+}
+
+/// What a loader found besides the scene (for `dynray info`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LoadInfo {
+    /// File format description.
+    pub format: String,
+    /// Triangles over all triangle primitives of the file's meshes (instancing not counted).
+    pub document_triangles: usize,
+    /// Largest joint count of a skin.
+    pub joints: usize,
+    pub skins: usize,
+    /// Largest morph target count of a primitive.
+    pub morph_targets: usize,
+    /// Every clip of the file.
+    pub clips: Vec<ClipInfo>,
+    /// The clip the scene plays.
+    pub clip: Option<usize>,
+    /// Number of files of an OBJ sequence.
+    pub frames: Option<usize>,
+    /// Things skipped (non-triangle primitives, ...).
+    pub warnings: Vec<String>,
+}
+
+/// A loaded scene and what the loader found.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub scene: Scene,
+    pub info: LoadInfo,
+}
+
+/// True when the file name of `path` holds a `#` run or a glob character.
+pub(crate) fn is_pattern(path: &Path) -> bool {
+    path.file_name()
+        .is_some_and(|n| n.to_string_lossy().contains(['#', '*', '?']))
+}
+
+/// Loads a scene file and reports what it holds: `.gltf`/`.glb`; `.obj` (static); a folder
+/// of `.obj` files, a pattern like `frames/frame_####.obj` or a glob like `frames/*.obj`
+/// (an OBJ keyframe sequence).
+pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
+    if let Some(fps) = opts.fps {
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(Error::arg(
+                "fps",
+                format!("{fps} is not a positive frame rate"),
+            ));
+        }
+    }
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let sequence = path.is_dir() || is_pattern(path);
+    match ext.as_str() {
+        #[cfg(feature = "gltf")]
+        "gltf" | "glb" if !sequence => crate::io::gltf::load(path, opts),
+        #[cfg(feature = "obj")]
+        "obj" if !sequence => crate::io::obj::load_file(path, opts),
+        #[cfg(feature = "obj")]
+        _ if sequence => crate::io::obj::load_sequence(path, opts),
+        _ => {
+            if !path.exists() {
+                return Err(Error::io(
+                    path,
+                    std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or folder"),
+                ));
+            }
+            Err(Error::Unsupported(format!(
+                "{}: no loader for this file type in this build (supported: {})",
+                path.display(),
+                [
+                    #[cfg(feature = "gltf")]
+                    ".gltf, .glb",
+                    #[cfg(feature = "obj")]
+                    ".obj, folders or patterns of .obj frames",
+                ]
+                .join(", ")
+            )))
+        }
+    }
+}
+
+/// Loads a scene file (see [`load`]).
+pub fn load_scene(path: impl AsRef<Path>, opts: &LoadOptions) -> Result<Scene> {
+    load(path.as_ref(), opts).map(|l| l.scene)
+}

@@ -1,0 +1,369 @@
+//! Wavefront OBJ loader (with `tobj`): a single file as a static scene, or a numbered sequence
+//! of files (a folder, a `frame_####.obj` pattern, or a `*`/`?` glob) as keyframes played at a
+//! frame rate, linearly interpolated between files (`p(t) = pᵢ + (pᵢ₊₁ − pᵢ)·s`).
+//! Polygons are fan-triangulated; points and lines are skipped. Every frame of a sequence must
+//! have the connectivity of the first, else the error names the first frame that differs.
+//! Materials are not read (`mtllib` is ignored, so no file outside the scene is opened).
+
+use crate::error::{Error, Result};
+use crate::io::{LoadInfo, LoadOptions, Loaded};
+use crate::math::Aabb;
+use crate::scene::{
+    Animation, Camera, CameraTrack, Keyframes, Mesh, MotionKind, Scene, StaticPositions,
+};
+use glam::Vec3A;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The geometry of one OBJ file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjGeometry {
+    /// Object / group names with their triangle ranges.
+    pub models: Vec<(String, std::ops::Range<u32>)>,
+    pub positions: Vec<Vec3A>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+const PALETTE: [[f32; 3]; 6] = [
+    [0.80, 0.62, 0.45],
+    [0.45, 0.62, 0.80],
+    [0.55, 0.78, 0.50],
+    [0.82, 0.50, 0.55],
+    [0.75, 0.72, 0.45],
+    [0.62, 0.52, 0.80],
+];
+
+/// Parses OBJ text; `path` names the file in errors.
+pub fn parse(path: &Path, bytes: &[u8]) -> Result<ObjGeometry> {
+    // `..Default::default()` keeps this compiling if another crate turns on tobj's optional
+    // fields (`merging`, `reordering`).
+    #[allow(clippy::needless_update)]
+    let opts = tobj::LoadOptions {
+        single_index: false,
+        triangulate: true,
+        ignore_points: true,
+        ignore_lines: true,
+        ..Default::default()
+    };
+    let mut reader = std::io::Cursor::new(bytes);
+    let (models, _materials) =
+        tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
+            .map_err(|e| Error::invalid_file(path, format!("OBJ parse error: {e}")))?;
+    let mut g = ObjGeometry {
+        models: Vec::new(),
+        positions: Vec::new(),
+        triangles: Vec::new(),
+    };
+    for (mi, m) in models.iter().enumerate() {
+        let mesh = &m.mesh;
+        let first = g.positions.len();
+        let nv = mesh.positions.len() / 3;
+        for (i, c) in mesh.positions.chunks_exact(3).enumerate() {
+            // tobj's `Float` is f64 under its `use_f64` feature.
+            #[allow(clippy::unnecessary_cast)]
+            let p = Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32);
+            if !p.is_finite() {
+                return Err(Error::invalid_file(
+                    path,
+                    format!("object {mi} `{}`: vertex {i} is not finite ({p})", m.name),
+                ));
+            }
+            g.positions.push(p);
+        }
+        if mesh.indices.len() % 3 != 0 {
+            return Err(Error::invalid_file(
+                path,
+                format!("object {mi} `{}`: faces did not triangulate", m.name),
+            ));
+        }
+        let t0 = g.triangles.len() as u32;
+        for c in mesh.indices.chunks_exact(3) {
+            if let Some(&bad) = c.iter().find(|&&v| v as usize >= nv) {
+                return Err(Error::invalid_file(
+                    path,
+                    format!(
+                        "object {mi} `{}`: face index {bad} beyond its {nv} vertices",
+                        m.name
+                    ),
+                ));
+            }
+            let f = first as u32;
+            g.triangles.push([c[0] + f, c[1] + f, c[2] + f]);
+        }
+        g.models
+            .push((m.name.clone(), t0..g.triangles.len() as u32));
+    }
+    if u32::try_from(g.positions.len()).is_err() {
+        return Err(Error::invalid_file(path, "more than 2³² vertices"));
+    }
+    Ok(g)
+}
+
+/// Reads and parses one OBJ file.
+pub fn read(path: &Path) -> Result<ObjGeometry> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse(path, &bytes)
+}
+
+fn meshes_of(g: &ObjGeometry) -> Vec<Mesh> {
+    // Vertex ranges: objects own consecutive vertex blocks in file order.
+    let mut meshes = Vec::with_capacity(g.models.len());
+    let mut v0 = 0u32;
+    for (i, (name, tris)) in g.models.iter().enumerate() {
+        let v1 = g.triangles[tris.start as usize..tris.end as usize]
+            .iter()
+            .flatten()
+            .map(|&v| v + 1)
+            .max()
+            .unwrap_or(v0)
+            .max(v0);
+        meshes.push(Mesh {
+            name: if name.is_empty() {
+                format!("object{i}")
+            } else {
+                name.clone()
+            },
+            color: PALETTE[i % PALETTE.len()],
+            tris: tris.clone(),
+            verts: v0..v1,
+        });
+        v0 = v1;
+    }
+    if let Some(last) = meshes.last_mut() {
+        last.verts.end = g.positions.len() as u32;
+    }
+    meshes
+}
+
+fn scene_name(path: &Path) -> String {
+    let p = if super::load::is_pattern(path) {
+        path.parent().unwrap_or(path)
+    } else {
+        path
+    };
+    p.file_stem()
+        .map_or_else(|| "obj".into(), |s| s.to_string_lossy().into_owned())
+}
+
+fn framing(b: &Aabb) -> CameraTrack {
+    CameraTrack::Fixed(Camera::framing(b, Vec3A::new(0.6, 0.4, 1.0), 40.0))
+}
+
+/// Loads one OBJ file as a static scene.
+pub fn load_file(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
+    let g = read(path)?;
+    let b = g
+        .positions
+        .iter()
+        .fold(Aabb::EMPTY, |b, &p| b.union(Aabb::new(p, p)));
+    let meshes = meshes_of(&g);
+    let n = g.triangles.len();
+    let anim: Arc<dyn Animation> = Arc::new(StaticPositions(g.positions));
+    let scene = Scene::new(
+        scene_name(path),
+        meshes,
+        g.triangles,
+        anim,
+        framing(&b),
+        (0.0, 0.0),
+        opts.fps.unwrap_or(crate::io::DEFAULT_FPS),
+    )?;
+    Ok(Loaded {
+        scene,
+        info: LoadInfo {
+            format: "OBJ".into(),
+            document_triangles: n,
+            ..LoadInfo::default()
+        },
+    })
+}
+
+/// Matches a file name against a pattern: `#` runs match at least that many digits, `*` any
+/// run, `?` one character.
+fn matches(pat: &[char], name: &[char]) -> bool {
+    match pat.first() {
+        None => name.is_empty(),
+        Some('*') => (0..=name.len()).any(|k| matches(&pat[1..], &name[k..])),
+        Some('?') => !name.is_empty() && matches(&pat[1..], &name[1..]),
+        Some('#') => {
+            let run = pat.iter().take_while(|&&c| c == '#').count();
+            let digits = name.iter().take_while(|c| c.is_ascii_digit()).count();
+            (run..=digits).any(|k| matches(&pat[run..], &name[k..]))
+        }
+        Some(&c) => name.first() == Some(&c) && matches(&pat[1..], &name[1..]),
+    }
+}
+
+/// The numeric value of the last run of digits in a file name (for ordering frames).
+fn frame_number(name: &str) -> Option<u64> {
+    let b = name.as_bytes();
+    let end = b.iter().rposition(|c| c.is_ascii_digit())? + 1;
+    let start = b[..end]
+        .iter()
+        .rposition(|c| !c.is_ascii_digit())
+        .map_or(0, |i| i + 1);
+    name[start..end].parse().ok()
+}
+
+/// The files of a sequence, in frame order.
+pub fn sequence_files(path: &Path) -> Result<Vec<PathBuf>> {
+    let (dir, pattern): (PathBuf, Vec<char>) = if path.is_dir() {
+        (path.to_path_buf(), "*.obj".chars().collect())
+    } else {
+        let dir = path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        if dir.to_string_lossy().contains(['*', '?', '#']) {
+            return Err(Error::arg(
+                "scene",
+                format!(
+                    "`{}`: patterns are only allowed in the file name",
+                    path.display()
+                ),
+            ));
+        }
+        (dir.to_path_buf(), name.chars().collect())
+    };
+    let rd = std::fs::read_dir(&dir).map_err(|e| Error::io(&dir, e))?;
+    let mut files = Vec::new();
+    for entry in rd {
+        let entry = entry.map_err(|e| Error::io(&dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let lower: Vec<char> = name.to_ascii_lowercase().chars().collect();
+        let pat: Vec<char> = pattern.iter().map(|c| c.to_ascii_lowercase()).collect();
+        if matches(&pat, &lower) && entry.path().is_file() {
+            files.push((frame_number(&name), name, entry.path()));
+        }
+    }
+    if files.is_empty() {
+        return Err(Error::invalid_file(
+            path,
+            "no OBJ frame files match this folder or pattern",
+        ));
+    }
+    files.sort_by(|a, b| a.0.cmp(&b.0).then_with(|| a.1.cmp(&b.1)));
+    Ok(files.into_iter().map(|f| f.2).collect())
+}
+
+/// Loads a numbered sequence of OBJ files as keyframes at `opts.fps` (files parsed in parallel
+/// on the current rayon pool).
+pub fn load_sequence(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
+    let files = sequence_files(path)?;
+    let fps = opts.fps.unwrap_or(crate::io::DEFAULT_FPS);
+    let frames: Vec<Result<ObjGeometry>> = files.par_iter().map(|f| read(f)).collect();
+    let mut frames = frames.into_iter();
+    let first = match frames.next() {
+        Some(r) => r?,
+        None => return Err(Error::invalid_file(path, "empty sequence")),
+    };
+    let mut keys = Vec::with_capacity(files.len());
+    let mut bounds = Aabb::EMPTY;
+    for (i, g) in frames.enumerate() {
+        let i = i + 1;
+        let g = g?;
+        let differ = if g.positions.len() != first.positions.len() {
+            Some(format!(
+                "{} vertices, frame 0 has {}",
+                g.positions.len(),
+                first.positions.len()
+            ))
+        } else if g.triangles.len() != first.triangles.len() {
+            Some(format!(
+                "{} triangles, frame 0 has {}",
+                g.triangles.len(),
+                first.triangles.len()
+            ))
+        } else {
+            g.triangles
+                .iter()
+                .zip(&first.triangles)
+                .position(|(a, b)| a != b)
+                .map(|t| {
+                    format!(
+                        "triangle {t} is {:?}, in frame 0 it is {:?}",
+                        g.triangles[t], first.triangles[t]
+                    )
+                })
+        };
+        if let Some(why) = differ {
+            return Err(Error::invalid_file(
+                &files[i],
+                format!(
+                    "sequence frame {i}: connectivity differs from frame 0 ({}): {why}",
+                    files[0].display()
+                ),
+            ));
+        }
+        bounds = g
+            .positions
+            .iter()
+            .fold(bounds, |b, &p| b.union(Aabb::new(p, p)));
+        keys.push(g.positions);
+    }
+    bounds = first
+        .positions
+        .iter()
+        .fold(bounds, |b, &p| b.union(Aabb::new(p, p)));
+    let meshes = meshes_of(&first);
+    let n = first.triangles.len();
+    let nframes = keys.len() + 1;
+    let mut all = Vec::with_capacity(nframes);
+    all.push(first.positions);
+    all.extend(keys);
+    let times: Vec<f32> = (0..nframes).map(|k| k as f32 / fps).collect();
+    let end = times.last().copied().unwrap_or(0.0);
+    let motion = if nframes > 1 {
+        MotionKind::Incoherent
+    } else {
+        MotionKind::Static
+    };
+    let anim: Arc<dyn Animation> = Arc::new(Keyframes::new(times, all, motion)?);
+    let scene = Scene::new(
+        scene_name(path),
+        meshes,
+        first.triangles,
+        anim,
+        framing(&bounds),
+        (0.0, end),
+        fps,
+    )?;
+    Ok(Loaded {
+        scene,
+        info: LoadInfo {
+            format: "OBJ sequence".into(),
+            document_triangles: n,
+            frames: Some(nframes),
+            ..LoadInfo::default()
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn patterns_match_frame_names() {
+        let m = |p: &str, n: &str| {
+            matches(
+                &p.chars().collect::<Vec<_>>(),
+                &n.chars().collect::<Vec<_>>(),
+            )
+        };
+        assert!(m("frame_####.obj", "frame_0001.obj"));
+        assert!(m("frame_####.obj", "frame_12345.obj"));
+        assert!(!m("frame_####.obj", "frame_001.obj"));
+        assert!(!m("frame_####.obj", "frame_0001.objx"));
+        assert!(m("*.obj", "0001.obj"));
+        assert!(m("f?.obj", "f1.obj"));
+        assert!(!m("*.obj", "a.mtl"));
+        assert_eq!(frame_number("frame_0012.obj"), Some(12));
+        assert_eq!(frame_number("x.obj"), None);
+    }
+}
