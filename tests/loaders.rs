@@ -1,6 +1,6 @@
 //! Loader tests on the real shared assets and on hostile files written here.
 
-#[path = "loaders_common.rs"]
+#[path = "loaders_common/mod.rs"]
 mod common;
 
 use common::{assets, b64, b64_encode};

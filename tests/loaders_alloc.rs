@@ -1,7 +1,7 @@
 //! Evaluating a loaded animation allocates nothing once a thread has evaluated it once
 //! (a counting global allocator in this test binary).
 
-#[path = "loaders_common.rs"]
+#[path = "loaders_common/mod.rs"]
 mod common;
 
 use dynray::io::{self, LoadOptions};
