@@ -1,6 +1,7 @@
 //! `dynray`: render animated scenes to OpenEXR, measure structures, inspect scenes.
 
 mod args;
+mod bench;
 mod info;
 mod render;
 mod scene_arg;
@@ -21,6 +22,8 @@ enum Command {
     Render(render::RenderArgs),
     /// Print what a scene holds (meshes, joints, morph targets, clips, bounds) and how it moves.
     Info(info::InfoArgs),
+    /// Measure every structure on a scene: speed against error, beside the oracle floor.
+    Bench(bench::BenchArgs),
 }
 
 fn main() {
@@ -28,6 +31,7 @@ fn main() {
     let result = match cli.command {
         Command::Render(a) => render::run(a),
         Command::Info(a) => info::run(a),
+        Command::Bench(a) => bench::run(a),
     };
     if let Err(e) = result {
         eprintln!("dynray: error: {e:#}");
