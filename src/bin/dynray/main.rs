@@ -2,6 +2,7 @@
 
 mod args;
 mod bench;
+mod info;
 mod render;
 mod scene_arg;
 
@@ -19,6 +20,8 @@ struct Cli {
 enum Command {
     /// Render a frame range to one EXR file per frame.
     Render(render::RenderArgs),
+    /// Print what a scene holds (meshes, joints, morph targets, clips, bounds) and how it moves.
+    Info(info::InfoArgs),
     /// Measure every structure on a scene: speed against error, beside the oracle floor.
     Bench(bench::BenchArgs),
 }
@@ -27,6 +30,7 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(a) => render::run(a),
+        Command::Info(a) => info::run(a),
         Command::Bench(a) => bench::run(a),
     };
     if let Err(e) = result {
