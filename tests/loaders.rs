@@ -489,7 +489,7 @@ fn tri_gltf(
     for i in indices {
         b.extend(i.to_le_bytes());
     }
-    while b.len() % 4 != 0 {
+    while !b.len().is_multiple_of(4) {
         b.push(0);
     }
     format!(
