@@ -56,7 +56,7 @@ impl BenchConfig {
             height: 256,
             frames: vec![0, 1, 2],
             check_rays: 4096,
-            brute_max_work: 2_000_000_000,
+            brute_max_work: 200_000_000,
             tiles_per_thread: crate::render::DEFAULT_TILES_PER_THREAD,
             seed: 1,
         }

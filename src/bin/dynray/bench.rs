@@ -29,7 +29,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 4096)]
     pub check_rays: usize,
     /// Time brute-force structures only while triangles x rays per frame stays under this.
-    #[arg(long, default_value_t = 2_000_000_000)]
+    #[arg(long, default_value_t = 200_000_000)]
     pub brute_max_work: u64,
     /// k in k·n tiles (n = threads).
     #[arg(long, default_value_t = DEFAULT_TILES_PER_THREAD)]
