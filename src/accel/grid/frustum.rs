@@ -370,6 +370,8 @@ fn run_packet(grid: &Grid, frame: &Frame, common: bool, buf: &mut PacketBuf, s: 
                                 continue;
                             }
                         }
+                        // Tried: a per-group frustum cull before this test; twister 100K 1024²
+                        // CGT 8×8 stayed at 152–167 ms trace (was 166), so it was dropped.
                         for g in buf.groups.iter_mut().filter(|g| g.live != 0) {
                             crate::count!(s, tri_tests += g.live.count_ones());
                             let (ok, th, tu, tv) =
