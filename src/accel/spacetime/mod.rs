@@ -201,7 +201,7 @@ impl SpaceTimeKd {
         for (t, &c) in dec.cluster_of.iter().enumerate() {
             members[c as usize].push(t as u32);
         }
-        let trees = build_trees(&boxes, &members);
+        let trees = build_trees(&boxes, &members)?;
         let build_s = t1.elapsed().as_secs_f64();
         Ok(Self {
             times: times.to_vec(),
@@ -285,7 +285,7 @@ impl SpaceTimeKd {
     }
 }
 
-fn build_trees(boxes: &[Aabb], members: &[Vec<u32>]) -> Vec<KdTree> {
+fn build_trees(boxes: &[Aabb], members: &[Vec<u32>]) -> Result<Vec<KdTree>> {
     use rayon::prelude::*;
     members
         .par_iter()
@@ -372,7 +372,7 @@ impl Accel for PerFrameBoxKd {
         if inner.trees.len() != 1 {
             inner.trees = vec![KdTree::default()];
         }
-        inner.trees[0].rebuild(&self.boxes, &self.items);
+        inner.trees[0].rebuild(&self.boxes, &self.items)?;
         inner.times = vec![frame.time];
         inner.transforms = vec![vec![Affine64::IDENTITY]];
         inner.inverses = vec![vec![Affine64::IDENTITY]];

@@ -145,7 +145,7 @@ fn traverse_cluster(
             }
             let a = n.axis();
             let sp = n.split();
-            let (l, r) = (n.child(), n.child() + 1);
+            let (l, r) = (n.child() as usize, n.child() as usize + 1);
             let (oa, da) = (o[a], d[a]);
             let (left, right);
             if da == 0.0 {
@@ -185,7 +185,7 @@ fn traverse_cluster(
         }
         let _ = tf;
         crate::count!(s, cells += 1);
-        for &tri in &tree.refs[tree.nodes[node].refs()] {
+        for &tri in tree.leaf_refs(&tree.nodes[node]) {
             if s.mailbox.contains(&tri) {
                 crate::count!(s, mailbox_hits += 1);
                 continue;
