@@ -122,11 +122,12 @@ fn for_each_cell(
     frame: &Frame,
     exact: bool,
     i: u32,
-    b: &Aabb,
+    range: &[u16; 6],
     (outer_lo, outer_hi): (u32, u32),
     mut f: impl FnMut(usize),
 ) {
-    let (mut lo, mut hi) = cell_range(l, b);
+    let mut lo = [range[0] as u32, range[1] as u32, range[2] as u32];
+    let mut hi = [range[3] as u32, range[4] as u32, range[5] as u32];
     let o = l.outer;
     lo[o] = lo[o].max(outer_lo);
     hi[o] = hi[o].min(outer_hi.saturating_sub(1));
@@ -170,6 +171,42 @@ fn for_each_cell(
             }
         }
     }
+}
+
+/// Fills `ranges` with the inclusive cell range of every valid box (an empty range, `lo > hi`,
+/// for the others), in parallel under the `parallel` feature. `MAX_RES` is 4096, so `u16` holds
+/// every index.
+fn cell_ranges(l: &Layout, boxes: &[Aabb], ranges: &mut Vec<[u16; 6]>) {
+    const _: () = assert!(MAX_RES as usize <= u16::MAX as usize + 1);
+    ranges.resize(boxes.len(), [0; 6]);
+    let one = |(r, b): (&mut [u16; 6], &Aabb)| {
+        *r = if b.is_valid() {
+            let (lo, hi) = cell_range(l, b);
+            [
+                lo[0] as u16,
+                lo[1] as u16,
+                lo[2] as u16,
+                hi[0] as u16,
+                hi[1] as u16,
+                hi[2] as u16,
+            ]
+        } else {
+            [u16::MAX, u16::MAX, u16::MAX, 0, 0, 0]
+        };
+    };
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        if boxes.len() >= PAR_MIN_TRIS {
+            ranges
+                .par_iter_mut()
+                .zip(boxes.par_iter())
+                .with_min_len(4096)
+                .for_each(one);
+            return;
+        }
+    }
+    ranges.iter_mut().zip(boxes).for_each(one);
 }
 
 /// Number of slabs the count and fill passes use.
@@ -348,7 +385,9 @@ impl Grid {
         let slabs = slab_count(frame.len(), outer_res);
         let bounds_of = |s: usize| (outer_res as usize * s / slabs) as u32;
         let exact = self.config.exact_overlap;
+        cell_ranges(&l, &self.boxes, &mut self.ranges);
         let boxes = &self.boxes[..];
+        let ranges = &self.ranges[..];
 
         // Count pass: slot c+1 of cell_start counts cell c; then an exclusive prefix per slab.
         self.cell_start.resize(cells + 1, 0);
@@ -368,7 +407,7 @@ impl Grid {
                 if !b.is_valid() {
                     continue;
                 }
-                for_each_cell(&l, frame, exact, i as u32, b, (z0, z1), |c| {
+                for_each_cell(&l, frame, exact, i as u32, &ranges[i], (z0, z1), |c| {
                     slots[c - base] += 1
                 });
             }
@@ -408,7 +447,7 @@ impl Grid {
                 if !b.is_valid() {
                     continue;
                 }
-                for_each_cell(&l, frame, exact, i as u32, b, (z0, z1), |c| {
+                for_each_cell(&l, frame, exact, i as u32, &ranges[i], (z0, z1), |c| {
                     let s = &mut slots[c - base];
                     ids[*s as usize] = i as u32;
                     *s += 1;

@@ -139,6 +139,9 @@ pub struct Grid {
     tri_ids: Vec<u32>,
     /// Build scratch: the box of each triangle (`Aabb::EMPTY` for non-finite ones).
     boxes: Vec<crate::math::Aabb>,
+    /// Inclusive cell range of every triangle (`lo[3]`, `hi[3]`), computed once per rebuild and
+    /// read by both the count and the fill pass.
+    ranges: Vec<[u16; 6]>,
     /// Triangles of the frame the grid was built for.
     tri_count: usize,
 }
@@ -158,6 +161,7 @@ impl Grid {
             cell_start: vec![0],
             tri_ids: Vec::new(),
             boxes: Vec::new(),
+            ranges: Vec::new(),
             tri_count: 0,
         }
     }
@@ -238,6 +242,7 @@ impl Grid {
         self.cell_start.capacity() * 4
             + self.tri_ids.capacity() * 4
             + self.boxes.capacity() * std::mem::size_of::<crate::math::Aabb>()
+            + self.ranges.capacity() * std::mem::size_of::<[u16; 6]>()
     }
 
     #[inline]
