@@ -2,16 +2,16 @@
 //! and CGT at every packet size, the hard cases of algorithms.md §7.4 (H4–H8, H10), rebuild
 //! equivalence, buffer reuse and thread independence.
 
-use dynray::accel::{
-    Accel, AccelKind, Grid, GridConfig, GridScratch, Reference, TileRays, Traversal,
-};
+mod common;
+use common::{reference_hits, tally};
+
+use dynray::accel::{Accel, AccelKind, Grid, GridConfig, GridScratch, TileRays, Traversal};
 use dynray::glam::Vec3A;
 use dynray::math::{Hit, Ray};
 use dynray::scene::procedural::{Procedural, Rng};
 use dynray::scene::{Camera, Frame};
 use dynray::simd::Ray4;
 use dynray::verify::{compare, Tally};
-use rayon::prelude::*;
 
 const PACKETS: [u32; 4] = [2, 4, 8, 16];
 
@@ -48,27 +48,6 @@ fn camera_rays(cam: &Camera, w: u32, h: u32) -> (Vec3A, Vec<Vec3A>) {
         }
     }
     (b.eye, dirs)
-}
-
-fn reference_hits(frame: &Frame, rays: &[Ray]) -> Vec<Option<Hit>> {
-    rays.par_iter()
-        .map(|r| Reference.intersect64(frame, r).map(|h| h.hit))
-        .collect()
-}
-
-fn tally(frame: &Frame, rays: &[Ray], got: &[Option<Hit>], want: &[Option<Hit>]) -> Tally {
-    let mut t = Tally::default();
-    for i in 0..rays.len() {
-        let (v, e) = compare(frame, &rays[i], got[i].as_ref(), want[i].as_ref());
-        if v.is_disagreement() {
-            eprintln!(
-                "ray {i} {:?}: got {:?} want {:?} ({v:?})",
-                rays[i], got[i], want[i]
-            );
-        }
-        t.add(v, e);
-    }
-    t
 }
 
 /// Traces a full image through `grid` as tiles of `tile × tile` rays.

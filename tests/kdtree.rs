@@ -1,41 +1,22 @@
 //! kd-tree against the f64 reference: procedural scenes over several frames in all three
 //! traversal modes, build invariants, and the hard cases of algorithms.md §7.
 
+mod common;
+use common::{reference_hits, tally};
+
 use dynray::accel::kdtree::{
     BoxPrims, KdMode, KdParams, KdTree, KdTreeAccel, TriangleBoxPrims, TrianglePrims,
 };
-use dynray::accel::{Accel, Counters, Reference, TileRays};
+use dynray::accel::{Accel, Counters, TileRays};
 use dynray::glam::Vec3A;
 use dynray::math::{Aabb, Hit, Ray};
 use dynray::render::{Aovs, RenderSettings, Renderer};
 use dynray::scene::procedural::{Procedural, Rng};
 use dynray::scene::Frame;
 use dynray::simd::Ray4;
-use dynray::verify::{compare, Tally};
-use rayon::prelude::*;
+use dynray::verify::Tally;
 
 const MODES: [KdMode; 3] = [KdMode::Single, KdMode::Packet, KdMode::Frustum];
-
-fn reference_hits(frame: &Frame, rays: &[Ray]) -> Vec<Option<Hit>> {
-    rays.par_iter()
-        .map(|r| Reference.intersect64(frame, r).map(|h| h.hit))
-        .collect()
-}
-
-fn tally(frame: &Frame, rays: &[Ray], got: &[Option<Hit>], want: &[Option<Hit>]) -> Tally {
-    let mut t = Tally::default();
-    for i in 0..rays.len() {
-        let (v, e) = compare(frame, &rays[i], got[i].as_ref(), want[i].as_ref());
-        if v.is_disagreement() {
-            eprintln!(
-                "ray {i} {:?}: got {:?} want {:?} ({v:?})",
-                rays[i], got[i], want[i]
-            );
-        }
-        t.add(v, e);
-    }
-    t
-}
 
 fn assert_clean(what: &str, t: &Tally) {
     eprintln!("{what}: {t:?}");

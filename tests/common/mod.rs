@@ -50,3 +50,31 @@ pub fn trace_single<A: Accel>(accel: &A, frame: &Frame, rays: &[Ray]) -> Vec<Opt
         .map(|r| accel.intersect(frame, r, &mut s))
         .collect()
 }
+
+/// The f64 reference's closest hit of every ray (parallel).
+pub fn reference_hits(frame: &Frame, rays: &[Ray]) -> Vec<Option<Hit>> {
+    use rayon::prelude::*;
+    rays.par_iter()
+        .map(|r| {
+            dynray::accel::Reference
+                .intersect64(frame, r)
+                .map(|h| h.hit)
+        })
+        .collect()
+}
+
+/// Tallies `got` against `want` ray by ray, printing every real disagreement.
+pub fn tally(frame: &Frame, rays: &[Ray], got: &[Option<Hit>], want: &[Option<Hit>]) -> Tally {
+    let mut t = Tally::default();
+    for i in 0..rays.len() {
+        let (v, e) = dynray::verify::compare(frame, &rays[i], got[i].as_ref(), want[i].as_ref());
+        if v.is_disagreement() {
+            eprintln!(
+                "ray {i} {:?}: got {:?} want {:?} ({v:?})",
+                rays[i], got[i], want[i]
+            );
+        }
+        t.add(v, e);
+    }
+    t
+}

@@ -19,6 +19,7 @@
 //! further; at the smallest size their packets are split by octant.
 
 use super::node::{split_voxel, KdTree};
+use super::traverse::{lane_octant, octant_groups};
 use crate::accel::{Counters, TileRays};
 use crate::math::{Aabb, Hit, Ray};
 use crate::scene::Frame;
@@ -278,24 +279,11 @@ impl KdTree {
                     if let Some((a, b)) = entry.voxel.intersect_ray(&rays[l]) {
                         t0[l] = a;
                         t1[l] = b;
-                        octant[l] = (0..3)
-                            .map(|k| (r4.inv_d[k][l].is_sign_negative() as u8) << k)
-                            .sum();
+                        octant[l] = lane_octant(&r4, l);
                     }
                 }
                 let mut hits = [None; 4];
-                let mut done = [false; 4];
-                for i in 0..4 {
-                    if octant[i] == u8::MAX || done[i] {
-                        continue;
-                    }
-                    let mut active = [false; 4];
-                    for j in i..4 {
-                        if octant[j] == octant[i] {
-                            active[j] = true;
-                            done[j] = true;
-                        }
-                    }
+                for active in octant_groups(&octant) {
                     self.packet_from(frame, &r4, entry.node, t0, t1, active, &mut hits, s);
                 }
                 for l in 0..4 {

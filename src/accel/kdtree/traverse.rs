@@ -33,6 +33,25 @@ pub(super) fn split_band(ts: f32) -> (f32, f32) {
     (a.min(b), a.max(b))
 }
 
+/// The direction octant of lane `l` (bit `k` set when `1/d_k` is negative, so `-0` counts as
+/// negative, Williams et al. 2005).
+#[inline]
+pub(super) fn lane_octant(rays: &Ray4, l: usize) -> u8 {
+    (0..3)
+        .map(|k| (rays.inv_d[k][l].is_sign_negative() as u8) << k)
+        .sum()
+}
+
+/// The lanes grouped by octant (`u8::MAX` marks a lane to skip): one mask per distinct octant,
+/// in order of first lane. Mixed-sign packets are traced as these sub-packets.
+pub(super) fn octant_groups(octant: &[u8; 4]) -> impl Iterator<Item = [bool; 4]> + '_ {
+    (0..4).filter_map(move |i| {
+        let o = octant[i];
+        (o != u8::MAX && !octant[..i].contains(&o))
+            .then(|| std::array::from_fn(|j| j >= i && octant[j] == o))
+    })
+}
+
 /// Tests `ray` (precomputed in `pre`) against the triangles of a leaf, keeping the closest.
 #[inline(always)]
 fn leaf_hits(frame: &Frame, refs: &[u32], pre: &RayPre, t_max: f32, best: &mut Option<Hit>) {
@@ -213,23 +232,10 @@ impl KdTree {
             if let Some((a, b)) = self.bounds.intersect_ray(&r) {
                 t0[i] = a;
                 t1[i] = b;
-                octant[i] = (0..3)
-                    .map(|k| (rays.inv_d[k][i].is_sign_negative() as u8) << k)
-                    .sum();
+                octant[i] = lane_octant(rays, i);
             }
         }
-        let mut done = [false; 4];
-        for i in 0..4 {
-            if octant[i] == u8::MAX || done[i] {
-                continue;
-            }
-            let mut active = [false; 4];
-            for j in i..4 {
-                if octant[j] == octant[i] {
-                    active[j] = true;
-                    done[j] = true;
-                }
-            }
+        for active in octant_groups(&octant) {
             if active.iter().filter(|&&x| x).count() < 4 {
                 crate::count!(s, fallbacks += 1);
             }
