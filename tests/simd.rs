@@ -571,6 +571,47 @@ fn random_tri_case(r: &mut Rng) -> ([Ray; 4], [Vec3A; 3]) {
     (rays, v)
 }
 
+/// The lane-parallel `RayPre4` set-up (axis choice, winding swap, three divisions) against the
+/// scalar `RayPre::new` of each active lane, field by field and bit for bit, on random and
+/// adversarial rays (ties in |d|, zero and signed-zero components, mixed packets).
+#[test]
+fn raypre4_setup_matches_scalar_per_lane() {
+    let mut r = Rng::new(0x9a3);
+    let ties = [
+        Vec3A::new(1.0, 1.0, 1.0),
+        Vec3A::new(-1.0, 1.0, -1.0),
+        Vec3A::new(0.0, -2.0, 2.0),
+        Vec3A::new(-0.0, 0.0, -3.0),
+        Vec3A::new(3.0, -3.0, 0.5),
+    ];
+    let (mut checked, mut mixed) = (0usize, 0usize);
+    for case in 0..20_000 {
+        let rays: [Ray; 4] = std::array::from_fn(|i| {
+            if case % 3 == 0 && r.below(2) == 0 {
+                Ray::new(Vec3A::new(0.5, -1.0, 2.0), ties[(case + i) % ties.len()])
+            } else {
+                adversarial_ray(&mut r)
+            }
+        });
+        let r4 = Ray4::from_rays(&rays);
+        let pre = RayPre4::new(&r4);
+        mixed += !pre.is_uniform() as usize;
+        for (i, ray) in rays.iter().enumerate().filter(|(_, x)| x.is_valid()) {
+            let (want, got) = (RayPre::new(ray), pre.lane(i));
+            let bits = |p: &RayPre| {
+                (
+                    [p.kx, p.ky, p.kz],
+                    [p.org.x, p.org.y, p.org.z, p.sx, p.sy, p.sz, p.t_min].map(f32::to_bits),
+                )
+            };
+            assert_eq!(bits(&want), bits(&got), "lane {i} of {rays:?}");
+            checked += 1;
+        }
+    }
+    println!("raypre4: {checked} lanes checked, {mixed} mixed-axis packets");
+    assert!(checked > 50_000 && mixed > 100);
+}
+
 #[test]
 fn tri4_matches_scalar_bit_for_bit() {
     let (bad, hits, fallbacks, mixed): (usize, usize, usize, usize) = (0..64u64)

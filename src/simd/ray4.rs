@@ -41,6 +41,7 @@ const DEAD: Ray = Ray {
 
 impl Ray4 {
     /// Packs four rays; invalid ones become inactive lanes.
+    #[inline]
     pub fn from_rays(rays: &[Ray; 4]) -> Self {
         let mut r = Self {
             o: [[0.0; 4]; 3],
@@ -51,15 +52,17 @@ impl Ray4 {
             active: [false; 4],
         };
         for (i, ray) in rays.iter().enumerate() {
-            let inv = ray.inv_dir();
             for a in 0..3 {
                 r.o[a][i] = ray.origin[a];
                 r.d[a][i] = ray.dir[a];
-                r.inv_d[a][i] = inv[a];
             }
             r.t_min[i] = ray.t_min;
             r.t_max[i] = ray.t_max;
             r.active[i] = ray.is_valid();
+        }
+        // `Ray::inv_dir` lane-parallel (an IEEE division, so the same bits).
+        for a in 0..3 {
+            r.inv_d[a] = (F32x4::splat(1.0) / F32x4::from_array(r.d[a])).to_array();
         }
         r
     }
@@ -221,8 +224,11 @@ pub fn slab4_signs(
     (t0.cmple(t1) & rays.active4(), t0, t1)
 }
 
-/// Per-packet precomputation of the watertight test: for each lane the [`RayPre`] of that lane
-/// (dominant axis `kz`, `kx`/`ky` in winding order, shear `sx, sy, sz`), in SoA form.
+/// Per-packet precomputation of the watertight test: for each lane what [`RayPre`] holds for that
+/// lane (dominant axis `kz`, `kx`/`ky` in winding order, shear `sx, sy, sz`), in SoA form,
+/// computed lane-parallel ([`RayPre4::from_soa`]): the axis choice compares `|d|` exactly as
+/// [`axes`](crate::geom::watertight::axes) does, and the three divisions are IEEE-exact, so every lane holds the bits of the
+/// scalar [`RayPre::new`].
 ///
 /// **Mixed dominant axes** are handled by a per-lane permutation: when the active lanes do not
 /// all share `(kx, ky, kz)`, each vertex component is picked per lane with two `select`s
@@ -239,24 +245,116 @@ pub struct RayPre4 {
     uniform: Option<(usize, usize, usize)>,
     /// `sel[j][a]`: lanes whose j-th permuted axis (kx, ky, kz) is world axis `a` (a = 0, 1).
     sel: [[M32x4; 2]; 3],
-    /// The scalar precomputation of each lane, for the f64 fallback and for tests.
-    lanes: [RayPre; 4],
+}
+
+impl Default for RayPre4 {
+    /// A packet with no active lane (never hits).
+    fn default() -> Self {
+        let z = F32x4::splat(0.0);
+        let f = M32x4::splat(false);
+        Self {
+            org: [z; 3],
+            sx: z,
+            sy: z,
+            sz: z,
+            t_min: z,
+            active: f,
+            uniform: Some((0, 1, 2)),
+            sel: [[f; 2]; 3],
+        }
+    }
+}
+
+/// The winding-order permutation `(kx, ky, kz)` of [`axes`](crate::geom::watertight::axes) for dominant axis `kz` and the sign
+/// of `d[kz]`.
+#[inline(always)]
+fn perm_of(kz: usize, neg: bool) -> (usize, usize, usize) {
+    let (kx, ky) = ((kz + 1) % 3, (kz + 2) % 3);
+    if neg {
+        (ky, kx, kz)
+    } else {
+        (kx, ky, kz)
+    }
 }
 
 impl RayPre4 {
     /// Precomputes the four lanes of `rays` exactly as [`RayPre::new`] does per ray.
+    #[inline]
     pub fn new(rays: &Ray4) -> Self {
-        let lanes = [0, 1, 2, 3].map(|i| RayPre::new(&rays.lane(i)));
-        Self::build(lanes, rays.active4())
+        Self::from_soa(
+            [rays.o4(0), rays.o4(1), rays.o4(2)],
+            [rays.d4(0), rays.d4(1), rays.d4(2)],
+            rays.t_min4(),
+            rays.active4(),
+        )
     }
 
-    fn build(lanes: [RayPre; 4], active: M32x4) -> Self {
-        let f = |g: &dyn Fn(&RayPre) -> f32| {
+    /// Precomputes four rays given as SoA origins `o`, directions `d`, `t_min` and the active
+    /// lanes, lane-parallel: per active lane the same bits as [`RayPre::new`] (see the type's
+    /// docs); inactive lanes hold unspecified values and never hit.
+    #[inline]
+    pub fn from_soa(o: [F32x4; 3], d: [F32x4; 3], t_min: F32x4, active: M32x4) -> Self {
+        let a = [d[0].abs(), d[1].abs(), d[2].abs()];
+        // `axes`: kz = 0 if a0 >= a1 && a0 >= a2, else 1 if a1 >= a2, else 2.
+        let z0 = a[0].cmpge(a[1]) & a[0].cmpge(a[2]);
+        let z1 = a[1].cmpge(a[2]).andnot(z0);
+        let z2 = !(z0 | z1);
+        let dz = F32x4::select(z0, d[0], F32x4::select(z1, d[1], d[2]));
+        let neg = dz.cmplt(F32x4::splat(0.0));
+        let pos = !neg;
+        let act = active.bitmask();
+        let (b0, b1, b2, bn) = (
+            z0.bitmask() & act,
+            z1.bitmask() & act,
+            z2.bitmask() & act,
+            neg.bitmask() & act,
+        );
+        let uniform = if act == 0 {
+            Some((0, 1, 2))
+        } else if bn == 0 || bn == act {
+            let n = bn != 0;
+            [b0, b1, b2]
+                .iter()
+                .position(|&b| b == act)
+                .map(|kz| perm_of(kz, n))
+        } else {
+            None
+        };
+        // Per-lane permutation masks: kx = (kz+1)%3 and ky = (kz+2)%3, swapped when d[kz] < 0.
+        let sel = [
+            [(z1 & neg) | (z2 & pos), (z0 & pos) | (z2 & neg)],
+            [(z1 & pos) | (z2 & neg), (z0 & neg) | (z2 & pos)],
+            [z0, z1],
+        ];
+        let (dx, dy) = match uniform {
+            Some((kx, ky, _)) => (d[kx], d[ky]),
+            None => {
+                let pick =
+                    |m: [M32x4; 2]| F32x4::select(m[0], d[0], F32x4::select(m[1], d[1], d[2]));
+                (pick(sel[0]), pick(sel[1]))
+            }
+        };
+        Self {
+            org: o,
+            sx: dx / dz,
+            sy: dy / dz,
+            sz: F32x4::splat(1.0) / dz,
+            t_min,
+            active,
+            uniform,
+            sel,
+        }
+    }
+
+    /// Builds the packet from per-lane [`RayPre`]s (as [`RayPre::new`] gives them) and the
+    /// active lanes.
+    pub fn from_lanes(lanes: [RayPre; 4], active: [bool; 4]) -> Self {
+        let f = |g: fn(&RayPre) -> f32| {
             F32x4::new(g(&lanes[0]), g(&lanes[1]), g(&lanes[2]), g(&lanes[3]))
         };
         let mut uniform = None;
         let mut mixed = false;
-        for i in (0..4).filter(|&i| active.lane(i)) {
+        for i in (0..4).filter(|&i| active[i]) {
             let k = (lanes[i].kx, lanes[i].ky, lanes[i].kz);
             match uniform {
                 None => uniform = Some(k),
@@ -268,31 +366,48 @@ impl RayPre4 {
         let sel = [0, 1, 2]
             .map(|j| [0, 1].map(|a| M32x4::from_array([0, 1, 2, 3].map(|i| perm(i)[j] == a))));
         Self {
-            org: [f(&|p| p.org.x), f(&|p| p.org.y), f(&|p| p.org.z)],
-            sx: f(&|p| p.sx),
-            sy: f(&|p| p.sy),
-            sz: f(&|p| p.sz),
-            t_min: f(&|p| p.t_min),
-            active,
+            org: [f(|p| p.org.x), f(|p| p.org.y), f(|p| p.org.z)],
+            sx: f(|p| p.sx),
+            sy: f(|p| p.sy),
+            sz: f(|p| p.sz),
+            t_min: f(|p| p.t_min),
+            active: M32x4::from_array(active),
             uniform: if mixed {
                 None
             } else {
                 uniform.or(Some((0, 1, 2)))
             },
             sel,
-            lanes,
         }
     }
 
-    /// Builds the packet from per-lane [`RayPre`]s (as [`RayPre::new`] gives them) and the
-    /// active lanes.
-    pub fn from_lanes(lanes: [RayPre; 4], active: [bool; 4]) -> Self {
-        Self::build(lanes, M32x4::from_array(active))
-    }
-
-    /// The scalar precomputation of lane `i`.
-    pub fn lane(&self, i: usize) -> &RayPre {
-        &self.lanes[i]
+    /// The scalar precomputation of lane `i` (its `t_max` is `+inf`: the packet keeps upper
+    /// bounds per call).
+    pub fn lane(&self, i: usize) -> RayPre {
+        let axis = |m: [M32x4; 2]| {
+            if m[0].lane(i) {
+                0
+            } else if m[1].lane(i) {
+                1
+            } else {
+                2
+            }
+        };
+        RayPre {
+            org: Vec3A::new(
+                self.org[0].lane(i),
+                self.org[1].lane(i),
+                self.org[2].lane(i),
+            ),
+            kx: axis(self.sel[0]),
+            ky: axis(self.sel[1]),
+            kz: axis(self.sel[2]),
+            sx: self.sx.lane(i),
+            sy: self.sy.lane(i),
+            sz: self.sz.lane(i),
+            t_min: self.t_min.lane(i),
+            t_max: f32::INFINITY,
+        }
     }
 
     /// True when the active lanes share one axis permutation (the fast path).
@@ -309,7 +424,7 @@ impl RayPre4 {
             F32x4::splat(v.z) - self.org[2],
         ];
         match self.uniform {
-            Some((kx, ky, kz)) => [w[kx], w[ky], w[kz]],
+            Some(p) => permute3(w, p),
             None => [0, 1, 2].map(|j| {
                 F32x4::select(
                     self.sel[j][0],
@@ -318,6 +433,21 @@ impl RayPre4 {
                 )
             }),
         }
+    }
+}
+
+/// `[w[p.0], w[p.1], w[p.2]]` with constant indices per permutation (a runtime index would go
+/// through memory; callgrind counted 17 instructions per vertex for it).
+#[inline(always)]
+fn permute3<T: Copy>(w: [T; 3], p: (usize, usize, usize)) -> [T; 3] {
+    match p {
+        (0, 1, 2) => [w[0], w[1], w[2]],
+        (1, 0, 2) => [w[1], w[0], w[2]],
+        (1, 2, 0) => [w[1], w[2], w[0]],
+        (2, 1, 0) => [w[2], w[1], w[0]],
+        (2, 0, 1) => [w[2], w[0], w[1]],
+        (0, 2, 1) => [w[0], w[2], w[1]],
+        _ => [w[p.0], w[p.1], w[p.2]],
     }
 }
 

@@ -180,6 +180,11 @@ impl M32x4 {
     pub fn from_array(b: [bool; 4]) -> Self {
         Self(b)
     }
+    /// Lanes from the low four bits of `bits` (bit `i` = lane `i`; the inverse of `bitmask`).
+    #[inline(always)]
+    pub fn from_bits(bits: u32) -> Self {
+        Self::from_array([bits & 1 != 0, bits & 2 != 0, bits & 4 != 0, bits & 8 != 0])
+    }
     /// Lanes as booleans.
     #[inline(always)]
     pub fn to_array(self) -> [bool; 4] {

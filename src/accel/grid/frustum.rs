@@ -5,90 +5,240 @@
 //! In grid coordinates with `ζ = s_K·z` (`s_K` the common sign of the rays' `d_K`), ray `r` is at
 //! `u_r(ζ) = a_r + (ζ − ζ_ref)·σ_r` with slope `σ_r = d_U / |d_K|`, so over `ζ ∈ [ζ_a, ζ_b]` the
 //! packet covers `u ∈ [min a + min(δ_a·σ_min, δ_b·σ_min), max a + max(δ_a·σ_max, δ_b·σ_max)]`
-//! (`δ = ζ − ζ_ref ≥ 0`), exact for a common origin, conservative otherwise; likewise for `V`.
-//! The four scalars per axis are set up once per packet; each slice costs one multiply-add per
-//! bound (direct evaluation rather than the paper's running sum, so rounding never accumulates).
+//! (`δ = ζ − ζ_ref ≥ 0`), exact for a common origin (`a_r` = the origin's `u`), conservative
+//! otherwise; likewise for `V`. The slopes are bounded lane-parallel in f32 and widened by
+//! `1e-5·(1 + |σ|)`; the packet's `ζ` range is the part of the grid's `K` extent where both
+//! rectangles overlap the grid (each bound is linear in `δ`), so a packet that misses the grid
+//! costs only its set-up. Each slice costs one multiply-add per bound (direct evaluation, so
+//! rounding never accumulates).
 //!
-//! Frustum culling (common origin only): the four side planes `a_U ≥ σ_min·b`, `a_U ≤ σ_max·b`,
-//! and the same in `V`, where `a = p − o` and `b = s_K·(p_K − o_K)`, with slopes widened by
-//! `1e-5·(1 + |σ|)` to cover f32 rounding; a triangle is culled when its three vertices are out of
-//! the same plane. Each surviving triangle is tested against the packet's live rays four at a time
-//! ([`intersect_tri4`], lane by lane equal to the scalar kernel). Mailboxing: one stamp per packet. Ray `r` retires at the slice whose near plane
-//! lies beyond its hit (`t_hit < t_near,r`): a triangle first met in slice `k` can only be hit in
-//! slabs `≥ k`. Packets whose rays have no common sign on any axis fall back to per-ray DDA.
+//! **Frustum culling** (common origin only): the four side planes `a_U ≥ σ_min·b`,
+//! `a_U ≤ σ_max·b` and the same in `V` (`a = p − o`, `b = s_K·a_K`) as plane normals tested
+//! lane-parallel, one lane per plane; a triangle is culled when its three vertices are out of the
+//! same plane. Each surviving triangle is tested against the packet's live rays four at a time
+//! ([`intersect_tri4`], lane by lane equal to the scalar kernel). **Mailboxing**: one stamp per
+//! packet. **Retirement**: a ray that found a hit at `t` needs no slice beyond the one holding
+//! `ζ(t) + m` (`m` = [`CELL_EPS`] plus `10⁻⁵` of the distance, far above the kernel's rounding):
+//! a closer triangle is hit at a point inside a cell of an earlier or the same slice, and every
+//! triangle is listed in every cell its (widened) box touches. A packet ends when all its rays
+//! have retired. Packets whose rays have no common sign on any axis fall back to per-ray DDA.
 
-use super::traverse::{clip_to_grid, intersect_dda};
-use super::{cell_floor, Grid, GridScratch, CELL_EPS};
+use super::traverse::intersect_dda;
+use super::{cell_floor, Grid, GridScratch, Layout, CELL_EPS};
 use crate::accel::TileRays;
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
-use crate::simd::{intersect_tri4, F32x4, Ray4, RayPre4};
-use glam::{DVec3, Vec3A};
+use crate::simd::{intersect_tri4, F32x4, M32x4, RayPre4};
+use glam::Vec3A;
 
-/// One ray of a packet.
-#[derive(Clone, Copy, Debug)]
-struct PRay {
-    ray: Ray,
-    /// Grid-space origin.
-    o: DVec3,
-    /// `1 / d_K` in grid space.
-    inv_dk: f64,
-    /// Grid exit distance (`-inf` when the ray misses the grid).
-    t_exit: f64,
-    best: Option<Hit>,
-    /// Where the result goes.
-    slot: u32,
-}
-
-/// Four rays of a packet tested together with the 4-wide watertight kernel.
+/// Four rays of a packet in SoA form, with their closest hits so far.
 #[derive(Clone, Copy, Debug)]
 struct Group {
     pre: RayPre4,
     /// Per-lane upper bound: the ray's `t_max`, then its best hit's `t`; `-inf` once retired
-    /// (and in filler lanes).
+    /// (and in inactive lanes).
     t_max: F32x4,
-    /// Indices into the packet's rays (filler lanes repeat the last one and are inactive).
-    idx: [u16; 4],
-    /// Lanes not yet retired.
+    o: [[f32; 4]; 3],
+    d: [[f32; 4]; 3],
+    t_min: [f32; 4],
+    t_end: [f32; 4],
+    /// The last slice (walk order, 0 = first) each lane may still need.
+    last: [i32; 4],
+    /// `min(last)` over the live lanes (`i32::MAX` when none is live).
+    retire_at: i32,
+    /// Lanes still walking.
     live: u32,
+    /// Lanes holding a valid ray.
+    active: u32,
+    /// Lanes with a hit, and the hit.
+    hit: u32,
+    t: [f32; 4],
+    tri: [u32; 4],
+    u: [f32; 4],
+    v: [f32; 4],
+    /// Output slot of each filled lane; `len` lanes are filled (valid or not).
+    slot: [u32; 4],
+    len: u8,
+}
+
+impl Group {
+    fn empty() -> Group {
+        Group {
+            pre: RayPre4::default(),
+            t_max: F32x4::splat(f32::NEG_INFINITY),
+            o: [[0.0; 4]; 3],
+            d: [[0.0; 4]; 3],
+            t_min: [0.0; 4],
+            t_end: [f32::NEG_INFINITY; 4],
+            last: [0; 4],
+            retire_at: i32::MAX,
+            live: 0,
+            active: 0,
+            hit: 0,
+            t: [0.0; 4],
+            tri: [0; 4],
+            u: [0.0; 4],
+            v: [0.0; 4],
+            slot: [0; 4],
+            len: 0,
+        }
+    }
+
+    /// Adds ray `ray` for output `slot` (the group must have room).
+    #[inline]
+    fn push(&mut self, ray: &Ray, slot: u32) {
+        let i = self.len as usize;
+        for a in 0..3 {
+            self.o[a][i] = ray.origin[a];
+            self.d[a][i] = ray.dir[a];
+        }
+        self.t_min[i] = ray.t_min;
+        self.t_end[i] = ray.t_max;
+        self.active |= (ray.is_valid() as u32) << i;
+        self.slot[i] = slot;
+        self.len += 1;
+    }
+
+    /// Adds a ray from a common origin (already checked: finite, and the tile's range not NaN);
+    /// the direction's validity is checked here.
+    #[inline]
+    fn push_dir(&mut self, o: Vec3A, d: Vec3A, t_max: f32, slot: u32) {
+        let i = self.len as usize;
+        for a in 0..3 {
+            self.o[a][i] = o[a];
+            self.d[a][i] = d[a];
+        }
+        self.t_min[i] = 0.0;
+        self.t_end[i] = t_max;
+        self.active |= ((d.is_finite() && d != Vec3A::ZERO) as u32) << i;
+        self.slot[i] = slot;
+        self.len += 1;
+    }
+
+    /// Finishes the set-up once all lanes are pushed.
+    #[inline]
+    fn seal(&mut self) {
+        let act = M32x4::from_bits(self.active);
+        let f = F32x4::from_array;
+        self.pre = RayPre4::from_soa(
+            [f(self.o[0]), f(self.o[1]), f(self.o[2])],
+            [f(self.d[0]), f(self.d[1]), f(self.d[2])],
+            f(self.t_min),
+            act,
+        );
+        self.t_max = F32x4::select(act, f(self.t_end), F32x4::splat(f32::NEG_INFINITY));
+        self.hit = 0;
+        self.live = 0;
+    }
+
+    #[inline]
+    fn ray(&self, i: usize) -> Ray {
+        Ray {
+            origin: Vec3A::new(self.o[0][i], self.o[1][i], self.o[2][i]),
+            dir: Vec3A::new(self.d[0][i], self.d[1][i], self.d[2][i]),
+            t_min: self.t_min[i],
+            t_max: self.t_end[i],
+        }
+    }
+
+    #[inline]
+    fn result(&self, i: usize) -> Option<Hit> {
+        (self.hit >> i & 1 != 0).then(|| Hit {
+            t: self.t[i],
+            tri: self.tri[i],
+            mesh: 0,
+            u: self.u[i],
+            v: self.v[i],
+        })
+    }
 }
 
 /// Reused packet buffers (in the thread's scratch).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct PacketBuf {
-    rays: Vec<PRay>,
-    live: Vec<u16>,
     groups: Vec<Group>,
+    /// Indices of the groups with live lanes during a walk.
+    live: Vec<u16>,
 }
 
-/// Four frustum side planes in world space, relative to the common origin.
+impl PacketBuf {
+    fn clear(&mut self) {
+        self.groups.clear();
+    }
+
+    /// The group that takes the next ray.
+    #[inline]
+    fn open(&mut self) -> &mut Group {
+        if self.groups.last().is_none_or(|g| g.len == 4) {
+            self.groups.push(Group::empty());
+        }
+        let n = self.groups.len();
+        &mut self.groups[n - 1]
+    }
+
+    fn seal(&mut self) {
+        for g in &mut self.groups {
+            g.seal();
+        }
+    }
+
+    /// Writes every filled lane's result to `out`.
+    fn write(&self, frame: &Frame, out: &mut [Option<Hit>]) {
+        for g in &self.groups {
+            for i in 0..g.len as usize {
+                out[g.slot[i] as usize] = g.result(i).map(|h| Hit {
+                    mesh: frame.mesh_of(h.tri),
+                    ..h
+                });
+            }
+        }
+    }
+}
+
+/// Four frustum side planes through the common origin, one per lane: `n · (p − o) < 0` is
+/// outside.
 #[derive(Clone, Copy, Debug)]
 struct Planes {
     o: Vec3A,
-    k: usize,
-    u: usize,
-    v: usize,
-    sk: f32,
-    /// `[σu_min, σu_max, σv_min, σv_max]`, widened.
-    s: [f32; 4],
+    n: [F32x4; 3],
 }
 
 impl Planes {
-    /// Bit `i` set when `p` is outside plane `i`.
-    #[inline]
-    fn outside(&self, p: Vec3A) -> u32 {
-        let a = p - self.o;
-        let b = self.sk * a[self.k];
-        let (au, av) = (a[self.u], a[self.v]);
-        (au < self.s[0] * b) as u32
-            | ((au > self.s[1] * b) as u32) << 1
-            | ((av < self.s[2] * b) as u32) << 2
-            | ((av > self.s[3] * b) as u32) << 3
+    /// The side planes for dominant axis `k` (sign `sk`) and widened world slopes
+    /// `[σu_min, σu_max, σv_min, σv_max]`: `a_U − σ_min·b ≥ 0`, `σ_max·b − a_U ≥ 0`, … with
+    /// `b = s_K·a_K`. Per vertex and plane the sign of `n·a` equals that of
+    /// `a_U − fl(σ·b)`, because `n` has one unit, one zero and one `∓σ·s_K` component.
+    fn new(o: Vec3A, k: usize, sk: f32, s: [f32; 4]) -> Self {
+        let (u, v) = ((k + 1) % 3, (k + 2) % 3);
+        let mut n = [[0.0f32; 4]; 3];
+        n[u][0] = 1.0;
+        n[k][0] = -s[0] * sk;
+        n[u][1] = -1.0;
+        n[k][1] = s[1] * sk;
+        n[v][2] = 1.0;
+        n[k][2] = -s[2] * sk;
+        n[v][3] = -1.0;
+        n[k][3] = s[3] * sk;
+        Self {
+            o,
+            n: n.map(F32x4::from_array),
+        }
     }
 
-    #[inline]
-    fn culls(&self, t: [Vec3A; 3]) -> bool {
-        self.outside(t[0]) & self.outside(t[1]) & self.outside(t[2]) != 0
+    /// Planes `p` is outside of.
+    #[inline(always)]
+    fn outside(&self, p: Vec3A) -> M32x4 {
+        let a = p - self.o;
+        let dot = self.n[0] * F32x4::splat(a.x)
+            + self.n[1] * F32x4::splat(a.y)
+            + self.n[2] * F32x4::splat(a.z);
+        dot.cmplt(F32x4::splat(0.0))
+    }
+
+    /// True when all three vertices are outside one plane.
+    #[inline(always)]
+    fn culls(&self, t: &[Vec3A; 3]) -> bool {
+        (self.outside(t[0]) & self.outside(t[1]) & self.outside(t[2])).any()
     }
 }
 
@@ -114,21 +264,25 @@ pub(super) fn trace_tile(
     let w = tile.width as usize;
     let h = tile.height() as usize;
     let p = packet.max(1) as usize;
+    // A NaN range or a non-finite origin: no ray of the tile is valid.
+    if !tile.origin.is_finite() || tile.t_max.is_nan() {
+        out.fill(None);
+        return;
+    }
     let mut buf = std::mem::take(&mut s.packet);
     for y0 in (0..h).step_by(p) {
         for x0 in (0..w).step_by(p) {
-            buf.rays.clear();
+            buf.clear();
             for y in y0..(y0 + p).min(h) {
                 for x in x0..(x0 + p).min(w) {
                     let i = y * w + x;
-                    out[i] = None;
-                    push_ray(&mut buf, tile.ray(i), i as u32);
+                    buf.open()
+                        .push_dir(tile.origin, tile.dirs[i], tile.t_max, i as u32);
                 }
             }
-            run_packet(grid, frame, true, &mut buf, s);
-            for r in &buf.rays {
-                out[r.slot as usize] = r.best;
-            }
+            buf.seal();
+            run_packet(grid, frame, Some(tile.origin), &mut buf, s);
+            buf.write(frame, out);
         }
     }
     // Rays beyond the last full row (dirs.len() not a multiple of width) go one by one.
@@ -147,271 +301,371 @@ pub(super) fn trace_rays(
     s: &mut GridScratch,
 ) {
     let mut buf = std::mem::take(&mut s.packet);
-    buf.rays.clear();
+    buf.clear();
     for (i, r) in rays.iter().enumerate() {
-        out[i] = None;
-        push_ray(&mut buf, *r, i as u32);
+        buf.open().push(r, i as u32);
     }
-    let common = buf
-        .rays
-        .windows(2)
-        .all(|w| w[0].ray.origin == w[1].ray.origin);
-    run_packet(grid, frame, common, &mut buf, s);
-    for r in &buf.rays {
-        out[r.slot as usize] = r.best;
-    }
+    buf.seal();
+    let common = rays.windows(2).all(|w| w[0].origin == w[1].origin);
+    let origin = rays.first().filter(|_| common).map(|r| r.origin);
+    run_packet(grid, frame, origin, &mut buf, s);
+    buf.write(frame, out);
     s.packet = buf;
 }
 
-#[inline]
-fn push_ray(buf: &mut PacketBuf, ray: Ray, slot: u32) {
-    if ray.is_valid() {
-        buf.rays.push(PRay {
-            ray,
-            o: DVec3::ZERO,
-            inv_dk: 0.0,
-            t_exit: f64::NEG_INFINITY,
-            best: None,
-            slot,
-        });
+/// The dominant axis of the packet: an axis on which every valid ray has the same non-zero sign,
+/// preferring the largest `|d|` of the first valid ray; `None` when no axis qualifies.
+fn dominant_axis(groups: &[Group]) -> Option<(usize, f32)> {
+    let mut pos = [true; 3];
+    let mut neg = [true; 3];
+    let mut first: Option<[f32; 3]> = None;
+    for g in groups.iter().filter(|g| g.active != 0) {
+        for a in 0..3 {
+            let d = F32x4::from_array(g.d[a]);
+            pos[a] &= d.cmpgt(F32x4::splat(0.0)).bitmask() & g.active == g.active;
+            neg[a] &= d.cmplt(F32x4::splat(0.0)).bitmask() & g.active == g.active;
+        }
+        if first.is_none() {
+            let i = g.active.trailing_zeros() as usize;
+            first = Some([g.d[0][i], g.d[1][i], g.d[2][i]]);
+        }
     }
-}
-
-/// The dominant axis of the packet: an axis on which every ray has the same non-zero sign,
-/// preferring the largest `|d|` of the first ray; `None` when no axis qualifies.
-fn dominant_axis(rays: &[PRay]) -> Option<(usize, f64)> {
-    let d0 = rays.first()?.ray.dir;
-    let mut best: Option<(usize, f64)> = None;
+    let d0 = first?;
+    let mut best: Option<(usize, f32)> = None;
     for a in 0..3 {
-        let pos = rays.iter().all(|r| r.ray.dir[a] > 0.0);
-        let neg = rays.iter().all(|r| r.ray.dir[a] < 0.0);
-        if (pos || neg) && best.is_none_or(|(b, _)| d0[a].abs() > d0[b].abs()) {
-            best = Some((a, if pos { 1.0 } else { -1.0 }));
+        if (pos[a] || neg[a]) && best.is_none_or(|(b, _)| d0[a].abs() > d0[b].abs()) {
+            best = Some((a, if pos[a] { 1.0 } else { -1.0 }));
         }
     }
     best
 }
 
-/// Traces the rays of `buf` as one packet; results land in `buf.rays[..].best`.
-fn run_packet(grid: &Grid, frame: &Frame, common: bool, buf: &mut PacketBuf, s: &mut GridScratch) {
-    if buf.rays.is_empty() || grid.is_empty() {
+/// Clips `[lo, hi]` to the `δ` where `a + δ·s ≥ c` (`ge`) or `a + δ·s ≤ c`.
+#[inline]
+fn clip_linear(lo: f64, hi: f64, a: f64, s: f64, c: f64, ge: bool) -> (f64, f64) {
+    if s == 0.0 {
+        let ok = if ge { a >= c } else { a <= c };
+        return if ok {
+            (lo, hi)
+        } else {
+            (f64::INFINITY, f64::NEG_INFINITY)
+        };
+    }
+    let x = (c - a) / s;
+    // Solutions lie above `x` when the bound grows towards the feasible side.
+    if (s > 0.0) == ge {
+        (lo.max(x), hi)
+    } else {
+        (lo, hi.min(x))
+    }
+}
+
+/// The walk of one packet along `k`: its slices and how a `ζ` maps to one.
+#[derive(Clone, Copy, Debug)]
+struct Walk {
+    sk: f64,
+    k_first: i64,
+    step: i64,
+    top: f64,
+    n_end: i32,
+    /// Grid cells per world unit along `K` (`inv_cell[k]`).
+    ic_k: f64,
+}
+
+impl Walk {
+    /// The slice (walk order) holding `ζ`, clamped to `0..=n_end`.
+    #[inline]
+    fn slice_of(&self, zeta: f64) -> i32 {
+        let slab = cell_floor(self.sk * zeta, self.top) as i64;
+        (((slab - self.k_first) * self.step).clamp(0, self.n_end as i64)) as i32
+    }
+
+    /// The last slice a ray from `ζ_o` with `|d_K| = dk` needs once it has a hit at `t`.
+    #[inline]
+    fn last_for_hit(&self, zeta_o: f64, dk: f32, t: f32) -> i32 {
+        let dist = t as f64 * (dk.abs() as f64 * self.ic_k);
+        self.slice_of(zeta_o + dist + CELL_EPS + 1e-5 * dist.abs())
+    }
+}
+
+/// Grid-space `ζ` of a world point.
+#[inline]
+fn zeta_of(l: &Layout, k: usize, sk: f64, p: Vec3A) -> f64 {
+    sk * (p[k] as f64 - l.origin[k]) * l.inv_cell[k]
+}
+
+/// Traces the rays of `buf` as one packet; results land in the groups' hit fields.
+/// `origin`: the rays' common origin, when they share one.
+fn run_packet(
+    grid: &Grid,
+    frame: &Frame,
+    origin: Option<Vec3A>,
+    buf: &mut PacketBuf,
+    s: &mut GridScratch,
+) {
+    if grid.is_empty() || buf.groups.iter().all(|g| g.active == 0) {
         return;
     }
-    let Some((k, sk)) = dominant_axis(&buf.rays) else {
+    let Some((k, skf)) = dominant_axis(&buf.groups) else {
         crate::count!(s, fallbacks += 1);
-        for r in buf.rays.iter_mut() {
-            r.best = intersect_dda(grid, frame, &r.ray, s);
+        for g in buf.groups.iter_mut() {
+            for i in 0..4 {
+                if g.active >> i & 1 == 0 {
+                    continue;
+                }
+                if let Some(h) = intersect_dda(grid, frame, &g.ray(i), s) {
+                    g.hit |= 1 << i;
+                    (g.t[i], g.tri[i], g.u[i], g.v[i]) = (h.t, h.tri, h.u, h.v);
+                }
+            }
         }
         return;
     };
-    crate::count!(s, rays += buf.rays.len());
     let l = &grid.layout;
     let (u, v) = ((k + 1) % 3, (k + 2) % 3);
+    let sk = skf as f64;
 
-    // Per-ray setup in grid space: clip to the grid, the packet's ζ range and slope bounds.
-    let mut zeta_lo = f64::INFINITY;
-    let mut zeta_hi = f64::NEG_INFINITY;
-    let mut su = (f64::INFINITY, f64::NEG_INFINITY);
-    let mut sv = (f64::INFINITY, f64::NEG_INFINITY);
-    buf.live.clear();
-    for (i, r) in buf.rays.iter_mut().enumerate() {
-        let o = l.grid_point(r.ray.origin.as_dvec3());
-        let d = r.ray.dir.as_dvec3() * l.inv_cell;
-        r.o = o;
-        r.inv_dk = 1.0 / d[k];
-        let Some((te, tx)) = clip_to_grid(l, o, d, r.ray.t_min as f64, r.ray.t_max as f64) else {
-            r.t_exit = f64::NEG_INFINITY;
-            continue;
-        };
-        r.t_exit = tx;
-        zeta_lo = zeta_lo.min(sk * (o[k] + te * d[k]));
-        zeta_hi = zeta_hi.max(sk * (o[k] + tx * d[k]));
-        let inv = 1.0 / d[k].abs();
-        su = (su.0.min(d[u] * inv), su.1.max(d[u] * inv));
-        sv = (sv.0.min(d[v] * inv), sv.1.max(d[v] * inv));
-        buf.live.push(i as u16);
+    // World slopes d_U/|d_K|, d_V/|d_K| bounded over the valid lanes, lane-parallel.
+    let (mut lo_u, mut hi_u) = (F32x4::splat(f32::INFINITY), F32x4::splat(f32::NEG_INFINITY));
+    let (mut lo_v, mut hi_v) = (F32x4::splat(f32::INFINITY), F32x4::splat(f32::NEG_INFINITY));
+    for g in buf.groups.iter().filter(|g| g.active != 0) {
+        crate::count!(s, rays += g.active.count_ones());
+        let act = M32x4::from_bits(g.active);
+        let inv = F32x4::splat(1.0) / F32x4::from_array(g.d[k]).abs();
+        let wu = F32x4::from_array(g.d[u]) * inv;
+        let wv = F32x4::from_array(g.d[v]) * inv;
+        lo_u = F32x4::select(act, wu.min(lo_u), lo_u);
+        hi_u = F32x4::select(act, wu.max(hi_u), hi_u);
+        lo_v = F32x4::select(act, wv.min(lo_v), lo_v);
+        hi_v = F32x4::select(act, wv.max(hi_v), hi_v);
     }
-    if buf.live.is_empty() {
+    let ws = [
+        widen_lo(lo_u.hmin()),
+        widen_hi(hi_u.hmax()),
+        widen_lo(lo_v.hmin()),
+        widen_hi(hi_v.hmax()),
+    ];
+    // Grid-space slopes: σ^g = σ · inv_cell_U / inv_cell_K.
+    let (ru_k, rv_k) = (l.inv_cell[u] / l.inv_cell[k], l.inv_cell[v] / l.inv_cell[k]);
+    let su = (ws[0] as f64 * ru_k, ws[1] as f64 * ru_k);
+    let sv = (ws[2] as f64 * rv_k, ws[3] as f64 * rv_k);
+
+    // Offsets a_r at ζ_ref (the rearmost origin).
+    let (zeta_ref, au, av) = match origin {
+        Some(o) => {
+            let g = l.grid_point(o.as_dvec3());
+            (sk * g[k], (g[u], g[u]), (g[v], g[v]))
+        }
+        None => {
+            let mut zr = f64::INFINITY;
+            for g in buf.groups.iter() {
+                for i in (0..4).filter(|&i| g.active >> i & 1 != 0) {
+                    zr = zr.min(zeta_of(l, k, sk, g.ray(i).origin));
+                }
+            }
+            let (mut au, mut av) = (
+                (f64::INFINITY, f64::NEG_INFINITY),
+                (f64::INFINITY, f64::NEG_INFINITY),
+            );
+            for g in buf.groups.iter() {
+                for i in (0..4).filter(|&i| g.active >> i & 1 != 0) {
+                    let r = g.ray(i);
+                    let og = l.grid_point(r.origin.as_dvec3());
+                    let d = r.dir.as_dvec3() * l.inv_cell;
+                    let back = zr - sk * og[k];
+                    let (a_u, a_v) = (
+                        og[u] + back * d[u] / d[k].abs(),
+                        og[v] + back * d[v] / d[k].abs(),
+                    );
+                    au = (au.0.min(a_u), au.1.max(a_u));
+                    av = (av.0.min(a_v), av.1.max(a_v));
+                }
+            }
+            (zr, au, av)
+        }
+    };
+
+    // The δ range where the packet's rectangle overlaps the grid.
+    let (ru, rv, rk) = (l.res[u] as f64, l.res[v] as f64, l.res[k] as f64);
+    let (zl, zh) = if sk > 0.0 { (0.0, rk) } else { (-rk, 0.0) };
+    let (mut d_lo, mut d_hi) = ((zl - zeta_ref).max(0.0), zh - zeta_ref);
+    (d_lo, d_hi) = clip_linear(d_lo, d_hi, au.1, su.1, -CELL_EPS, true);
+    (d_lo, d_hi) = clip_linear(d_lo, d_hi, au.0, su.0, ru + CELL_EPS, false);
+    (d_lo, d_hi) = clip_linear(d_lo, d_hi, av.1, sv.1, -CELL_EPS, true);
+    (d_lo, d_hi) = clip_linear(d_lo, d_hi, av.0, sv.0, rv + CELL_EPS, false);
+    let (d_lo, d_hi) = ((d_lo - CELL_EPS).max(0.0), d_hi + CELL_EPS);
+    // NaN-safe: a NaN bound also ends the packet.
+    if d_lo.partial_cmp(&d_hi).is_none_or(|o| o.is_gt()) {
         return;
     }
-    // Offsets a_r at ζ_ref = ζ_lo.
-    let zeta_ref = zeta_lo;
-    let mut au = (f64::INFINITY, f64::NEG_INFINITY);
-    let mut av = (f64::INFINITY, f64::NEG_INFINITY);
-    for &i in &buf.live {
-        let r = &buf.rays[i as usize];
-        let dz = zeta_ref - sk * r.o[k];
-        let d = r.ray.dir.as_dvec3() * l.inv_cell;
-        let inv = 1.0 / d[k].abs();
-        let (a_u, a_v) = (r.o[u] + dz * d[u] * inv, r.o[v] + dz * d[v] * inv);
-        au = (au.0.min(a_u), au.1.max(a_u));
-        av = (av.0.min(a_v), av.1.max(a_v));
-    }
-
-    // World-space frustum planes for culling.
-    let planes = (common && grid.config.frustum_cull).then(|| {
-        let mut ws = [
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-        ];
-        for &i in &buf.live {
-            let d = buf.rays[i as usize].ray.dir;
-            let inv = 1.0 / d[k].abs();
-            ws[0] = ws[0].min(d[u] * inv);
-            ws[1] = ws[1].max(d[u] * inv);
-            ws[2] = ws[2].min(d[v] * inv);
-            ws[3] = ws[3].max(d[v] * inv);
-        }
-        Planes {
-            o: buf.rays[buf.live[0] as usize].ray.origin,
-            k,
-            u,
-            v,
-            sk: sk as f32,
-            s: [
-                widen_lo(ws[0]),
-                widen_hi(ws[1]),
-                widen_lo(ws[2]),
-                widen_hi(ws[3]),
-            ],
-        }
-    });
-
-    // 4-ray groups of the live rays.
-    buf.groups.clear();
-    for chunk in buf.live.chunks(4) {
-        let mut lanes = [Ray::new(Vec3A::ZERO, Vec3A::ZERO); 4];
-        let mut idx = [chunk[0]; 4];
-        let mut t_max = [f32::NEG_INFINITY; 4];
-        for (j, &i) in chunk.iter().enumerate() {
-            lanes[j] = buf.rays[i as usize].ray;
-            idx[j] = i;
-            t_max[j] = lanes[j].t_max;
-        }
-        buf.groups.push(Group {
-            pre: RayPre4::new(&Ray4::from_rays(&lanes)),
-            t_max: F32x4::from_array(t_max),
-            idx,
-            live: (1u32 << chunk.len()) - 1,
-        });
-    }
-
-    let rk = l.res[k] as i64;
-    let top = rk - 1;
-    let z_of = |zeta: f64| sk * zeta;
-    let (k_first, k_last) = (
-        cell_floor(z_of(zeta_lo), top as f64) as i64,
-        cell_floor(z_of(zeta_hi), top as f64) as i64,
-    );
+    let top = rk - 1.0;
+    let k_first = cell_floor(sk * (zeta_ref + d_lo), top) as i64;
+    let k_last = cell_floor(sk * (zeta_ref + d_hi), top) as i64;
     let step: i64 = if sk > 0.0 { 1 } else { -1 };
+    let walk = Walk {
+        sk,
+        k_first,
+        step,
+        top,
+        n_end: ((k_last - k_first) * step) as i32,
+        ic_k: l.inv_cell[k],
+    };
+
+    // Per-lane set-up: live lanes, and the last slice a finite `t_max` allows.
+    for g in buf.groups.iter_mut() {
+        g.live = g.active;
+        g.last = [walk.n_end; 4];
+        for i in 0..4 {
+            if g.active >> i & 1 != 0 && g.t_end[i].is_finite() {
+                let zo = match origin {
+                    Some(_) => zeta_ref,
+                    None => zeta_of(l, k, sk, g.ray(i).origin),
+                };
+                g.last[i] = walk.last_for_hit(zo, g.d[k][i], g.t_end[i].max(0.0));
+            }
+        }
+        g.retire_at = min_live(&g.last, g.live);
+    }
+
+    let planes = origin
+        .filter(|_| grid.config.frustum_cull)
+        .map(|o| Planes::new(o, k, skf, ws));
+
     let stamp = s.next_stamp(frame.len());
-    let (ru, rv) = (l.res[u] as f64, l.res[v] as f64);
     let (stride_k, stride_u, stride_v) = (l.stride[k], l.stride[u], l.stride[v]);
-    let mut slab = k_first;
-    loop {
-        // Planes of slab `slab` in ζ, near then far.
+    let PacketBuf { groups, live } = buf;
+    live.clear();
+    let mut retire_min = i32::MAX;
+    for (gi, g) in groups.iter().enumerate() {
+        if g.live != 0 {
+            live.push(gi as u16);
+            retire_min = retire_min.min(g.retire_at);
+        }
+    }
+    let zeta_common = origin.map(|_| zeta_ref);
+    for n in 0..=walk.n_end {
+        // Retire lanes whose last slice has passed (only when some group's has).
+        if n > retire_min {
+            retire_min = i32::MAX;
+            live.retain(|&gi| {
+                let g = &mut groups[gi as usize];
+                if n > g.retire_at {
+                    let mut tm = g.t_max.to_array();
+                    for (i, t) in tm.iter_mut().enumerate() {
+                        if g.live >> i & 1 != 0 && n > g.last[i] {
+                            g.live &= !(1 << i);
+                            *t = f32::NEG_INFINITY;
+                        }
+                    }
+                    g.t_max = F32x4::from_array(tm);
+                    g.retire_at = min_live(&g.last, g.live);
+                }
+                retire_min = retire_min.min(g.retire_at);
+                g.live != 0
+            });
+            if live.is_empty() {
+                break;
+            }
+        }
+        crate::count!(s, steps += 1);
+        let slab = k_first + n as i64 * step;
+        // Planes of the slab in ζ, near then far, as δ from ζ_ref.
         let (z_near, z_far) = if sk > 0.0 {
             (slab as f64, slab as f64 + 1.0)
         } else {
             (slab as f64 + 1.0, slab as f64)
         };
-        // Retire rays whose hit lies before this slab, or whose range ended.
-        let rays = &buf.rays;
-        let mut any = false;
-        for g in buf.groups.iter_mut().filter(|g| g.live != 0) {
-            let mut tm = g.t_max.to_array();
-            for lane in 0..4 {
-                if g.live & (1 << lane) == 0 {
-                    continue;
-                }
-                let r = &rays[g.idx[lane] as usize];
-                let t_near = (z_near - r.o[k]) * r.inv_dk;
-                if t_near > r.t_exit || r.best.is_some_and(|h| (h.t as f64) < t_near) {
-                    g.live &= !(1 << lane);
-                    tm[lane] = f32::NEG_INFINITY;
-                }
-            }
-            g.t_max = F32x4::from_array(tm);
-            any |= g.live != 0;
-        }
-        if !any {
-            break;
-        }
-        crate::count!(s, steps += 1);
-        let da = (sk * z_near - zeta_ref).max(0.0);
-        let db = (sk * z_far - zeta_ref).min(zeta_hi - zeta_ref).max(da);
+        let da = (sk * z_near - zeta_ref).max(d_lo);
+        let db = (sk * z_far - zeta_ref).min(d_hi).max(da);
         let ulo = au.0 + (da * su.0).min(db * su.0) - CELL_EPS;
         let uhi = au.1 + (da * su.1).max(db * su.1) + CELL_EPS;
         let vlo = av.0 + (da * sv.0).min(db * sv.0) - CELL_EPS;
         let vhi = av.1 + (da * sv.1).max(db * sv.1) + CELL_EPS;
-        if uhi >= 0.0 && ulo < ru && vhi >= 0.0 && vlo < rv {
-            let i0 = cell_floor(ulo, ru - 1.0) as usize;
-            let i1 = cell_floor(uhi, ru - 1.0) as usize;
-            let j0 = cell_floor(vlo, rv - 1.0) as usize;
-            let j1 = cell_floor(vhi, rv - 1.0) as usize;
-            let base = slab as usize * stride_k;
-            for j in j0..=j1 {
-                for i in i0..=i1 {
-                    crate::count!(s, cells += 1);
-                    let idx = base + j * stride_v + i * stride_u;
-                    for &tri in grid.cell_tris(idx) {
-                        let mb = &mut s.mailbox[tri as usize];
-                        if *mb == stamp && grid.config.mailbox {
-                            crate::count!(s, mailbox_hits += 1);
+        if !(uhi >= 0.0 && ulo < ru && vhi >= 0.0 && vlo < rv) {
+            continue;
+        }
+        let i0 = cell_floor(ulo, ru - 1.0) as usize;
+        let i1 = cell_floor(uhi, ru - 1.0) as usize;
+        let j0 = cell_floor(vlo, rv - 1.0) as usize;
+        let j1 = cell_floor(vhi, rv - 1.0) as usize;
+        let base = slab as usize * stride_k;
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                crate::count!(s, cells += 1);
+                let idx = base + j * stride_v + i * stride_u;
+                for &tri in grid.cell_tris(idx) {
+                    let mb = &mut s.mailbox[tri as usize];
+                    if *mb == stamp && grid.config.mailbox {
+                        crate::count!(s, mailbox_hits += 1);
+                        continue;
+                    }
+                    *mb = stamp;
+                    let t = frame.tri(tri);
+                    if let Some(p) = &planes {
+                        if p.culls(&t) {
+                            crate::count!(s, culled += 1);
                             continue;
                         }
-                        *mb = stamp;
-                        let t = frame.tri(tri);
-                        if let Some(p) = &planes {
-                            if p.culls(t) {
-                                crate::count!(s, culled += 1);
-                                continue;
-                            }
-                        }
-                        // Tried: a per-group frustum cull before this test; twister 100K 1024²
-                        // CGT 8×8 stayed at 152–167 ms trace (was 166), so it was dropped.
-                        for g in buf.groups.iter_mut().filter(|g| g.live != 0) {
-                            crate::count!(s, tri_tests += g.live.count_ones());
-                            let (ok, th, tu, tv) =
-                                intersect_tri4(&g.pre, t[0], t[1], t[2], g.t_max);
-                            let mut m = ok.bitmask() & g.live;
-                            if m == 0 {
-                                continue;
-                            }
-                            let (th, tu, tv) = (th.to_array(), tu.to_array(), tv.to_array());
-                            let mut tm = g.t_max.to_array();
-                            while m != 0 {
-                                let lane = m.trailing_zeros() as usize;
-                                m &= m - 1;
-                                let hit = Hit {
-                                    t: th[lane],
-                                    tri,
-                                    mesh: 0,
-                                    u: tu[lane],
-                                    v: tv[lane],
-                                };
-                                let r = &mut buf.rays[g.idx[lane] as usize];
-                                if r.best.is_none_or(|b| hit.closer_than(&b)) {
-                                    tm[lane] = hit.t;
-                                    r.best = Some(hit);
-                                }
-                            }
-                            g.t_max = F32x4::from_array(tm);
+                    }
+                    // Tried (session 1): a per-group frustum cull before this test; twister 100K
+                    // 1024² CGT 8×8 stayed at 152–167 ms trace (was 166), so it was dropped.
+                    for &gi in live.iter() {
+                        let g = &mut groups[gi as usize];
+                        crate::count!(s, tri_tests += g.live.count_ones());
+                        let (ok, th, tu, tv) = intersect_tri4(&g.pre, t[0], t[1], t[2], g.t_max);
+                        let m = ok.bitmask() & g.live;
+                        if m != 0 {
+                            record_hits(g, m, tri, th, tu, tv, &walk, zeta_common, l, k);
+                            retire_min = retire_min.min(g.retire_at);
                         }
                     }
                 }
             }
         }
-        if slab == k_last {
-            break;
-        }
-        slab += step;
     }
-    for r in buf.rays.iter_mut() {
-        if let Some(h) = &mut r.best {
-            h.mesh = frame.mesh_of(h.tri);
+}
+
+/// `min(last[i])` over the lanes of `live` (`i32::MAX` when none).
+#[inline]
+fn min_live(last: &[i32; 4], live: u32) -> i32 {
+    (0..4)
+        .filter(|&i| live >> i & 1 != 0)
+        .map(|i| last[i])
+        .min()
+        .unwrap_or(i32::MAX)
+}
+
+/// Keeps the lanes of `m` whose hit beats the lane's best (tie rule [`Hit::closer_than`]), and
+/// moves their retirement slice forward.
+#[cold]
+#[allow(clippy::too_many_arguments)]
+fn record_hits(
+    g: &mut Group,
+    mut m: u32,
+    tri: u32,
+    th: F32x4,
+    tu: F32x4,
+    tv: F32x4,
+    walk: &Walk,
+    zeta_common: Option<f64>,
+    l: &Layout,
+    k: usize,
+) {
+    let (th, tu, tv) = (th.to_array(), tu.to_array(), tv.to_array());
+    let mut tm = g.t_max.to_array();
+    while m != 0 {
+        let i = m.trailing_zeros() as usize;
+        m &= m - 1;
+        let had = g.hit >> i & 1 != 0;
+        if had && !(th[i] < g.t[i] || (th[i] == g.t[i] && tri < g.tri[i])) {
+            continue;
         }
+        g.hit |= 1 << i;
+        (g.t[i], g.tri[i], g.u[i], g.v[i]) = (th[i], tri, tu[i], tv[i]);
+        tm[i] = th[i];
+        let zo = zeta_common.unwrap_or_else(|| zeta_of(l, k, walk.sk, g.ray(i).origin));
+        g.last[i] = g.last[i].min(walk.last_for_hit(zo, g.d[k][i], th[i]));
     }
+    g.t_max = F32x4::from_array(tm);
+    g.retire_at = min_live(&g.last, g.live);
 }
