@@ -99,20 +99,39 @@ impl Group {
         self.len += 1;
     }
 
-    /// Adds a ray from a common origin (already checked: finite, and the tile's range not NaN);
-    /// the direction's validity is checked here.
+    /// A sealed group of `n ≤ 4` rays from the common origin `o` (already checked: finite, and
+    /// `t_max` not NaN) with directions `d[..n]` and output slots `slot[..n]`, set up
+    /// lane-parallel: transposed to SoA, each direction checked (finite, non-zero).
     #[inline]
-    fn push_dir(&mut self, o: Vec3A, d: Vec3A, t_max: f32, slot: u32) {
-        let i = self.len as usize;
-        for a in 0..3 {
-            self.o[a][i] = o[a];
-            self.d[a][i] = d[a];
+    fn from_dirs(o: Vec3A, d: [Vec3A; 4], n: usize, slot: [u32; 4], t_max: f32) -> Group {
+        let dx = F32x4::new(d[0].x, d[1].x, d[2].x, d[3].x);
+        let dy = F32x4::new(d[0].y, d[1].y, d[2].y, d[3].y);
+        let dz = F32x4::new(d[0].z, d[1].z, d[2].z, d[3].z);
+        let zero = F32x4::splat(0.0);
+        let valid = (dx.is_finite() & dy.is_finite() & dz.is_finite())
+            .andnot(dx.cmpeq(zero) & dy.cmpeq(zero) & dz.cmpeq(zero));
+        let active = valid.bitmask() & ((1u32 << n) - 1);
+        let act = M32x4::from_bits(active);
+        let o4 = [F32x4::splat(o.x), F32x4::splat(o.y), F32x4::splat(o.z)];
+        Group {
+            pre: RayPre4::from_soa(o4, [dx, dy, dz], zero, act),
+            t_max: F32x4::select(act, F32x4::splat(t_max), F32x4::splat(f32::NEG_INFINITY)),
+            o: [[o.x; 4], [o.y; 4], [o.z; 4]],
+            d: [dx.to_array(), dy.to_array(), dz.to_array()],
+            t_min: [0.0; 4],
+            t_end: [t_max; 4],
+            last: [0; 4],
+            retire_at: i32::MAX,
+            live: 0,
+            active,
+            hit: 0,
+            t: [0.0; 4],
+            tri: [0; 4],
+            u: [0.0; 4],
+            v: [0.0; 4],
+            slot,
+            len: n as u8,
         }
-        self.t_min[i] = 0.0;
-        self.t_end[i] = t_max;
-        self.active |= ((d.is_finite() && d != Vec3A::ZERO) as u32) << i;
-        self.slot[i] = slot;
-        self.len += 1;
     }
 
     /// Finishes the set-up once all lanes are pushed.
@@ -273,14 +292,24 @@ pub(super) fn trace_tile(
     for y0 in (0..h).step_by(p) {
         for x0 in (0..w).step_by(p) {
             buf.clear();
+            // Row-major over the block, four rays a group.
+            let (mut d, mut slot, mut n) = ([Vec3A::ZERO; 4], [0u32; 4], 0usize);
             for y in y0..(y0 + p).min(h) {
                 for x in x0..(x0 + p).min(w) {
                     let i = y * w + x;
-                    buf.open()
-                        .push_dir(tile.origin, tile.dirs[i], tile.t_max, i as u32);
+                    (d[n], slot[n]) = (tile.dirs[i], i as u32);
+                    n += 1;
+                    if n == 4 {
+                        buf.groups
+                            .push(Group::from_dirs(tile.origin, d, n, slot, tile.t_max));
+                        n = 0;
+                    }
                 }
             }
-            buf.seal();
+            if n > 0 {
+                buf.groups
+                    .push(Group::from_dirs(tile.origin, d, n, slot, tile.t_max));
+            }
             run_packet(grid, frame, Some(tile.origin), &mut buf, s);
             buf.write(frame, out);
         }
