@@ -247,7 +247,8 @@ fn is_avx2() -> bool {
     allow(dead_code)
 )]
 pub struct RayPreN<const N: usize> {
-    /// Origin components already permuted to (kx, ky, kz) (valid when `perm` is `Some`).
+    /// Origin components already permuted to (kx, ky, kz) when `perm` is `Some`, in world
+    /// order otherwise.
     org: [[f32; N]; 3],
     sx: [f32; N],
     sy: [f32; N],
@@ -255,31 +256,17 @@ pub struct RayPreN<const N: usize> {
     t_min: [f32; N],
     active: u32,
     perm: Option<[usize; 3]>,
-    lanes: [RayPre; N],
+    /// `(kx, ky, kz)` of each lane (for the 4-lane path of mixed packets).
+    lane_perm: [[u8; 3]; N],
 }
 
 impl<const N: usize> RayPreN<N> {
     /// Precomputes the lanes of `rays`.
     pub fn new(rays: &RayN<N>) -> Self {
         let lanes: [RayPre; N] = std::array::from_fn(|i| RayPre::new(&rays.lane(i)));
-        let mut perm = None;
-        let mut mixed = false;
-        for (i, p) in lanes.iter().enumerate() {
-            if rays.active >> i & 1 == 0 {
-                continue;
-            }
-            let k = [p.kx, p.ky, p.kz];
-            match perm {
-                None => perm = Some(k),
-                Some(q) if q != k => mixed = true,
-                _ => {}
-            }
-        }
-        let perm = if mixed {
-            None
-        } else {
-            Some(perm.unwrap_or([0, 1, 2]))
-        };
+        let lane_perm: [[u8; 3]; N] =
+            std::array::from_fn(|i| [lanes[i].kx as u8, lanes[i].ky as u8, lanes[i].kz as u8]);
+        let perm = uniform_perm(&lane_perm, rays.active);
         let k = perm.unwrap_or([0, 1, 2]);
         Self {
             org: k.map(|a| std::array::from_fn(|i| lanes[i].org[a])),
@@ -289,14 +276,109 @@ impl<const N: usize> RayPreN<N> {
             t_min: std::array::from_fn(|i| lanes[i].t_min),
             active: rays.active,
             perm,
-            lanes,
+            lane_perm,
         }
+    }
+
+    /// The `N / 4` four-lane precomputations `chunks` (lanes `4c..4c+4` from `chunks[c]`) as
+    /// one wide packet: the same lanes, copied (no recomputation). `N` must be `4·chunks.len()`.
+    pub fn from_pre4(chunks: &[RayPre4]) -> Self {
+        assert_eq!(
+            chunks.len() * 4,
+            N,
+            "RayPreN::<N>::from_pre4 needs N / 4 chunks"
+        );
+        let mut out = Self {
+            org: [[0.0; N]; 3],
+            sx: [0.0; N],
+            sy: [0.0; N],
+            sz: [0.0; N],
+            t_min: [0.0; N],
+            active: 0,
+            perm: None,
+            lane_perm: [[0, 1, 2]; N],
+        };
+        let mut common: Option<(usize, usize, usize)> = None;
+        let mut mixed = false;
+        for (c, ch) in chunks.iter().enumerate() {
+            let r = 4 * c..4 * c + 4;
+            let (org, sx, sy, sz, t_min, active, uniform) = ch.parts();
+            out.sx[r.clone()].copy_from_slice(&sx.to_array());
+            out.sy[r.clone()].copy_from_slice(&sy.to_array());
+            out.sz[r.clone()].copy_from_slice(&sz.to_array());
+            out.t_min[r.clone()].copy_from_slice(&t_min.to_array());
+            for (dst, src) in out.org.iter_mut().zip(org) {
+                dst[r.clone()].copy_from_slice(&src.to_array());
+            }
+            let bits = active.bitmask();
+            out.active |= bits << (4 * c);
+            match uniform {
+                _ if bits == 0 => {}
+                Some(k) if common.is_none_or(|q| q == k) => common = Some(k),
+                _ => mixed = true,
+            }
+            for i in 0..4 {
+                out.lane_perm[4 * c + i] = match uniform {
+                    Some((x, y, z)) => [x as u8, y as u8, z as u8],
+                    None => {
+                        let l = ch.lane(i);
+                        [l.kx as u8, l.ky as u8, l.kz as u8]
+                    }
+                };
+            }
+        }
+        out.perm = if mixed {
+            None
+        } else {
+            Some(common.map_or([0, 1, 2], |(x, y, z)| [x, y, z]))
+        };
+        if let Some(k) = out.perm {
+            out.org = k.map(|a| out.org[a]);
+        }
+        out
     }
 
     /// True when all active lanes share one axis permutation (wide kernels apply).
     pub fn is_uniform(&self) -> bool {
         self.perm.is_some()
     }
+
+    /// The scalar precomputation of lane `i` (`t_max = +inf`).
+    fn lane(&self, i: usize) -> RayPre {
+        let k = self.perm.unwrap_or([0, 1, 2]);
+        let mut org = [0.0f32; 3];
+        for j in 0..3 {
+            org[k[j]] = self.org[j][i];
+        }
+        let lp = self.lane_perm[i];
+        RayPre {
+            org: Vec3A::from_array(org),
+            kx: lp[0] as usize,
+            ky: lp[1] as usize,
+            kz: lp[2] as usize,
+            sx: self.sx[i],
+            sy: self.sy[i],
+            sz: self.sz[i],
+            t_min: self.t_min[i],
+            t_max: f32::INFINITY,
+        }
+    }
+}
+
+/// The permutation shared by the active lanes (`[0, 1, 2]` when none is active), or `None`.
+fn uniform_perm<const N: usize>(lane_perm: &[[u8; 3]; N], active: u32) -> Option<[usize; 3]> {
+    let mut perm: Option<[u8; 3]> = None;
+    for (i, k) in lane_perm.iter().enumerate() {
+        if active >> i & 1 == 0 {
+            continue;
+        }
+        match perm {
+            None => perm = Some(*k),
+            Some(q) if q != *k => return None,
+            _ => {}
+        }
+    }
+    Some(perm.map_or([0, 1, 2], |k| k.map(|x| x as usize)))
 }
 
 /// Output of [`intersect_tri_n`]: hit bit mask, `t` and barycentrics `u, v` per lane
@@ -365,7 +447,7 @@ pub fn intersect_tri_n_isa<const N: usize>(
     for c in 0..N / 4 {
         let s = 4 * c;
         let pre = RayPre4::from_lanes(
-            [p.lanes[s], p.lanes[s + 1], p.lanes[s + 2], p.lanes[s + 3]],
+            [p.lane(s), p.lane(s + 1), p.lane(s + 2), p.lane(s + 3)],
             [0, 1, 2, 3].map(|i| p.active >> (s + i) & 1 != 0),
         );
         let tm = F32x4::new(t_max[s], t_max[s + 1], t_max[s + 2], t_max[s + 3]);
