@@ -144,30 +144,60 @@ impl AccelVisitor for RenderJob<'_> {
         let (scene, job) = (self.scene, self.job);
         let mut frame = scene.frame();
         let mut renderer = Renderer::<A>::new();
-        let mut film = Film::default();
         let bar = progress(job.frames.len() as u64);
         let mut written = 0usize;
         let mut skipped = 0usize;
         let start = Instant::now();
-        for &f in &job.frames {
-            let path = PathBuf::from(frame_path(&job.out, f));
-            if !job.overwrite && path.exists() {
-                skipped += 1;
-                bar.inc(1);
-                continue;
-            }
-            scene.evaluate(scene.frame_time(f), &mut frame);
-            accel
-                .update(&frame)
-                .with_context(|| format!("frame {f}: updating {}", accel.name()))?;
-            renderer.render(&accel, scene, &frame, &job.settings, &mut film)?;
-            write_exr(&path, &film)?;
-            if job.png {
-                write_png(&path.with_extension("png"), &film)?;
-            }
-            written += 1;
-            bar.inc(1);
-        }
+        // Frame f+1 is traced while frame f is encoded and written on a writer thread; two films
+        // circulate between them, so memory stays at two frames and nothing is allocated per frame.
+        let (to_writer, jobs) = std::sync::mpsc::sync_channel::<(PathBuf, Film)>(1);
+        let (give_back, returned) = std::sync::mpsc::channel::<Film>();
+        give_back.send(Film::default()).ok();
+        give_back.send(Film::default()).ok();
+        let png = job.png;
+        std::thread::scope(|scope| -> Result<()> {
+            let writer = scope.spawn(move || -> Result<()> {
+                for (path, film) in jobs {
+                    write_exr(&path, &film)?;
+                    if png {
+                        write_png(&path.with_extension("png"), &film)?;
+                    }
+                    // The renderer may have stopped (an error); then the film is dropped.
+                    give_back.send(film).ok();
+                }
+                Ok(())
+            });
+            let traced = (|| -> Result<()> {
+                for &f in &job.frames {
+                    let path = PathBuf::from(frame_path(&job.out, f));
+                    if !job.overwrite && path.exists() {
+                        skipped += 1;
+                        bar.inc(1);
+                        continue;
+                    }
+                    scene.evaluate(scene.frame_time(f), &mut frame);
+                    accel
+                        .update(&frame)
+                        .with_context(|| format!("frame {f}: updating {}", accel.name()))?;
+                    // A closed channel means the writer failed: its error is reported below.
+                    let Ok(mut film) = returned.recv() else {
+                        return Ok(());
+                    };
+                    renderer.render(&accel, scene, &frame, &job.settings, &mut film)?;
+                    if to_writer.send((path, film)).is_err() {
+                        return Ok(());
+                    }
+                    written += 1;
+                    bar.inc(1);
+                }
+                Ok(())
+            })();
+            drop(to_writer);
+            let wrote = writer
+                .join()
+                .map_err(|_| anyhow::anyhow!("the EXR writer thread panicked"))?;
+            traced.and(wrote)
+        })?;
         bar.finish_and_clear();
         eprintln!(
             "dynray: {} frame(s) written, {} already complete, {} ({} triangles, {}) in {:.2} s -> {}",
