@@ -6,7 +6,8 @@ use dynray::geom::watertight::{intersect_f32, RayPre};
 use dynray::math::{Aabb, Ray};
 use dynray::scene::procedural::Rng;
 use dynray::simd::{
-    intersect_tri4, scalar, slab4, slab4_signs, F32x4, M32x4, Ray4, RayPre4, BACKEND,
+    intersect_tri4, intersect_tri4_permuted, scalar, slab4, slab4_signs, F32x4, M32x4, PermutedTri,
+    Ray4, RayPre4, BACKEND,
 };
 use glam::Vec3A;
 use rayon::prelude::*;
@@ -491,6 +492,19 @@ fn check_tri(rays: &[Ray; 4], v: [Vec3A; 3], t_max: [f32; 4]) -> usize {
     let pre = RayPre4::new(&r4);
     let (hit, t, u, w) = intersect_tri4(&pre, v[0], v[1], v[2], F32x4::from_array(t_max));
     let mut bad = 0;
+    // The hoisted-permutation variant gives the same bits whenever the packet is uniform.
+    if let Some(q) = pre.permutation() {
+        let (h2, t2, u2, w2) =
+            intersect_tri4_permuted(&pre, &PermutedTri::new(&v, q), F32x4::from_array(t_max));
+        for i in 0..4 {
+            let same = h2.lane(i) == hit.lane(i)
+                && (!hit.lane(i)
+                    || (t2.lane(i).to_bits() == t.lane(i).to_bits()
+                        && u2.lane(i).to_bits() == u.lane(i).to_bits()
+                        && w2.lane(i).to_bits() == w.lane(i).to_bits()));
+            bad += !same as usize;
+        }
+    }
     for i in 0..4 {
         let want = if rays[i].is_valid() {
             let p = RayPre {

@@ -236,6 +236,8 @@ pub fn slab4_signs(
 #[derive(Clone, Copy, Debug)]
 pub struct RayPre4 {
     org: [F32x4; 3],
+    /// `org` permuted to `(kx, ky, kz)` when `uniform` (else equal to `org`).
+    org_p: [F32x4; 3],
     sx: F32x4,
     sy: F32x4,
     sz: F32x4,
@@ -254,6 +256,7 @@ impl Default for RayPre4 {
         let f = M32x4::splat(false);
         Self {
             org: [z; 3],
+            org_p: [z; 3],
             sx: z,
             sy: z,
             sz: z,
@@ -336,6 +339,7 @@ impl RayPre4 {
         };
         Self {
             org: o,
+            org_p: uniform.map_or(o, |q| permute3(o, q)),
             sx: dx / dz,
             sy: dy / dz,
             sz: F32x4::splat(1.0) / dz,
@@ -365,18 +369,21 @@ impl RayPre4 {
         let perm = |i: usize| [lanes[i].kx, lanes[i].ky, lanes[i].kz];
         let sel = [0, 1, 2]
             .map(|j| [0, 1].map(|a| M32x4::from_array([0, 1, 2, 3].map(|i| perm(i)[j] == a))));
+        let org = [f(|p| p.org.x), f(|p| p.org.y), f(|p| p.org.z)];
+        let uniform = if mixed {
+            None
+        } else {
+            uniform.or(Some((0, 1, 2)))
+        };
         Self {
-            org: [f(|p| p.org.x), f(|p| p.org.y), f(|p| p.org.z)],
+            org,
+            org_p: uniform.map_or(org, |q| permute3(org, q)),
             sx: f(|p| p.sx),
             sy: f(|p| p.sy),
             sz: f(|p| p.sz),
             t_min: f(|p| p.t_min),
             active: M32x4::from_array(active),
-            uniform: if mixed {
-                None
-            } else {
-                uniform.or(Some((0, 1, 2)))
-            },
+            uniform,
             sel,
         }
     }
@@ -413,6 +420,11 @@ impl RayPre4 {
     /// True when the active lanes share one axis permutation (the fast path).
     pub fn is_uniform(&self) -> bool {
         self.uniform.is_some()
+    }
+
+    /// The permutation `(kx, ky, kz)` all active lanes share, if they do.
+    pub fn permutation(&self) -> Option<(usize, usize, usize)> {
+        self.uniform
     }
 
     /// The SoA fields, for the wide packets: origin (world order), `sx, sy, sz, t_min`, active
@@ -491,9 +503,47 @@ pub fn intersect_tri4(
     v2: Vec3A,
     t_max: F32x4,
 ) -> (M32x4, F32x4, F32x4, F32x4) {
-    let [a_x, a_y, a_z] = p.rel(v0);
-    let [b_x, b_y, b_z] = p.rel(v1);
-    let [c_x, c_y, c_z] = p.rel(v2);
+    tri4_rel(p, [p.rel(v0), p.rel(v1), p.rel(v2)], t_max)
+}
+
+/// A triangle's vertices permuted once to a packet's `(kx, ky, kz)`, for
+/// [`intersect_tri4_permuted`] on every 4-ray group that shares the permutation.
+#[derive(Clone, Copy, Debug)]
+pub struct PermutedTri([[f32; 3]; 3]);
+
+impl PermutedTri {
+    /// `v0, v1, v2` permuted to `perm` (as [`RayPre4::permutation`] gives it).
+    #[inline(always)]
+    pub fn new(v: &[Vec3A; 3], perm: (usize, usize, usize)) -> Self {
+        Self(v.map(|x| permute3(x.to_array(), perm)))
+    }
+}
+
+/// [`intersect_tri4`] with the vertex permutation hoisted out: `tri` must be permuted to
+/// `p.permutation()` (which must be `Some`). The same operations on the same values, so the same
+/// bits; for callers that test one triangle against many 4-ray groups of one permutation.
+#[inline(always)]
+pub fn intersect_tri4_permuted(
+    p: &RayPre4,
+    tri: &PermutedTri,
+    t_max: F32x4,
+) -> (M32x4, F32x4, F32x4, F32x4) {
+    debug_assert!(p.uniform.is_some());
+    let rel = |v: &[f32; 3]| {
+        [
+            F32x4::splat(v[0]) - p.org_p[0],
+            F32x4::splat(v[1]) - p.org_p[1],
+            F32x4::splat(v[2]) - p.org_p[2],
+        ]
+    };
+    tri4_rel(p, [rel(&tri.0[0]), rel(&tri.0[1]), rel(&tri.0[2])], t_max)
+}
+
+/// The body of the 4-ray watertight test on vertices already relative to the origins and
+/// permuted to `(kx, ky, kz)` per lane.
+#[inline(always)]
+fn tri4_rel(p: &RayPre4, rel: [[F32x4; 3]; 3], t_max: F32x4) -> (M32x4, F32x4, F32x4, F32x4) {
+    let [[a_x, a_y, a_z], [b_x, b_y, b_z], [c_x, c_y, c_z]] = rel;
     let ax = a_x - p.sx * a_z;
     let ay = a_y - p.sy * a_z;
     let bx = b_x - p.sx * b_z;

@@ -28,7 +28,7 @@ use super::{cell_floor, Grid, GridScratch, Layout, CELL_EPS};
 use crate::accel::TileRays;
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
-use crate::simd::{intersect_tri4, F32x4, M32x4, RayPre4};
+use crate::simd::{intersect_tri4, intersect_tri4_permuted, F32x4, M32x4, PermutedTri, RayPre4};
 use glam::Vec3A;
 
 /// Four rays of a packet in SoA form, with their closest hits so far.
@@ -176,6 +176,10 @@ impl Group {
 #[derive(Clone, Debug, Default)]
 pub(crate) struct PacketBuf {
     groups: Vec<Group>,
+    /// Widened world slopes `[σu_min, σu_max, σv_min, σv_max]` of each four groups.
+    sub: Vec<[f32; 4]>,
+    /// Side planes of each four groups (culling packets of more than four groups).
+    sub_planes: Vec<Planes>,
     /// Indices of the groups with live lanes during a walk.
     live: Vec<u16>,
 }
@@ -454,26 +458,46 @@ fn run_packet(
     let (u, v) = ((k + 1) % 3, (k + 2) % 3);
     let sk = skf as f64;
 
-    // World slopes d_U/|d_K|, d_V/|d_K| bounded over the valid lanes, lane-parallel.
-    let (mut lo_u, mut hi_u) = (F32x4::splat(f32::INFINITY), F32x4::splat(f32::NEG_INFINITY));
-    let (mut lo_v, mut hi_v) = (F32x4::splat(f32::INFINITY), F32x4::splat(f32::NEG_INFINITY));
-    for g in buf.groups.iter().filter(|g| g.active != 0) {
-        crate::count!(s, rays += g.active.count_ones());
-        let act = M32x4::from_bits(g.active);
-        let inv = F32x4::splat(1.0) / F32x4::from_array(g.d[k]).abs();
-        let wu = F32x4::from_array(g.d[u]) * inv;
-        let wv = F32x4::from_array(g.d[v]) * inv;
-        lo_u = F32x4::select(act, wu.min(lo_u), lo_u);
-        hi_u = F32x4::select(act, wu.max(hi_u), hi_u);
-        lo_v = F32x4::select(act, wv.min(lo_v), lo_v);
-        hi_v = F32x4::select(act, wv.max(hi_v), hi_v);
+    // World slopes d_U/|d_K|, d_V/|d_K| bounded over the valid lanes, lane-parallel, per
+    // sub-packet of four groups (its own frustum, see below) and over the packet.
+    buf.sub.clear();
+    for four in buf.groups.chunks(4) {
+        let (mut lo_u, mut hi_u) = (F32x4::splat(f32::INFINITY), F32x4::splat(f32::NEG_INFINITY));
+        let (mut lo_v, mut hi_v) = (F32x4::splat(f32::INFINITY), F32x4::splat(f32::NEG_INFINITY));
+        for g in four.iter().filter(|g| g.active != 0) {
+            crate::count!(s, rays += g.active.count_ones());
+            let act = M32x4::from_bits(g.active);
+            let inv = F32x4::splat(1.0) / F32x4::from_array(g.d[k]).abs();
+            let wu = F32x4::from_array(g.d[u]) * inv;
+            let wv = F32x4::from_array(g.d[v]) * inv;
+            lo_u = F32x4::select(act, wu.min(lo_u), lo_u);
+            hi_u = F32x4::select(act, wu.max(hi_u), hi_u);
+            lo_v = F32x4::select(act, wv.min(lo_v), lo_v);
+            hi_v = F32x4::select(act, wv.max(hi_v), hi_v);
+        }
+        buf.sub.push([
+            widen_lo(lo_u.hmin()),
+            widen_hi(hi_u.hmax()),
+            widen_lo(lo_v.hmin()),
+            widen_hi(hi_v.hmax()),
+        ]);
     }
-    let ws = [
-        widen_lo(lo_u.hmin()),
-        widen_hi(hi_u.hmax()),
-        widen_lo(lo_v.hmin()),
-        widen_hi(hi_v.hmax()),
-    ];
+    let ws = buf.sub.iter().fold(
+        [
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ],
+        |a, b| {
+            [
+                a[0].min(b[0]),
+                a[1].max(b[1]),
+                a[2].min(b[2]),
+                a[3].max(b[3]),
+            ]
+        },
+    );
     // Grid-space slopes: σ^g = σ · inv_cell_U / inv_cell_K.
     let (ru_k, rv_k) = (l.inv_cell[u] / l.inv_cell[k], l.inv_cell[v] / l.inv_cell[k]);
     let su = (ws[0] as f64 * ru_k, ws[1] as f64 * ru_k);
@@ -559,10 +583,23 @@ fn run_packet(
     let planes = origin
         .filter(|_| grid.config.frustum_cull)
         .map(|o| Planes::new(o, k, skf, ws));
+    // Packets of more than four groups cull each triangle that passes the packet's frustum
+    // against each sub-packet's frustum too (the same plane test on fewer rays).
+    buf.sub_planes.clear();
+    if let (Some(p), true) = (&planes, buf.groups.len() > 4) {
+        for &sw in &buf.sub {
+            buf.sub_planes.push(Planes::new(p.o, k, skf, sw));
+        }
+    }
 
     let stamp = s.next_stamp(frame.len());
     let (stride_k, stride_u, stride_v) = (l.stride[k], l.stride[u], l.stride[v]);
-    let PacketBuf { groups, live } = buf;
+    let PacketBuf {
+        groups,
+        live,
+        sub_planes,
+        ..
+    } = buf;
     live.clear();
     let mut retire_min = i32::MAX;
     for (gi, g) in groups.iter().enumerate() {
@@ -572,6 +609,14 @@ fn run_packet(
         }
     }
     let zeta_common = origin.map(|_| zeta_ref);
+    // One watertight axis permutation for the whole packet (the usual case for coherent rays):
+    // each triangle is permuted once, not once per group.
+    let mut perms = groups
+        .iter()
+        .filter(|g| g.active != 0)
+        .map(|g| g.pre.permutation());
+    let first = perms.next().flatten();
+    let packet_perm = first.filter(|&q| perms.all(|p| p == Some(q)));
     for n in 0..=walk.n_end {
         // Retire lanes whose last slice has passed (only when some group's has).
         if n > retire_min {
@@ -641,10 +686,24 @@ fn run_packet(
                     // Tried (session 2): four groups as one 16-lane AVX-512 test
                     // (`RayPreN::from_pre4` + `intersect_tri_n_isa`); wave/twister 100K 1024²
                     // trace 74–87 ms either way, side by side, so the 4-lane loop stayed.
+                    let pt = packet_perm.map(|q| PermutedTri::new(&t, q));
+                    // Sub-packets whose frustum the triangle misses (bit `i`: groups 4i..4i+4).
+                    let mut sub_culled = 0u64;
+                    for (i, sp) in sub_planes.iter().enumerate() {
+                        if sp.culls(&t) {
+                            sub_culled |= 1 << i;
+                        }
+                    }
                     for &gi in live.iter() {
+                        if sub_culled >> (gi / 4) & 1 != 0 {
+                            continue;
+                        }
                         let g = &mut groups[gi as usize];
                         crate::count!(s, tri_tests += g.live.count_ones());
-                        let (ok, th, tu, tv) = intersect_tri4(&g.pre, t[0], t[1], t[2], g.t_max);
+                        let (ok, th, tu, tv) = match &pt {
+                            Some(pt) => intersect_tri4_permuted(&g.pre, pt, g.t_max),
+                            None => intersect_tri4(&g.pre, t[0], t[1], t[2], g.t_max),
+                        };
                         let m = ok.bitmask() & g.live;
                         if m != 0 {
                             record_hits(g, m, tri, th, tu, tv, &walk, zeta_common, l, k);
