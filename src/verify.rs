@@ -136,6 +136,19 @@ pub fn compare(frame: &Frame, ray: &Ray, got: Option<&Hit>, want: Option<&Hit>) 
     let grazes = |tri: u32, t: f64| {
         edge_distance(frame, ray, tri).is_none_or(|d| d.abs() <= EDGE_REL_TOL * scale(ray, t))
     };
+    // A hit on a degenerate triangle (collinear or non-finite) is never right, however close
+    // to an "edge" it looks: the reference never hits one (`geom::is_degenerate`).
+    if let Some(g) = got {
+        let [a, b, c] = frame.tri(g.tri);
+        if crate::geom::is_degenerate(a, b, c) {
+            let v = if want.is_some() {
+                Verdict::WrongTriangle
+            } else {
+                Verdict::HitMiss
+            };
+            return (v, 0.0);
+        }
+    }
     match (got, want) {
         (None, None) => (Verdict::Agree, 0.0),
         (Some(g), None) => {

@@ -476,10 +476,10 @@ fn empty_nan_and_degenerate_scenes() {
     g.update(&all_nan).unwrap();
     assert_eq!(g.intersect(&all_nan, &r, &mut s), None);
 
-    // A single point (all extents zero) and a degenerate triangle.
+    // A single point (all extents zero): a degenerate triangle, left out, so an empty grid.
     let point = Frame::from_triangles(vec![Vec3A::ONE; 3], vec![[0, 1, 2]]);
     g.update(&point).unwrap();
-    assert_eq!(g.resolution(), [1, 1, 1]);
+    assert_eq!(g.resolution(), [0, 0, 0]);
     assert_eq!(
         g.intersect(&point, &Ray::new(Vec3A::ZERO, Vec3A::ONE), &mut s),
         None

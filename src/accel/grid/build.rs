@@ -11,6 +11,7 @@
 use super::{cell_floor, Grid, Layout, CELL_EPS};
 use crate::accel::UpdateStats;
 use crate::error::{Error, Result};
+use crate::geom::is_degenerate;
 use crate::math::Aabb;
 use crate::scene::Frame;
 use glam::DVec3;
@@ -233,7 +234,8 @@ fn run<T: Send, R: Send>(items: Vec<T>, f: impl Fn(T) -> R + Sync + Send) -> Vec
     items.into_iter().map(f).collect()
 }
 
-/// Fills `boxes` with the triangle boxes (`Aabb::EMPTY` for a triangle with a non-finite vertex)
+/// Fills `boxes` with the triangle boxes (`Aabb::EMPTY` for a degenerate triangle: collinear or
+/// with a non-finite vertex)
 /// and returns the union of the finite ones and their number; errors on an index out of range.
 fn triangle_boxes(frame: &Frame, boxes: &mut Vec<Aabb>) -> Result<(Aabb, usize)> {
     let n = frame.len();
@@ -251,13 +253,16 @@ fn triangle_boxes(frame: &Frame, boxes: &mut Vec<Aabb>) -> Result<(Aabb, usize)>
                 *b = Aabb::EMPTY;
                 continue;
             }
-            *b = match frame.tri_bounds(i as u32) {
-                Some(bb) => {
-                    finite += 1;
-                    acc = acc.union(bb);
-                    bb
-                }
-                None => Aabb::EMPTY,
+            // Degenerate triangles (collinear or non-finite, `geom::is_degenerate`) are left out:
+            // the reference never hits them, whereas the f32 kernel's rounded shear can.
+            let [p, q, r] = frame.tri(i as u32);
+            *b = if is_degenerate(p, q, r) {
+                Aabb::EMPTY
+            } else {
+                let bb = Aabb::new(p.min(q).min(r), p.max(q).max(r));
+                finite += 1;
+                acc = acc.union(bb);
+                bb
             };
         }
         (acc, finite, bad)
