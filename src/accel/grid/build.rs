@@ -153,6 +153,19 @@ fn for_each_cell(
     } else {
         None
     };
+    let (so, sm, si) = (l.stride[o], l.stride[mid], l.stride[inner]);
+    let Some((p, q, r)) = verts else {
+        // Box overlap: every cell of the range, the flat index stepped by the strides.
+        for z in lo[o]..=hi[o] {
+            for y in lo[mid]..=hi[mid] {
+                let row = z as usize * so + y as usize * sm;
+                for x in lo[inner]..=hi[inner] {
+                    f(row + x as usize * si);
+                }
+            }
+        }
+        return;
+    };
     let half = l.cell * (0.5 + CELL_EPS);
     for z in lo[o]..=hi[o] {
         for y in lo[mid]..=hi[mid] {
@@ -161,14 +174,11 @@ fn for_each_cell(
                 c[o] = z;
                 c[mid] = y;
                 c[inner] = x;
-                if let Some((p, q, r)) = verts {
-                    let centre = l.origin
-                        + (DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) + 0.5) * l.cell;
-                    if !tri_box_overlap(centre, half, p, q, r) {
-                        continue;
-                    }
+                let centre =
+                    l.origin + (DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) + 0.5) * l.cell;
+                if tri_box_overlap(centre, half, p, q, r) {
+                    f(l.index(c));
                 }
-                f(l.index(c));
             }
         }
     }
@@ -391,7 +401,6 @@ impl Grid {
         let bounds_of = |s: usize| (outer_res as usize * s / slabs) as u32;
         let exact = self.config.exact_overlap;
         cell_ranges(&l, &self.boxes, &mut self.ranges);
-        let boxes = &self.boxes[..];
         let ranges = &self.ranges[..];
 
         // Count pass: slot c+1 of cell_start counts cell c; then an exclusive prefix per slab.
@@ -408,11 +417,9 @@ impl Grid {
         let totals = run(parts, |(z0, z1, slots)| {
             slots.fill(0);
             let base = z0 as usize * outer_stride;
-            for (i, b) in boxes.iter().enumerate() {
-                if !b.is_valid() {
-                    continue;
-                }
-                for_each_cell(&l, frame, exact, i as u32, &ranges[i], (z0, z1), |c| {
+            // Invalid boxes have empty ranges, so only the 12-byte ranges are read.
+            for (i, r) in ranges.iter().enumerate() {
+                for_each_cell(&l, frame, exact, i as u32, r, (z0, z1), |c| {
                     slots[c - base] += 1
                 });
             }
@@ -448,11 +455,8 @@ impl Grid {
         }
         run(parts, |(z0, z1, base_ref, slots, ids)| {
             let base = z0 as usize * outer_stride;
-            for (i, b) in boxes.iter().enumerate() {
-                if !b.is_valid() {
-                    continue;
-                }
-                for_each_cell(&l, frame, exact, i as u32, &ranges[i], (z0, z1), |c| {
+            for (i, r) in ranges.iter().enumerate() {
+                for_each_cell(&l, frame, exact, i as u32, r, (z0, z1), |c| {
                     let s = &mut slots[c - base];
                     ids[*s as usize] = i as u32;
                     *s += 1;

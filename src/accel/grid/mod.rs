@@ -42,7 +42,8 @@ pub const CELL_EPS: f64 = 1e-4;
 /// (measured with callgrind: `floor` was 20% of the rebuild's instructions).
 #[inline]
 pub(crate) fn cell_floor(x: f64, top: f64) -> u32 {
-    x.clamp(0.0, top) as u32
+    // `max` first: NaN becomes 0 (IEEE maxNum), and no `clamp` assertion on the bounds.
+    x.max(0.0).min(top) as u32
 }
 
 /// How rays walk the grid.
