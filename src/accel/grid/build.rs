@@ -1,11 +1,12 @@
-//! Per-frame grid rebuild: triangle boxes and scene bounds, resolution, count pass, prefix sum,
+//! Per-frame grid rebuild: triangle boxes and scene bounds (degenerate triangles left out, see
+//! [`crate::geom::is_degenerate`]), resolution, each triangle's cell range, count pass, prefix sum,
 //! fill pass (Wald et al. 2006, §"grid rebuild"; resolution after Cleary & Wyvill 1988:
 //! `R_i = d_i · ∛(λN / V)`). Exact triangle–box overlap after Akenine-Möller, "Fast 3D
 //! triangle-box overlap testing" (JGT 6(1), 2001): separating axes = 3 box normals, the triangle
 //! normal and the 9 cross products of box and triangle edges.
 //!
 //! The count and fill passes split the outermost index axis into one slab of cells per thread;
-//! each slab scans all triangle boxes in order, so cell lists come out ascending and identical for
+//! each slab scans all triangles' cell ranges in order, so cell lists come out ascending and identical for
 //! any thread count, with no atomics.
 
 use super::{cell_floor, Grid, Layout, CELL_EPS};
