@@ -15,8 +15,12 @@
 //! **Frustum culling** (common origin only): the four side planes `a_U ≥ σ_min·b`,
 //! `a_U ≤ σ_max·b` and the same in `V` (`a = p − o`, `b = s_K·a_K`) as plane normals tested
 //! lane-parallel, one lane per plane; a triangle is culled when its three vertices are out of the
-//! same plane. Each surviving triangle is tested against the packet's live rays four at a time
-//! ([`intersect_tri4`], lane by lane equal to the scalar kernel). **Mailboxing**: one stamp per
+//! same plane. Packets of more than four groups then cull the triangle against the frustum of
+//! each *sub-packet* (four consecutive 4-ray groups, same planes from their own slopes), and the
+//! survivors are tested against the sub-packet's live rays four at a time ([`intersect_tri4`],
+//! lane by lane equal to the scalar kernel; with the vertex permutation of the watertight test
+//! done once per triangle when the whole packet shares it, [`intersect_tri4_permuted`]).
+//! **Mailboxing**: one stamp per
 //! packet. **Retirement**: a ray that found a hit at `t` needs no slice beyond the one holding
 //! `ζ(t) + m` (`m` = [`CELL_EPS`] plus `10⁻⁵` of the distance, far above the kernel's rounding):
 //! a closer triangle is hit at a point inside a cell of an earlier or the same slice, and every
