@@ -3,7 +3,7 @@
 //! left between sampled frames (measured and printed).
 
 use dynray::accel::spacetime::{ClusterParams, PerFrameBoxKd, SpaceTimeKd, SpaceTimeParams};
-use dynray::accel::{Accel, BruteF32, Counters, Reference, Scratch};
+use dynray::accel::{Accel, BruteF32, Counters, Reference, Scratch, TileRays};
 use dynray::math::Ray;
 use dynray::scene::procedural::Procedural;
 use dynray::scene::{Camera, CameraTrack, Frame, Keyframes, Mesh, MotionKind, Scene};
@@ -22,6 +22,46 @@ fn trace<A: Accel>(a: &A, frame: &Frame, rays: &[Ray]) -> Vec<Option<dynray::mat
     let mut s = A::Scratch::default();
     rays.iter().map(|r| a.intersect(frame, r, &mut s)).collect()
 }
+
+/// The camera rays at `t` traced tile by tile with `trace_tile` (`tw × th` tiles), row-major.
+fn trace_tiles<A: Accel>(
+    a: &A,
+    scene: &Scene,
+    frame: &Frame,
+    t: f32,
+    res: u32,
+    (tw, th): (u32, u32),
+) -> Vec<Option<dynray::math::Hit>> {
+    let b = scene.camera.at(t).basis(res, res);
+    let mut out = vec![None; (res * res) as usize];
+    let mut s = A::Scratch::default();
+    for ty in (0..res).step_by(th as usize) {
+        for tx in (0..res).step_by(tw as usize) {
+            let (w, h) = (tw.min(res - tx), th.min(res - ty));
+            let dirs: Vec<Vec3A> = (0..w * h).map(|i| b.dir(tx + i % w, ty + i / w)).collect();
+            let tile = TileRays {
+                origin: b.eye,
+                dirs: &dirs,
+                width: w,
+                t_max: f32::INFINITY,
+            };
+            let mut hits = vec![None; dirs.len()];
+            a.trace_tile(frame, &tile, &mut hits, &mut s);
+            for (i, h) in hits.into_iter().enumerate() {
+                out[((ty + i as u32 / w) * res + tx + i as u32 % w) as usize] = h;
+            }
+        }
+    }
+    out
+}
+
+/// The procedural scenes and triangle counts of the exactness tests.
+const SCENES: [(Procedural, usize); 4] = [
+    (Procedural::Twister, 4000),
+    (Procedural::Wave, 4000),
+    (Procedural::Marbles, 4000),
+    (Procedural::Explode, 2000),
+];
 
 fn params(sampled: usize) -> SpaceTimeParams {
     SpaceTimeParams {
@@ -59,12 +99,7 @@ fn check_sampled(scene: &Scene, st: &mut SpaceTimeKd, res: u32) -> Tally {
 
 #[test]
 fn agrees_with_reference_at_every_sampled_frame() {
-    for (p, n) in [
-        (Procedural::Twister, 4000),
-        (Procedural::Wave, 4000),
-        (Procedural::Marbles, 4000),
-        (Procedural::Explode, 2000),
-    ] {
+    for (p, n) in SCENES {
         let scene = p.build(n, 3).unwrap();
         let mut st = SpaceTimeKd::build(&scene, params(8)).unwrap();
         let tally = check_sampled(&scene, &mut st, 64);
@@ -75,6 +110,40 @@ fn agrees_with_reference_at_every_sampled_frame() {
             st.cluster_count(),
             tally
         );
+    }
+}
+
+/// Tiles (4-ray packets, sub-tile cluster culling) give the single-ray hits bit for bit, so they
+/// agree with the reference too; ragged tile sizes exercise partial packets and sub-tiles.
+#[test]
+fn tiles_and_packets_equal_single_rays() {
+    for (p, n) in SCENES {
+        let scene = p.build(n, 2).unwrap();
+        let mut st = SpaceTimeKd::build(&scene, params(6)).unwrap();
+        let mut frame = scene.frame();
+        let mut total = Tally::default();
+        for (i, &t) in st.sampled_times().to_vec().iter().enumerate().step_by(2) {
+            scene.evaluate(t, &mut frame);
+            st.update(&frame).unwrap();
+            let res = 72;
+            let rays = camera_rays(&scene, t, res);
+            let single = trace(&st, &frame, &rays);
+            let tiles = [(32, 32), (13, 7), (1, 5), (72, 72)][i % 4];
+            let tiled = trace_tiles(&st, &scene, &frame, t, res, tiles);
+            for (k, (a, b)) in single.iter().zip(&tiled).enumerate() {
+                assert_eq!(a, b, "{} t={t} ray {k} tiles {tiles:?}", scene.name);
+            }
+            let (tally, bad) = check_rays(&frame, &rays, &tiled);
+            assert_eq!(
+                tally.disagreements(),
+                0,
+                "{} t={t}: {tally} {:?}",
+                scene.name,
+                bad.first()
+            );
+            total.merge(&tally);
+        }
+        println!("{} tiles: {total}", scene.name);
     }
 }
 
@@ -192,6 +261,23 @@ fn rays_at_vertices_and_edges_on_cluster_seams_hit() {
             }
         }
         let hits = trace(&st, &frame, &rays);
+        // The same rays as 8-wide tiles (common origin: 4-ray packets) give the same hits.
+        let n8 = rays.len() / 8 * 8;
+        let dirs: Vec<Vec3A> = rays[..n8].iter().map(|r| r.dir).collect();
+        let tile = TileRays {
+            origin: eye,
+            dirs: &dirs,
+            width: 8,
+            t_max: f32::INFINITY,
+        };
+        let mut tiled = vec![None; n8];
+        st.trace_tile(
+            &frame,
+            &tile,
+            &mut tiled,
+            &mut <SpaceTimeKd as Accel>::Scratch::default(),
+        );
+        assert_eq!(tiled[..], hits[..n8], "seam rays as tiles at t={t}");
         for (r, h) in rays.iter().zip(&hits) {
             // The point aimed at is on the surface: whenever the f64 reference hits (the f32 ray
             // may pass just outside a silhouette), the structure hits too, at or before it.
@@ -384,6 +470,71 @@ fn in_between_times_error_against_sampled_frames() {
     }
     // The bounds tighten with sampling: 17 samples leave no more errors than 3.
     assert!(rates[3] <= rates[0], "{rates:?}");
+}
+
+/// `scene`'s animation resampled as keyframes (linear between keys) at `keys` evenly spread times.
+fn keyframed(scene: &Scene, keys: usize) -> Scene {
+    let (a, b) = scene.time_range;
+    let times: Vec<f32> = (0..keys)
+        .map(|i| a + (b - a) * i as f32 / (keys - 1) as f32)
+        .collect();
+    let mut frame = scene.frame();
+    let poses = times
+        .iter()
+        .map(|&t| {
+            scene.evaluate(t, &mut frame);
+            frame.positions.clone()
+        })
+        .collect();
+    Scene {
+        name: format!("{} keyframed", scene.name),
+        animation: Arc::new(Keyframes::new(times, poses, scene.animation.motion()).unwrap()),
+        meshes: scene.meshes.clone(),
+        triangles: scene.triangles.clone(),
+        mesh_of: scene.mesh_of.clone(),
+        camera: scene.camera.clone(),
+        time_range: scene.time_range,
+        fps: scene.fps,
+    }
+}
+
+/// Keyframes linear between keys, sampled at the keys: the bounds hold at every time (module
+/// docs), so in-between times are exact too (single rays and tiles).
+#[test]
+fn keyframed_scenes_are_exact_between_keys() {
+    for (p, n, keys) in [
+        (Procedural::Twister, 3000, 5),
+        (Procedural::Wave, 3000, 4),
+        (Procedural::Explode, 1500, 4),
+    ] {
+        let scene = keyframed(&p.build(n, 2).unwrap(), keys);
+        let mut st = SpaceTimeKd::build(&scene, params(0)).unwrap();
+        assert!(st.exact_between_samples());
+        assert_eq!(st.sampled_times().len(), keys);
+        let mut frame = scene.frame();
+        let mut total = Tally::default();
+        let times = st.sampled_times().to_vec();
+        for w in times.windows(2) {
+            for s in [0.13f32, 0.5, 0.91] {
+                let t = w[0] + (w[1] - w[0]) * s;
+                scene.evaluate(t, &mut frame);
+                st.update(&frame).unwrap();
+                let rays = camera_rays(&scene, t, 40);
+                let hits = trace(&st, &frame, &rays);
+                let (tally, bad) = check_rays(&frame, &rays, &hits);
+                assert_eq!(
+                    tally.disagreements(),
+                    0,
+                    "{} t={t}: {tally} {:?}",
+                    scene.name,
+                    bad.first()
+                );
+                assert_eq!(hits, trace_tiles(&st, &scene, &frame, t, 40, (16, 16)));
+                total.merge(&tally);
+            }
+        }
+        println!("{}: {} clusters, {total}", scene.name, st.cluster_count());
+    }
 }
 
 #[test]

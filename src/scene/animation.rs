@@ -22,6 +22,12 @@ pub trait Animation: Send + Sync {
     fn evaluate(&self, t: f32, out: &mut [Vec3A]);
     /// How the scene moves.
     fn motion(&self) -> MotionKind;
+    /// Increasing times between which every vertex moves on the straight line between its
+    /// positions at the two times (keyframes with linear interpolation, as [`Keyframes`]
+    /// evaluates them), and stays put outside them; `None` when that is not known.
+    fn linear_keys(&self) -> Option<&[f32]> {
+        None
+    }
 }
 
 /// Positions that never change.
@@ -113,5 +119,8 @@ impl Animation for Keyframes {
     }
     fn motion(&self) -> MotionKind {
         self.motion
+    }
+    fn linear_keys(&self) -> Option<&[f32]> {
+        Some(&self.times)
     }
 }

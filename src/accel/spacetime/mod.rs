@@ -15,28 +15,54 @@
 //! corners) — nothing else. Rays are traced by [`traverse`] with the final triangle test in world
 //! space.
 //!
-//! **Between sampled frames** the bounds are not guaranteed: a triangle's rest-space position at an
-//! in-between time can leave its box (and the blended transform differs from the best fit), so
-//! hits can be missed. At the sampled times the structure is exact. The number of sampled frames
-//! is the knob ([`SpaceTimeParams::sampled_frames`]); the tests measure the disagreements it
-//! leaves at in-between times.
+//! **Between sampled frames** (a time `t = (1 − s)·t_k + s·t_{k+1}`, `0 < s < 1`) the cluster's
+//! map is the entry-wise blend `M(s) = (1 − s)·M_k + s·M_{k+1}` and the world box is the union of
+//! the two sampled frames' world boxes. When the animation moves every vertex on a straight line
+//! between consecutive sampled times ([`Animation::linear_keys`](crate::scene::Animation): a
+//! keyframed animation sampled at its keys, which [`SpaceTimeKd::build`] does with
+//! `sampled_frames = 0`), **the bounds hold at every `t`**, with a per-cluster widening `ε(t)`
+//! of the fat ray:
+//!
+//! * a vertex is `v(s) = (1 − s)·v_k + s·v_{k+1}` with `v_j = M_j·p_j`, `p_j` its rest-space
+//!   positions at the keys, both in its triangle's box `B`. Since `M(s)·p = (1 − s)·M_k·p +
+//!   s·M_{k+1}·p` for every `p`, `M(s)⁻¹·v(s) = p(s) + s·(A − I)·(p_{k+1} − p_k)` with
+//!   `p(s) = (1 − s)·p_k + s·p_{k+1} ∈ B` (a box is convex) and `A = L(s)⁻¹·L_{k+1}` (linear
+//!   parts). So every vertex, and every point of the triangle (an affine map keeps convex
+//!   combinations), lies within `ε = s·‖A − I‖∞·E` of `B` in the ∞-norm, `E` the largest box
+//!   extent of the cluster;
+//! * the world point is on the segment `[v_k, v_{k+1}]`, inside the union of the two key world
+//!   boxes, so the top level cannot skip the cluster;
+//! * the f32 evaluation of the blend and of `s` adds at most `16·2⁻²⁴·W` in world space (`W` the
+//!   largest world coordinate of the union box), `‖L(s)⁻¹‖∞` times that in rest space;
+//! * when `M(s)` is near singular, the nearer key's map `M_j` is used instead and
+//!   `ε = Σ_{f∈{k,k+1}} w_f·(‖L_{G_f} − I‖∞·R + ‖b_{G_f}‖∞)`, `G_f = M_j⁻¹·M_f`, `w_k = 1 − s`,
+//!   `w_{k+1} = s`, `R` the largest rest-space coordinate of the cluster's root box.
+//!
+//! The traversal visits every leaf whose voxel the ray passes within `δ + ε` of, so it reaches
+//! a leaf holding the triangle (the argument of the sampled frames, [`traverse`]). A test checks
+//! a keyframed scene at in-between times against the reference. For animations that are not
+//! linear between samples (the procedural scenes) a triangle can still leave its box between
+//! samples: there the number of sampled frames is the knob
+//! ([`SpaceTimeParams::sampled_frames`]) and the tests measure the disagreements it leaves.
 
 pub mod build;
 pub mod cluster;
 pub mod fit;
+pub mod packet;
 pub mod traverse;
 
 pub use build::KdTree;
 pub use cluster::{ClusterParams, Decomposition, GrowthStep};
 pub use fit::{Affine64, FitKind};
 
-use super::{Accel, Counters, Scratch, UpdateStats};
+use super::{Accel, Counters, Scratch, TileRays, UpdateStats};
 use crate::error::{Error, Result};
 use crate::math::{Aabb, Hit, Ray};
 use crate::scene::{Frame, Scene};
-use glam::Vec3A;
+use crate::simd::F32x4;
+use glam::{DMat3, Vec3A};
 use std::time::Instant;
-use traverse::ClusterFrame;
+use traverse::{ClusterFrame, LocalOrigin};
 
 /// Entries of the per-ray mailbox (recently tested triangles).
 pub const MAILBOX: usize = 16;
@@ -45,8 +71,9 @@ pub const MAILBOX: usize = 16;
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SpaceTimeParams {
     /// Frames sampled for the bounds, evenly spread over the scene's time range; `0` samples
-    /// every frame of the scene (`Scene::frame_time(0..frame_count)`), which makes every frame
-    /// time exact.
+    /// the animation's keys when it is linear between them
+    /// ([`Animation::linear_keys`](crate::scene::Animation), exact at every time), else every
+    /// frame of the scene (`Scene::frame_time(0..frame_count)`, exact at every frame time).
     pub sampled_frames: usize,
     /// The clustering.
     pub cluster: ClusterParams,
@@ -65,11 +92,17 @@ pub struct PrepStats {
     pub translation_fallbacks: usize,
 }
 
-/// Per-thread state: the kd stack, the top-level order, a mailbox and the counters.
+/// Per-thread state: the kd stacks, the top-level orders, the tile's rest-space origins and
+/// cluster candidates, a mailbox and the counters.
 #[derive(Clone, Debug)]
 pub struct SpaceTimeScratch {
     pub(crate) stack: Vec<(usize, f32, f32)>,
     pub(crate) order: Vec<(f32, u32)>,
+    pub(crate) stack4: Vec<(u32, F32x4, F32x4)>,
+    pub(crate) order4: Vec<packet::PacketEntry>,
+    pub(crate) origins: Vec<Option<LocalOrigin>>,
+    pub(crate) cands: Vec<u32>,
+    pub(crate) dirs: Vec<Vec3A>,
     pub(crate) mailbox: [u32; MAILBOX],
     pub(crate) mail_next: usize,
     counters: Counters,
@@ -80,10 +113,36 @@ impl Default for SpaceTimeScratch {
         Self {
             stack: Vec::with_capacity(64),
             order: Vec::new(),
+            stack4: Vec::with_capacity(64),
+            order4: Vec::new(),
+            origins: Vec::new(),
+            cands: Vec::new(),
+            dirs: Vec::new(),
             mailbox: [u32::MAX; MAILBOX],
             mail_next: 0,
             counters: Counters::default(),
         }
+    }
+}
+
+impl SpaceTimeScratch {
+    /// Empties the mailbox (a new ray or packet).
+    #[inline]
+    pub(crate) fn clear_mailbox(&mut self) {
+        self.mailbox = [u32::MAX; MAILBOX];
+        self.mail_next = 0;
+    }
+
+    /// True when `tri` was tested recently (for this ray or packet); else records it.
+    #[inline]
+    pub(crate) fn seen(&mut self, tri: u32) -> bool {
+        if self.mailbox.contains(&tri) {
+            crate::count!(self, mailbox_hits += 1);
+            return true;
+        }
+        self.mailbox[self.mail_next] = tri;
+        self.mail_next = (self.mail_next + 1) % MAILBOX;
+        false
     }
 }
 
@@ -106,6 +165,10 @@ pub struct SpaceTimeKd {
     inverses: Vec<Vec<Affine64>>,
     trees: Vec<KdTree>,
     cluster_of: Vec<u32>,
+    /// Largest extent (any axis) of a space-time box, per cluster: `E` of the module docs.
+    extent: Vec<f64>,
+    /// The animation moves linearly between the sampled times (the bounds hold at every time).
+    linear: bool,
     triangle_count: usize,
     /// This frame's cluster state.
     current: Vec<ClusterFrame>,
@@ -115,7 +178,13 @@ pub struct SpaceTimeKd {
 impl SpaceTimeKd {
     /// Preprocesses `scene`: samples its frames, decomposes the motion, builds the trees.
     pub fn build(scene: &Scene, params: SpaceTimeParams) -> Result<Self> {
-        let times: Vec<f32> = if params.sampled_frames == 0 {
+        let keys = scene
+            .animation
+            .linear_keys()
+            .filter(|k| params.sampled_frames == 0 && !k.is_empty());
+        let times: Vec<f32> = if let Some(k) = keys {
+            k.to_vec()
+        } else if params.sampled_frames == 0 {
             (0..scene.frame_count())
                 .map(|f| scene.frame_time(f))
                 .collect()
@@ -140,7 +209,9 @@ impl SpaceTimeKd {
                 frame.positions.clone()
             })
             .collect();
-        Self::from_samples(&scene.triangles, &times, &samples, &params.cluster)
+        let mut st = Self::from_samples(&scene.triangles, &times, &samples, &params.cluster)?;
+        st.linear = keys.is_some();
+        Ok(st)
     }
 
     /// Preprocesses explicit samples: `samples[f]` holds every vertex at `times[f]` (strictly
@@ -202,6 +273,13 @@ impl SpaceTimeKd {
             members[c as usize].push(t as u32);
         }
         let trees = build_trees(&boxes, &members)?;
+        let mut extent = vec![0.0f64; k];
+        for (b, &c) in boxes.iter().zip(&dec.cluster_of) {
+            if b.is_valid() {
+                let e = &mut extent[c as usize];
+                *e = e.max(b.extent().max_element() as f64);
+            }
+        }
         let build_s = t1.elapsed().as_secs_f64();
         Ok(Self {
             times: times.to_vec(),
@@ -209,6 +287,8 @@ impl SpaceTimeKd {
             inverses,
             trees,
             cluster_of: dec.cluster_of,
+            extent,
+            linear: false,
             triangle_count: triangles.len(),
             current: Vec::new(),
             prep: PrepStats {
@@ -260,29 +340,68 @@ impl SpaceTimeKd {
             + self.cluster_of.capacity() * 4
     }
 
-    /// The transform of cluster `c` at time `t`: the sampled one at a sampled time, else the
-    /// entry-wise blend of the two nearest samples (the nearer sample when the blend is near
-    /// singular); clamped outside the sampled range.
-    fn transform_at(&self, c: usize, t: f32) -> (Affine64, Affine64) {
-        let tr = &self.transforms[c];
-        let inv = &self.inverses[c];
+    /// True when the bounds hold at every time, not only at the sampled ones: built with
+    /// `sampled_frames = 0` from an animation that is linear between its keys (module docs).
+    pub fn exact_between_samples(&self) -> bool {
+        self.linear
+    }
+
+    /// The state of cluster `c` at time `t`: at a sampled time (or outside the sampled range,
+    /// clamped) its sampled map; in between the blend of the two nearest samples with the
+    /// widening `ε` of the module docs.
+    fn cluster_frame(&self, c: usize, t: f32) -> ClusterFrame {
+        let (tr, inv) = (&self.transforms[c], &self.inverses[c]);
+        let bounds = &self.trees[c].bounds;
         let i = self.times.partition_point(|&x| x <= t);
+        let at = |f: usize| ClusterFrame {
+            world: cluster::world_box(bounds, &tr[f]),
+            inv: inv[f],
+            slack: 0.0,
+        };
         if i == 0 {
-            return (tr[0], inv[0]);
+            return at(0);
         }
         let lo = i - 1;
         if self.times[lo] == t || i == self.times.len() {
-            return (tr[lo], inv[lo]);
+            return at(lo);
         }
         let (ta, tb) = (self.times[lo] as f64, self.times[i] as f64);
         let s = (t as f64 - ta) / (tb - ta);
-        let m = tr[lo].lerp(&tr[i], s);
-        match m.inverse() {
-            Some(mi) => (m, mi),
-            None if s < 0.5 => (tr[lo], inv[lo]),
-            None => (tr[i], inv[i]),
+        let world = cluster::world_box(bounds, &tr[lo]).union(cluster::world_box(bounds, &tr[i]));
+        let (inv_used, eps) = match tr[lo].lerp(&tr[i], s).inverse() {
+            Some(mi) => {
+                let a = mi.m * tr[i].m;
+                (mi, s * norm_inf(a - DMat3::IDENTITY) * self.extent[c])
+            }
+            None => {
+                let j = if s < 0.5 { lo } else { i };
+                let r = bounds.min.abs().max(bounds.max.abs()).max_element() as f64;
+                let dev = |f: usize| {
+                    let m = inv[j].m * tr[f].m;
+                    let b = inv[j].apply(tr[f].b);
+                    norm_inf(m - DMat3::IDENTITY) * r + b.abs().max_element()
+                };
+                (inv[j], (1.0 - s) * dev(lo) + s * dev(i))
+            }
+        };
+        let w = world.min.abs().max(world.max.abs()).max_element() as f64;
+        let rounding = norm_inf(inv_used.m) * 16.0 * f32::EPSILON as f64 * 0.5 * w;
+        let slack = ((eps + rounding) * (1.0 + 1e-3)) as f32;
+        ClusterFrame {
+            world,
+            inv: inv_used,
+            slack: if slack.is_finite() { slack } else { f32::MAX },
         }
     }
+}
+
+/// `‖m‖∞`, the largest absolute row sum.
+fn norm_inf(m: DMat3) -> f64 {
+    let t = m.transpose();
+    [t.x_axis, t.y_axis, t.z_axis]
+        .iter()
+        .map(|r| r.abs().element_sum())
+        .fold(0.0, f64::max)
 }
 
 fn build_trees(boxes: &[Aabb], members: &[Vec<u32>]) -> Result<Vec<KdTree>> {
@@ -322,14 +441,10 @@ impl Accel for SpaceTimeKd {
         if !t.is_finite() {
             return Err(Error::arg("frame", "frame time is not finite"));
         }
-        self.current.clear();
-        for c in 0..self.trees.len() {
-            let (m, inv) = self.transform_at(c, t);
-            self.current.push(ClusterFrame {
-                world: cluster::world_box(&self.trees[c].bounds, &m),
-                inv,
-            });
-        }
+        let mut current = std::mem::take(&mut self.current);
+        current.clear();
+        current.extend((0..self.trees.len()).map(|c| self.cluster_frame(c, t)));
+        self.current = current;
         Ok(UpdateStats {
             memory_bytes: self.memory_bytes(),
             nodes: self.trees.iter().map(|t| t.nodes.len()).sum(),
@@ -343,6 +458,16 @@ impl Accel for SpaceTimeKd {
 
     fn occluded(&self, frame: &Frame, ray: &Ray, s: &mut SpaceTimeScratch) -> bool {
         traverse::intersect(&self.trees, &self.current, frame, ray, s, true).is_some()
+    }
+
+    fn trace_tile(
+        &self,
+        frame: &Frame,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut SpaceTimeScratch,
+    ) {
+        packet::trace_tile(&self.trees, &self.current, frame, tile, out, s)
     }
 }
 
@@ -388,5 +513,15 @@ impl Accel for PerFrameBoxKd {
 
     fn occluded(&self, frame: &Frame, ray: &Ray, s: &mut SpaceTimeScratch) -> bool {
         self.inner.occluded(frame, ray, s)
+    }
+
+    fn trace_tile(
+        &self,
+        frame: &Frame,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut SpaceTimeScratch,
+    ) {
+        self.inner.trace_tile(frame, tile, out, s)
     }
 }
