@@ -1,18 +1,26 @@
 //! Prints the clustering growth (clusters, residuals, estimated cost) of the space-time kd-tree
-//! on each procedural scene, and the measured triangle tests and traversal steps per camera ray
-//! (with `--features stats`) for forced cluster counts: the measurements behind its termination
-//! rule. `cargo run --release --features stats --example spacetime_growth [TRIANGLES]`
+//! on each procedural scene, then, for a range of cluster caps (`max_clusters`, the default stop
+//! rule otherwise), the clusters kept, the preprocessing time, and the measured traversal steps,
+//! triangle tests and trace time per camera ray (tiles of 4-ray packets, one thread, 256² at the
+//! middle frame; counts need `--features stats`): the measurements behind its termination rule.
+//! `cargo run --release --features stats --example spacetime_growth [TRIANGLES] [CAPS]`
+//! (`CAPS` comma-separated, default `1,4,8,16,32,64`).
 
 use dynray::accel::spacetime::{ClusterParams, SpaceTimeKd, SpaceTimeParams};
-use dynray::accel::{Accel, Scratch};
-use dynray::math::Ray;
+use dynray::accel::{Accel, Scratch, TileRays};
 use dynray::scene::procedural::Procedural;
+use std::time::Instant;
+
+const RES: u32 = 256;
+const TILE: u32 = 32;
 
 fn main() -> dynray::Result<()> {
-    let n = std::env::args()
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(6000);
+    let mut args = std::env::args().skip(1);
+    let n = args.next().and_then(|s| s.parse().ok()).unwrap_or(6000);
+    let caps: Vec<usize> = args
+        .next()
+        .map(|s| s.split(',').filter_map(|x| x.parse().ok()).collect())
+        .unwrap_or_else(|| vec![1, 4, 8, 16, 32, 64]);
     for p in Procedural::ALL {
         let scene = p.build(n, 1)?;
         let st = SpaceTimeKd::build(
@@ -39,22 +47,16 @@ fn main() -> dynray::Result<()> {
                 g.clusters, g.max_residual, g.mean_residual, g.cost
             );
         }
-        // Forced cluster counts: measured cost per ray at a middle frame.
+        // Cluster caps: measured cost per ray at a middle frame.
         let t = scene.frame_time(scene.frame_count() / 2);
         let mut frame = scene.frame();
         scene.evaluate(t, &mut frame);
-        let b = scene.camera.at(t).basis(64, 64);
-        let rays: Vec<Ray> = (0..64 * 64)
-            .map(|i| Ray::new(b.eye, b.dir(i % 64, i / 64)))
-            .collect();
-        for k in [1usize, 4, 8, 16, 32] {
+        let b = scene.camera.at(t).basis(RES, RES);
+        for &k in &caps {
             let params = SpaceTimeParams {
                 sampled_frames: 0,
                 cluster: ClusterParams {
                     max_clusters: k,
-                    patience: usize::MAX,
-                    residual_tol: 0.0,
-                    select_lowest_cost: false,
                     record_cost: true,
                     ..ClusterParams::default()
                 },
@@ -62,17 +64,35 @@ fn main() -> dynray::Result<()> {
             let mut st = SpaceTimeKd::build(&scene, params)?;
             st.update(&frame)?;
             let mut s = <SpaceTimeKd as Accel>::Scratch::default();
-            for r in &rays {
-                st.intersect(&frame, r, &mut s);
+            let mut hits = vec![None; (TILE * TILE) as usize];
+            let mut dirs = Vec::with_capacity(hits.len());
+            let start = Instant::now();
+            for ty in (0..RES).step_by(TILE as usize) {
+                for tx in (0..RES).step_by(TILE as usize) {
+                    dirs.clear();
+                    dirs.extend((0..TILE * TILE).map(|i| b.dir(tx + i % TILE, ty + i / TILE)));
+                    let tile = TileRays {
+                        origin: b.eye,
+                        dirs: &dirs,
+                        width: TILE,
+                        t_max: f32::INFINITY,
+                    };
+                    st.trace_tile(&frame, &tile, &mut hits, &mut s);
+                }
             }
+            let ns = start.elapsed().as_secs_f64() * 1e9 / (RES * RES) as f64;
             let c = s.counters();
             let cost = st.prep_stats().history.last().map_or(0.0, |g| g.cost);
+            let prep = st.prep_stats();
             println!(
-                "  forced {:2} clusters: estimated cost {:6.0}, {:6.1} tri tests/ray, {:6.1} steps/ray",
+                "  cap {:3}: {:3} clusters, prep {:5.2} s, estimated cost {:6.0}, {:6.2} tri tests/ray, {:6.2} steps/ray, {:6.0} ns/ray",
+                k,
                 st.cluster_count(),
+                prep.decompose_s + prep.build_s,
                 cost,
                 c.tri_tests as f64 / c.rays.max(1) as f64,
-                c.steps as f64 / c.rays.max(1) as f64
+                c.steps as f64 / c.rays.max(1) as f64,
+                ns
             );
         }
     }

@@ -27,11 +27,11 @@
 //! result equals [`super::traverse::intersect`] ray by ray (a test checks it bit for bit).
 
 use super::build::KdTree;
-use super::traverse::{slab_entry, sort_entries, ClusterFrame, Entry, LocalOrigin};
+use super::traverse::{sort_entries, ClusterFrame, Entry, LocalOrigin};
 use super::SpaceTimeScratch;
 use crate::accel::TileRays;
 use crate::geom::watertight::RayPre;
-use crate::math::{Hit, Ray};
+use crate::math::{Aabb, Hit, Ray, SLAB_EXIT_SCALE};
 use crate::scene::Frame;
 use crate::simd::{intersect_tri4, F32x4, Frustum, M32x4, RayPre4};
 use glam::Vec3A;
@@ -46,8 +46,8 @@ pub(crate) struct PacketEntry {
     t: f32,
     cluster: u32,
     /// Entry per lane (meaningful where `hit` is set).
-    entry: [f32; 4],
-    hit: [bool; 4],
+    entry: F32x4,
+    hit: M32x4,
 }
 
 impl Entry for PacketEntry {
@@ -55,6 +55,29 @@ impl Entry for PacketEntry {
     fn key(&self) -> (f32, u32) {
         (self.t, self.cluster)
     }
+}
+
+/// [`slab_entry`] (that is, [`Aabb::intersect_ray`](crate::math::Aabb::intersect_ray)) for four
+/// rays from the common origin `o` with reciprocal directions `inv` per axis: per lane the same
+/// operations in the same order (`max`/`min` with the candidate first, so a NaN candidate keeps
+/// the interval as `f32::max`/`min` do). Returns `(hit, t_enter, t_exit)`.
+#[inline(always)]
+pub(crate) fn slab4_common(
+    b: &Aabb,
+    o: Vec3A,
+    inv: &[F32x4; 3],
+    t_min: F32x4,
+    t_max: F32x4,
+) -> (M32x4, F32x4, F32x4) {
+    let g = F32x4::splat(SLAB_EXIT_SCALE);
+    let (mut t0, mut t1) = (t_min, t_max);
+    for a in 0..3 {
+        let ta = F32x4::splat(b.min[a] - o[a]) * inv[a];
+        let tb = F32x4::splat(b.max[a] - o[a]) * inv[a];
+        t0 = ta.max(t0).min(tb.max(t0));
+        t1 = (ta * g).min(t1).max((tb * g).min(t1));
+    }
+    (t0.cmple(t1), t0, t1)
 }
 
 /// Closest hits of a tile (see the module docs).
@@ -66,9 +89,10 @@ pub fn trace_tile(
     out: &mut [Option<Hit>],
     s: &mut SpaceTimeScratch,
 ) {
-    out.fill(None);
     let w = tile.width as usize;
     let h = (tile.height() as usize).min(out.len().checked_div(w).unwrap_or(0));
+    // Every ray of the `w × h` rectangle is written by its packet.
+    out[w * h..].fill(None);
     if w == 0 || h == 0 {
         return;
     }
@@ -127,36 +151,45 @@ fn trace_packet(
     idx: [Option<usize>; 4],
     s: &mut SpaceTimeScratch,
 ) -> [Option<Hit>; 4] {
-    let rays = idx.map(|i| i.map(|i| tile.ray(i)).filter(Ray::is_valid));
-    let valid = rays.map(|r| r.is_some());
     let mut best = [None; 4];
-    let Some(first) = rays.iter().flatten().next().copied() else {
+    let mut valid = [false; 4];
+    let mut dirs = [Vec3A::ZERO; 4];
+    let mut first = None;
+    for l in 0..4 {
+        if let Some(i) = idx[l] {
+            if tile.ray(i).is_valid() {
+                (valid[l], dirs[l]) = (true, tile.dirs[i]);
+                first.get_or_insert(l);
+            }
+        }
+    }
+    let Some(first) = first else {
         return best;
     };
-    let rays = rays.map(|r| r.unwrap_or(first));
+    for l in 0..4 {
+        if !valid[l] {
+            dirs[l] = dirs[first];
+        }
+    }
+    crate::count!(s, rays += valid.iter().filter(|&&v| v).count());
     let nvalid = valid.iter().filter(|&&v| v).count();
-    crate::count!(s, rays += nvalid);
+    let rays = dirs.map(|d| Ray::new(tile.origin, d).with_range(0.0, tile.t_max));
     let p4 = RayPre4::from_lanes(rays.map(|r| RayPre::new(&r)), valid);
-    let invs = rays.map(|r| r.inv_dir());
+    let vmask = M32x4::from_array(valid);
+    let one = F32x4::splat(1.0);
+    let inv = [0, 1, 2].map(|a| one / F32x4::from_array(dirs.map(|d| d[a])));
+    let (t_min, inf) = (F32x4::splat(0.0), F32x4::splat(f32::INFINITY));
+    let t_max = F32x4::splat(tile.t_max);
     s.clear_mailbox();
     // Top level: the sub-tile's clusters, ordered by the packet's smallest entry.
     s.order4.clear();
     for &c in &s.cands {
-        let world = &frames[c as usize].world;
-        let mut entry = [f32::INFINITY; 4];
-        let mut hit = [false; 4];
-        let mut t = f32::INFINITY;
-        for l in 0..4 {
-            if valid[l] {
-                if let Some(t0) = slab_entry(world, &rays[l], invs[l]) {
-                    (entry[l], hit[l]) = (t0, true);
-                    t = t.min(t0);
-                }
-            }
-        }
-        if hit.iter().any(|&h| h) {
+        let (hit, entry, _) =
+            slab4_common(&frames[c as usize].world, tile.origin, &inv, t_min, t_max);
+        let hit = hit & vmask;
+        if hit.any() {
             s.order4.push(PacketEntry {
-                t,
+                t: F32x4::select(hit, entry, inf).hmin(),
                 cluster: c,
                 entry,
                 hit,
@@ -176,42 +209,33 @@ fn trace_packet(
         let Some(lo) = s.origins[c] else {
             continue;
         };
-        let inv = &frames[c].inv;
-        let mut dirs = [Vec3A::ONE; 4];
-        let mut tn = [f32::INFINITY; 4];
-        let mut tf = [f32::NEG_INFINITY; 4];
-        let mut lead = None;
+        // A lane joins unless the cluster starts beyond its best hit (the single-ray rule).
+        let bt = best_t(&best, tile.t_max);
+        let mut alive = hit.andnot(entry.cmpgt(bt)).to_array();
+        let cf = &frames[c];
+        let mut local = [Vec3A::ONE; 4];
         for l in 0..4 {
-            if !hit[l] || best[l].is_some_and(|b: Hit| entry[l] > b.t) {
-                continue;
-            }
-            let Some(d) = lo.local_dir(inv, rays[l].dir) else {
-                continue;
-            };
-            let local = Ray {
-                origin: lo.o,
-                dir: d,
-                t_min: rays[l].t_min,
-                t_max: best[l].map_or(rays[l].t_max, |b| b.t),
-            };
-            if let Some((a, b)) = lo.root.intersect_ray(&local) {
-                dirs[l] = d;
-                (tn[l], tf[l]) = (a, b);
-                lead.get_or_insert(d);
+            if alive[l] {
+                match lo.local_dir(&cf.inv, dirs[l]) {
+                    Some(d) => local[l] = d,
+                    None => alive[l] = false,
+                }
             }
         }
-        let Some(lead) = lead else {
+        let d = [0, 1, 2].map(|a| F32x4::from_array(local.map(|v| v[a])));
+        let linv = d.map(|x| one / x);
+        let (rhit, tn, tf) = slab4_common(&lo.root, lo.o, &linv, t_min, bt);
+        let live = rhit & M32x4::from_array(alive);
+        if live.none() {
             continue;
-        };
-        let lanes = Lanes {
-            d: [0, 1, 2].map(|a| F32x4::from_array(dirs.map(|d| d[a]))),
-            lead,
-        };
+        }
+        let lead = local[live.bitmask().trailing_zeros() as usize];
+        let lanes = Lanes { d, inv: linv, lead };
         traverse_cluster4(
             &trees[c],
             &lo,
             &lanes,
-            (F32x4::from_array(tn), F32x4::from_array(tf)),
+            (F32x4::select(live, tn, inf), F32x4::select(live, tf, -inf)),
             frame,
             &p4,
             tile.t_max,
@@ -226,6 +250,8 @@ fn trace_packet(
 /// Rest-space directions of a packet's lanes in a cluster.
 struct Lanes {
     d: [F32x4; 3],
+    /// `1/d` per axis.
+    inv: [F32x4; 3],
     /// The first participating lane's direction: it orders the children.
     lead: Vec3A,
 }
@@ -244,8 +270,7 @@ fn traverse_cluster4(
     s: &mut SpaceTimeScratch,
 ) {
     let (o, delta) = (lo.o, lo.delta);
-    let one = F32x4::splat(1.0);
-    let inv = lanes.d.map(|d| one / d);
+    let inv = lanes.inv;
     let zero = F32x4::splat(0.0);
     let pos = lanes.d.map(|d| d.cmpgt(zero));
     let neg = lanes.d.map(|d| d.cmplt(zero));
@@ -352,5 +377,58 @@ fn traverse_cluster4(
             }
             bt = best_t(best, t_max);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::accel::spacetime::traverse::slab_entry;
+
+    /// The 4-lane slab test against its scalar twin, lane by lane: same hits, same entry and exit
+    /// values (zeros compare equal whatever their sign).
+    #[test]
+    fn slab4_common_equals_scalar() {
+        let mut st = 5u64;
+        let mut r = || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((st >> 40) as f32 / (1u64 << 24) as f32) * 4.0 - 2.0
+        };
+        let mut hits = 0;
+        for i in 0..3000 {
+            let (a, b) = (Vec3A::new(r(), r(), r()), Vec3A::new(r(), r(), r()));
+            let bx = if i % 13 == 0 {
+                Aabb::EMPTY
+            } else {
+                Aabb::new(a.min(b), a.max(b))
+            };
+            let mut o = Vec3A::new(r(), r(), r()) * 3.0;
+            if i % 9 == 0 && bx.is_valid() {
+                o[i % 3] = bx.max[i % 3];
+            }
+            let dirs = [0, 1, 2, 3].map(|l| {
+                let mut d = Vec3A::new(r(), r(), r());
+                if (i + l) % 5 == 0 {
+                    d[l % 3] = if l % 2 == 0 { 0.0 } else { -0.0 };
+                }
+                d
+            });
+            let t_max = [2.0, f32::INFINITY, 0.5, 7.0][i % 4];
+            let inv = [0, 1, 2].map(|a| F32x4::splat(1.0) / F32x4::from_array(dirs.map(|d| d[a])));
+            let (h, t0, t1) = slab4_common(&bx, o, &inv, F32x4::splat(0.0), F32x4::splat(t_max));
+            for l in 0..4 {
+                let ray = Ray::new(o, dirs[l]).with_range(0.0, t_max);
+                let want = bx.intersect_ray(&ray);
+                assert_eq!(slab_entry(&bx, &ray, ray.inv_dir()), want.map(|w| w.0));
+                assert_eq!(h.lane(l), want.is_some(), "box {bx:?} ray {ray:?}");
+                if let Some((w0, w1)) = want {
+                    assert_eq!((t0.lane(l), t1.lane(l)), (w0, w1), "box {bx:?} ray {ray:?}");
+                    hits += 1;
+                }
+            }
+        }
+        assert!(hits > 1000, "only {hits} hits");
     }
 }

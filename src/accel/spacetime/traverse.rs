@@ -306,15 +306,19 @@ mod tests {
         }
         let mut n = 0;
         for i in 0..4000 {
+            let b = boxes[i % boxes.len()];
+            let o = Vec3A::new(r(), r(), r()) * 3.0;
             let mut d = Vec3A::new(r(), r(), r());
+            if i % 2 == 0 && b.is_valid() {
+                d = (b.min + b.max) * 0.5 - o + d * 0.2;
+            }
             if i % 5 == 0 {
                 d[i % 3] = 0.0;
             }
             if i % 7 == 0 {
                 d[(i + 1) % 3] = -0.0;
             }
-            let mut o = Vec3A::new(r(), r(), r()) * 3.0;
-            let b = boxes[i % boxes.len()];
+            let mut o = o;
             if i % 11 == 0 && b.is_valid() {
                 o[i % 3] = b.min[i % 3];
             }
