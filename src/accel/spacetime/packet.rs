@@ -418,8 +418,8 @@ mod tests {
             let t_max = [2.0, f32::INFINITY, 0.5, 7.0][i % 4];
             let inv = [0, 1, 2].map(|a| F32x4::splat(1.0) / F32x4::from_array(dirs.map(|d| d[a])));
             let (h, t0, t1) = slab4_common(&bx, o, &inv, F32x4::splat(0.0), F32x4::splat(t_max));
-            for l in 0..4 {
-                let ray = Ray::new(o, dirs[l]).with_range(0.0, t_max);
+            for (l, &dir) in dirs.iter().enumerate() {
+                let ray = Ray::new(o, dir).with_range(0.0, t_max);
                 let want = bx.intersect_ray(&ray);
                 assert_eq!(slab_entry(&bx, &ray, ray.inv_dir()), want.map(|w| w.0));
                 assert_eq!(h.lane(l), want.is_some(), "box {bx:?} ray {ray:?}");
