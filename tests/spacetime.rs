@@ -218,6 +218,46 @@ fn rigid_marbles_decompose_into_one_cluster_per_object() {
     assert!(max_err < 1e-5, "residual {max_err}");
 }
 
+/// Rigid connected pieces become the clusters at once (one growth step); the growth alone
+/// (components off) reaches the same partition in many steps; a scene of more rigid pieces than
+/// `max_clusters` still gets one cluster per piece.
+#[test]
+fn rigid_components_are_the_clusters() {
+    let scene = Procedural::Marbles.build(2000, 5).unwrap();
+    let mut parts = Vec::new();
+    for max_components in [4096, 0] {
+        let p = SpaceTimeParams {
+            sampled_frames: 10,
+            cluster: ClusterParams {
+                max_components,
+                ..ClusterParams::default()
+            },
+        };
+        let st = SpaceTimeKd::build(&scene, p).unwrap();
+        let steps = st.prep_stats().history.len();
+        assert_eq!(st.cluster_count(), 17);
+        assert_eq!(steps == 1, max_components > 0, "{steps} growth steps");
+        // The partition, canonically numbered by first triangle.
+        let mut map = std::collections::HashMap::new();
+        let part: Vec<usize> = st
+            .cluster_of()
+            .iter()
+            .map(|&c| {
+                let n = map.len();
+                *map.entry(c).or_insert(n)
+            })
+            .collect();
+        parts.push(part);
+    }
+    assert_eq!(parts[0], parts[1]);
+    let many = Procedural::Marbles.build(24000, 1).unwrap();
+    let st = SpaceTimeKd::build(&many, params(4)).unwrap();
+    assert_eq!(st.cluster_count(), 41, "40 marbles and the floor");
+    let mut st = st;
+    let tally = check_sampled(&many, &mut st, 48);
+    println!("marbles 24K: {} clusters, {tally}", st.cluster_count());
+}
+
 #[test]
 fn rays_at_vertices_and_edges_on_cluster_seams_hit() {
     let scene = Procedural::Twister.build(4000, 1).unwrap();

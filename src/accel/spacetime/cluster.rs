@@ -14,6 +14,12 @@
 //! first well-fitting cluster of `marbles` took triangles of other marbles (whose motion it
 //! explained better than the compromise fit of the rest) and the growth stalled at 4 clusters.
 //!
+//! **Rigid pieces first**: when the mesh has `2..=max_components` connected components and each
+//! moves rigidly (every residual within `residual_tol`), the components are the clusters and
+//! the growth below is skipped ([`ClusterParams::max_components`]): a growth capped at
+//! `max_clusters` would otherwise merge rigid objects (166 marbles at 100K triangles) into
+//! clusters whose boxes sweep their whole paths.
+//!
 //! **Termination rule** (the paper's is not published): grow until every triangle's residual
 //! displacement is below `residual_tol × scene diagonal` (the motion is captured: rigid scenes
 //! stop at one cluster per object), or `max_clusters` is reached, or the mean residual
@@ -74,6 +80,10 @@ pub struct ClusterParams {
     /// Compute the estimated cost at every step even when it does not select (for reports; it
     /// costs a fit over all sampled frames per step).
     pub record_cost: bool,
+    /// Try the connected components first, when there are between 2 and this many: if each
+    /// moves rigidly (every residual below `residual_tol`), they are the clusters and the growth
+    /// is skipped (`0` disables).
+    pub max_components: usize,
 }
 
 impl Default for ClusterParams {
@@ -89,6 +99,7 @@ impl Default for ClusterParams {
             spatial_weight: 0.05,
             select_lowest_cost: false,
             record_cost: false,
+            max_components: 4096,
         }
     }
 }
@@ -266,6 +277,66 @@ fn assign(
         })
         .collect();
     (out, changed)
+}
+
+/// The connected components (triangles sharing a vertex) as clusters, when there are
+/// `2..=max_components` of them and each moves rigidly: every midpoint's residual under its
+/// component's fit at the clustering frames is within `residual_tol × diag`. Returns the
+/// clustering, its size and its growth step.
+fn rigid_components(
+    adj: &VertexTris,
+    tris: &[[u32; 3]],
+    samples: &[Vec<Vec3A>],
+    mids: &Mids,
+    cframes: &[usize],
+    diag: f64,
+    p: &ClusterParams,
+) -> Option<(Vec<u32>, usize, GrowthStep)> {
+    let nt = tris.len();
+    let mut comp = vec![u32::MAX; nt];
+    let mut k = 0u32;
+    let mut queue = Vec::new();
+    for start in 0..nt {
+        if comp[start] != u32::MAX {
+            continue;
+        }
+        if k as usize >= p.max_components {
+            return None;
+        }
+        comp[start] = k;
+        queue.clear();
+        queue.push(start as u32);
+        while let Some(t) = queue.pop() {
+            for &v in &tris[t as usize] {
+                for &u in adj.around(v) {
+                    if comp[u as usize] == u32::MAX {
+                        comp[u as usize] = k;
+                        queue.push(u);
+                    }
+                }
+            }
+        }
+        k += 1;
+    }
+    let k = k as usize;
+    if k < 2 {
+        return None;
+    }
+    let (fits, _) = fit_all(samples, tris, &comp, k, cframes);
+    let res: Vec<f64> = (0..nt)
+        .into_par_iter()
+        .map(|t| mids.residual(t, &fits[comp[t] as usize]).1)
+        .collect();
+    let max_res = res.iter().copied().fold(0.0, f64::max) / diag;
+    (max_res <= p.residual_tol).then(|| {
+        let step = GrowthStep {
+            clusters: k,
+            mean_residual: res.iter().sum::<f64>() / (nt as f64 * diag),
+            max_residual: max_res,
+            cost: f64::NAN,
+        };
+        (comp, k, step)
+    })
 }
 
 /// Triangles around each vertex (compressed rows).
@@ -500,9 +571,22 @@ pub fn decompose(samples: &[Vec<Vec3A>], tris: &[[u32; 3]], p: &ClusterParams) -
         two_level_cost(samples, tris, cluster_of, &tf, &boxes)
     };
 
+    let mut history = Vec::new();
+    if let Some((cluster_of, k, step)) =
+        rigid_components(&adj, tris, samples, &mids, &cframes, diag, p)
+    {
+        history.push(step);
+        let (transforms, translation_fallbacks) =
+            fit_all(samples, tris, &cluster_of, k, &all_frames);
+        return Decomposition {
+            cluster_of,
+            transforms,
+            translation_fallbacks,
+            history,
+        };
+    }
     let mut cluster_of = vec![0u32; nt];
     let mut k = usize::from(nt > 0);
-    let mut history = Vec::new();
     let mut best = (f64::INFINITY, cluster_of.clone(), k);
     let mut since_best = 0;
     let mut best_res = f64::INFINITY;
