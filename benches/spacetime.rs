@@ -1,19 +1,58 @@
 //! Space-time kd-tree against the same box kd-tree rebuilt per frame: preprocessing, per-frame
-//! update, and single-threaded trace of 128² camera rays. Fixtures are checked against the f64
-//! reference on a subset of rays before anything is timed.
+//! update, and single-threaded trace of 128² camera rays, ray by ray (`trace/…`) and as 32²
+//! tiles of 4-ray packets (`trace_tiles/…`). Fixtures are checked against the f64 reference on a
+//! subset of rays before anything is timed (tiles: against the single-ray hits).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use dynray::accel::spacetime::{PerFrameBoxKd, SpaceTimeKd, SpaceTimeParams};
-use dynray::accel::{Accel, Scratch};
+use dynray::accel::{Accel, Scratch, TileRays};
 use dynray::math::{Hit, Ray};
 use dynray::scene::procedural::Procedural;
 use dynray::scene::{Frame, Scene};
 use dynray::verify::check_rays;
+use glam::Vec3A;
 use std::hint::black_box;
 use std::time::Duration;
 
 const RES: u32 = 128;
 const TRIS: usize = 8_000;
+const TILE: u32 = 32;
+
+/// The camera's rays at `t` as `TILE × TILE` tiles: (eye, directions of each tile).
+fn tiles(scene: &Scene, t: f32) -> (Vec3A, Vec<Vec<Vec3A>>) {
+    let b = scene.camera.at(t).basis(RES, RES);
+    let mut out = Vec::new();
+    for ty in (0..RES).step_by(TILE as usize) {
+        for tx in (0..RES).step_by(TILE as usize) {
+            out.push(
+                (0..TILE * TILE)
+                    .map(|i| b.dir(tx + i % TILE, ty + i / TILE))
+                    .collect(),
+            );
+        }
+    }
+    (b.eye, out)
+}
+
+/// Hits of every tile, tile after tile.
+fn trace_tiles<A: Accel>(
+    a: &A,
+    f: &Frame,
+    (eye, tiles): &(Vec3A, Vec<Vec<Vec3A>>),
+    s: &mut A::Scratch,
+) -> Vec<Option<Hit>> {
+    let mut out = vec![None; tiles.iter().map(Vec::len).sum()];
+    for (dirs, o) in tiles.iter().zip(out.chunks_mut((TILE * TILE) as usize)) {
+        let tile = TileRays {
+            origin: *eye,
+            dirs,
+            width: TILE,
+            t_max: f32::INFINITY,
+        };
+        a.trace_tile(f, &tile, o, s);
+    }
+    out
+}
 
 fn rays(scene: &Scene, t: f32) -> Vec<Ray> {
     let b = scene.camera.at(t).basis(RES, RES);
@@ -79,6 +118,29 @@ fn bench(c: &mut Criterion) {
         let mut s = Default::default();
         g.bench_function(format!("boxkd/{name}_{RES}"), |b| {
             b.iter(|| trace(&base, &frame, black_box(&rs), &mut s))
+        });
+        g.finish();
+
+        // Tiles: the same rays (tile-major order), checked against the single-ray hits.
+        let tl = tiles(&scene, t);
+        let single: Vec<Option<Hit>> =
+            tl.1.iter()
+                .flatten()
+                .map(|&d| st.intersect(&frame, &Ray::new(tl.0, d), &mut Default::default()))
+                .collect();
+        assert_eq!(
+            trace_tiles(&st, &frame, &tl, &mut Default::default()),
+            single
+        );
+        let mut g = c.benchmark_group("trace_tiles");
+        g.sample_size(10).measurement_time(Duration::from_secs(4));
+        let mut s = Default::default();
+        g.bench_function(format!("spacetime/{name}_{RES}"), |b| {
+            b.iter(|| trace_tiles(&st, &frame, black_box(&tl), &mut s))
+        });
+        let mut s = Default::default();
+        g.bench_function(format!("boxkd/{name}_{RES}"), |b| {
+            b.iter(|| trace_tiles(&base, &frame, black_box(&tl), &mut s))
         });
         g.finish();
     }

@@ -4,7 +4,7 @@
 //! triangle tests and trace time per camera ray (tiles of 4-ray packets, one thread, 256² at the
 //! middle frame; counts need `--features stats`): the measurements behind its termination rule.
 //! `cargo run --release --features stats --example spacetime_growth [TRIANGLES] [CAPS]`
-//! (`CAPS` comma-separated, default `1,4,8,16,32,64`).
+//! (`CAPS` comma-separated, default `1,4,8,16,32,64`; `-` for none).
 
 use dynray::accel::spacetime::{ClusterParams, SpaceTimeKd, SpaceTimeParams};
 use dynray::accel::{Accel, Scratch, TileRays};
@@ -35,11 +35,14 @@ fn main() -> dynray::Result<()> {
         )?;
         let prep = st.prep_stats();
         println!(
-            "{} ({} triangles): kept {} clusters, {:.2} s decomposition",
+            "{} ({} triangles, {} sampled frames): kept {} clusters, {:.2} s decomposition + {:.2} s trees, {:.2} MB",
             scene.name,
             scene.triangle_count(),
+            st.sampled_times().len(),
             st.cluster_count(),
-            prep.decompose_s
+            prep.decompose_s,
+            prep.build_s,
+            st.memory_bytes() as f64 / 1e6
         );
         for g in &prep.history {
             println!(

@@ -47,6 +47,31 @@
 //! where the tests fall 5×, and it is not monotone during growth on any of them (first
 //! insertions make compromise fits worse before whole parts separate), so stopping at its first
 //! rise stalled at one cluster.
+//!
+//! The cap `max_clusters` against the packet traversal, 16K triangles (`cargo run --release
+//! --features stats --example spacetime_growth 16000 8,16,32,64,128`: tiles of 4-ray packets,
+//! 256² at the middle frame, all frames sampled; growth capped at the given count, default rule
+//! otherwise; measured before the rigid-components pass, which now gives marbles its 27 clusters
+//! at every cap). Tests count every lane a packet tests; steps include the top-level box tests:
+//!
+//! | scene, cap | 8 | 16 | 32 | 64 | 128 |
+//! |---|---|---|---|---|---|
+//! | wave: clusters, prep s | 8, 0.6 | 16, 1.1 | 32, 3.0 | 64, 9.1 | 128, 36.6 |
+//! | wave: tests / steps per ray | 211 / 184 | 69 / 90 | 52 / 81 | 40 / 72 | 26 / 50 |
+//! | marbles: clusters, prep s | 8, 0.9 | 16, 2.0 | 27, 3.2 | 27, 2.8 | 27, 3.1 |
+//! | marbles: tests / steps | 15166 / 107 | 10997 / 107 | 4.2 / 11.6 | 4.2 / 11.6 | 4.2 / 11.6 |
+//! | twister: clusters, prep s | 8, 0.9 | 16, 1.8 | 32, 5.7 | 64, 12.5 | 68, 14.0 |
+//! | twister: tests / steps | 112 / 27 | 16.7 / 17.3 | 5.5 / 15.3 | 5.2 / 16.2 | 5.2 / 16.3 |
+//! | explode: clusters, prep s | 8, 1.1 | 16, 3.0 | 32, 7.1 | 64, 13.7 | 74, 18.9 |
+//! | explode: tests / steps | 186 / 291 | 188 / 334 | 154 / 398 | 293 / 519 | 1316 / 607 |
+//!
+//! So the default cap of 32 is kept: on the articulated scene the tests flatten beyond it
+//! (5.5 → 5.2) while the preprocessing doubles per doubling of the cap (the growth refits every
+//! cluster after each insertion, `O(K²·N)`); rigid scenes stop by the residual rule (or the
+//! components pass) below any cap; incoherent motion (`explode`) gets worse with more clusters
+//! (each cluster's box sweeps its fragments' paths), and the deforming sheet (`wave`) would need
+//! hundreds of clusters (tests still 26 per ray at 128): the space-time structure is the wrong
+//! tool for it, as for `explode`.
 
 use super::fit::{Affine64, FitAccum, FitKind};
 use crate::math::Aabb;
