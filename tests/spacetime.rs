@@ -220,7 +220,7 @@ fn rigid_marbles_decompose_into_one_cluster_per_object() {
 
 /// Rigid connected pieces become the clusters at once (one growth step); the growth alone
 /// (components off) reaches the same partition in many steps; a scene of more rigid pieces than
-/// `max_clusters` still gets one cluster per piece.
+/// `max_clusters` still gets one cluster per piece; tiny fragments are left to the growth.
 #[test]
 fn rigid_components_are_the_clusters() {
     let scene = Procedural::Marbles.build(2000, 5).unwrap();
@@ -256,6 +256,11 @@ fn rigid_components_are_the_clusters() {
     let mut st = st;
     let tally = check_sampled(&many, &mut st, 48);
     println!("marbles 24K: {} clusters, {tally}", st.cluster_count());
+    // Fragments of a triangle or two (explode) are not taken as clusters: the growth runs.
+    let frags = Procedural::Explode.build(2000, 1).unwrap();
+    let st = SpaceTimeKd::build(&frags, params(4)).unwrap();
+    assert!(st.cluster_count() <= ClusterParams::default().max_clusters);
+    assert!(st.prep_stats().history.len() > 1);
 }
 
 #[test]

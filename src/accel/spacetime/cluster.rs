@@ -14,8 +14,8 @@
 //! first well-fitting cluster of `marbles` took triangles of other marbles (whose motion it
 //! explained better than the compromise fit of the rest) and the growth stalled at 4 clusters.
 //!
-//! **Rigid pieces first**: when the mesh has `2..=max_components` connected components and each
-//! moves rigidly (every residual within `residual_tol`), the components are the clusters and
+//! **Rigid pieces first**: when the mesh has `2..=max_components` connected components (of
+//! `seed_size` triangles on average at least) and each moves rigidly (every residual within `residual_tol`), the components are the clusters and
 //! the growth below is skipped ([`ClusterParams::max_components`]): a growth capped at
 //! `max_clusters` would otherwise merge rigid objects (166 marbles at 100K triangles) into
 //! clusters whose boxes sweep their whole paths.
@@ -105,9 +105,9 @@ pub struct ClusterParams {
     /// Compute the estimated cost at every step even when it does not select (for reports; it
     /// costs a fit over all sampled frames per step).
     pub record_cost: bool,
-    /// Try the connected components first, when there are between 2 and this many: if each
-    /// moves rigidly (every residual below `residual_tol`), they are the clusters and the growth
-    /// is skipped (`0` disables).
+    /// Try the connected components first, when there are between 2 and this many (and no
+    /// more than one per `seed_size` triangles): if each moves rigidly (every residual below
+    /// `residual_tol`), they are the clusters and the growth is skipped (`0` disables).
     pub max_components: usize,
 }
 
@@ -318,6 +318,9 @@ fn rigid_components(
     p: &ClusterParams,
 ) -> Option<(Vec<u32>, usize, GrowthStep)> {
     let nt = tris.len();
+    // Pieces must average `seed_size` triangles: fragments of a few triangles each (`explode`)
+    // would make a top level of thousands of clusters.
+    let limit = p.max_components.min(nt / p.seed_size.max(1));
     let mut comp = vec![u32::MAX; nt];
     let mut k = 0u32;
     let mut queue = Vec::new();
@@ -325,7 +328,7 @@ fn rigid_components(
         if comp[start] != u32::MAX {
             continue;
         }
-        if k as usize >= p.max_components {
+        if k as usize >= limit {
             return None;
         }
         comp[start] = k;
