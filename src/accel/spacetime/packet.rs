@@ -269,6 +269,7 @@ fn traverse_cluster4(
     best: &mut [Option<Hit>; 4],
     s: &mut SpaceTimeScratch,
 ) {
+    let _ = nvalid; // read by the counters only (feature `stats`)
     let (o, delta) = (lo.o, lo.delta);
     let inv = lanes.inv;
     let zero = F32x4::splat(0.0);
