@@ -45,6 +45,27 @@
 //! samples: there the number of sampled frames is the knob
 //! ([`SpaceTimeParams::sampled_frames`]) and the tests measure the disagreements it leaves.
 
+//!
+//! **Measured** (1024², 2 threads, frames 0..2, `--features stats`, shared 2-core machine, one
+//! run per scene: `dynray bench SCENE --triangles N --size 1024x1024 --frames 0..2 --threads 2
+//! --check-rays 1024 --structures spacetime,kdtree,grid-cgt`; all exact). Against the kd-tree
+//! rebuilt per frame: steps/ray, tests/ray, trace ms as space-time / kd-tree; memory as one
+//! space-time structure / 49 per-frame trees (the scenes have 49 frames, all sampled):
+//!
+//! | scene | steps | tests | trace ms | update ms | memory MB | frame ms (grid-cgt) |
+//! |---|---|---|---|---|---|---|
+//! | twister 16K | 14.8 / 19.7 | 4.3 / 1.5 | 122 / 168 | 0.03 / 107 | 1.5 / 50 | 122 (48) |
+//! | marbles 16K | 11.0 / 16.3 | 3.3 / 3.4 | 120 / 174 | 0.02 / 115 | 3.3 / 75 | 120 (52) |
+//! | wave 16K | 127 / 13.8 | 74 / 1.4 | 624 / 136 | 0.03 / 22 | 1.4 / 37 | 624 (45) |
+//! | twister 100K | 17.7 / 21.7 | 10.1 / 1.6 | 246 / 197 | 0.02 / 653 | 7.8 / 568 | 246 (70) |
+//! | marbles 100K | 11.7 / 23.8 | 4.0 / 3.0 | 91 / 129 | 0.12 / 392 | 21 / 521 | 91 (41) |
+//! | wave 100K | 231 / 16.9 | 235 / 1.4 | 1393 / 172 | 0.03 / 151 | 6.6 / 255 | 1393 (71) |
+//!
+//! Space-time steps count a packet's top-level box tests and node visits per active lane, and
+//! its tests every valid lane a leaf triangle is tested against. Articulated and rigid motion
+//! (twister, marbles) trace at 0.7–1.25× the per-frame kd-tree's time with no rebuild; the
+//! deforming sheet (wave) does not decompose into few affine parts (its boxes sweep the waves).
+
 pub mod build;
 pub mod cluster;
 pub mod fit;
