@@ -71,13 +71,25 @@ pub struct TriangleBoxPrims<'a>(pub &'a Frame);
 #[derive(Clone, Copy, Debug)]
 pub struct BoxPrims<'a>(pub &'a [Aabb]);
 
+/// The box of triangle `i` of `frame`, or `None` for a degenerate one (collinear or non-finite,
+/// [`crate::geom::is_degenerate`]): the reference never hits those, the f32 kernel's rounded
+/// shear can, so the tree leaves them out.
+#[inline]
+fn live_bounds(frame: &Frame, i: u32) -> Option<Aabb> {
+    let [a, b, c] = frame.tri(i);
+    if crate::geom::is_degenerate(a, b, c) {
+        return None;
+    }
+    frame.tri_bounds(i)
+}
+
 impl KdPrimitives for TrianglePrims<'_> {
     fn len(&self) -> usize {
         self.0.len()
     }
     #[inline]
     fn bounds(&self, i: u32) -> Option<Aabb> {
-        self.0.tri_bounds(i)
+        live_bounds(self.0, i)
     }
     fn clip(&self, i: u32, voxel: &Aabb) -> Option<Aabb> {
         let b = self.0.tri_bounds(i)?;
@@ -94,7 +106,7 @@ impl KdPrimitives for TriangleBoxPrims<'_> {
     }
     #[inline]
     fn bounds(&self, i: u32) -> Option<Aabb> {
-        self.0.tri_bounds(i)
+        live_bounds(self.0, i)
     }
     fn clip(&self, i: u32, voxel: &Aabb) -> Option<Aabb> {
         let b = self.0.tri_bounds(i)?.intersection(*voxel);

@@ -30,6 +30,7 @@ use super::build::KdTree;
 use super::traverse::{sort_entries, ClusterFrame, Entry, LocalOrigin};
 use super::SpaceTimeScratch;
 use crate::accel::TileRays;
+use crate::geom::is_degenerate;
 use crate::geom::watertight::RayPre;
 use crate::math::{Aabb, Hit, Ray, SLAB_EXIT_SCALE};
 use crate::scene::Frame;
@@ -357,7 +358,8 @@ fn traverse_cluster4(
             crate::count!(s, tri_tests += nvalid);
             let [v0, v1, v2] = frame.tri(tri);
             let (hit, t, u, v) = intersect_tri4(p4, v0, v1, v2, bt);
-            if hit.none() {
+            // A triangle can be degenerate at this frame only: checked on a hit (rare).
+            if hit.none() || is_degenerate(v0, v1, v2) {
                 continue;
             }
             let (t, u, v) = (t.to_array(), u.to_array(), v.to_array());

@@ -21,6 +21,7 @@
 use super::build::KdTree;
 use super::fit::Affine64;
 use super::SpaceTimeScratch;
+use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f32, RayPre};
 use crate::math::{Aabb, Hit, Ray};
 use crate::scene::Frame;
@@ -265,7 +266,8 @@ fn traverse_cluster(
             let [v0, v1, v2] = frame.tri(tri);
             let mut p = *pre;
             p.t_max = best.map_or(ray.t_max, |b| b.t);
-            if let Some(h) = intersect_f32(&p, v0, v1, v2) {
+            // Degenerate at this frame (the reference skips it): checked on a hit only.
+            if let Some(h) = intersect_f32(&p, v0, v1, v2).filter(|_| !is_degenerate(v0, v1, v2)) {
                 let hit = Hit {
                     t: h.t,
                     tri,
