@@ -165,6 +165,12 @@ impl AccelKind {
         }
     }
 
+    /// True for the structures built once from the whole animation ([`AccelKind::visit_scene`]
+    /// preprocesses them).
+    pub fn preprocesses(self) -> bool {
+        matches!(self, AccelKind::SpaceTime)
+    }
+
     /// Like [`AccelKind::visit`], but structures that preprocess the whole animation (the
     /// space-time kd-tree) are built from `scene` first.
     pub fn visit_scene<V: AccelVisitor>(self, scene: &Scene, v: V) -> Result<V::Output> {

@@ -108,6 +108,9 @@ pub struct Row {
     pub tally: Tally,
     /// Bytes held after the last update.
     pub memory_bytes: usize,
+    /// One-time preprocessing before frame 0 (the space-time kd-tree's build from the whole
+    /// animation); `None` for structures that only update per frame.
+    pub preprocess_ms: Option<f64>,
 }
 
 impl Row {
@@ -294,6 +297,7 @@ pub fn run_structure<A: Accel>(
         steps_per_ray: per_ray(counters.steps),
         tally,
         memory_bytes: memory,
+        preprocess_ms: None,
     };
     Ok((row, kept))
 }
@@ -387,12 +391,18 @@ struct RunKind<'a> {
     fixture: &'a Fixture,
     config: &'a BenchConfig,
     keep: bool,
+    /// When `visit_scene` was called: the time to the visit is the preprocessing.
+    start: Instant,
 }
 
 impl AccelVisitor for RunKind<'_> {
     type Output = Result<(Row, Option<PixelTris>)>;
     fn visit<A: Accel + 'static>(self, accel: A) -> Self::Output {
-        run_structure(accel, self.name, self.fixture, self.config, self.keep)
+        let prep = self.start.elapsed().as_secs_f64() * 1e3;
+        let (mut row, hits) =
+            run_structure(accel, self.name, self.fixture, self.config, self.keep)?;
+        row.preprocess_ms = Some(prep);
+        Ok((row, hits))
     }
 }
 
@@ -419,15 +429,18 @@ impl Report {
             }
             let keep = report.oracle.is_none();
             // `visit_scene`: the space-time kd-tree preprocesses the whole animation first.
-            let (row, hits) = kind.visit_scene(
+            let start = Instant::now();
+            let (mut row, hits) = kind.visit_scene(
                 scene,
                 RunKind {
                     name: kind.name(),
                     fixture: &fixture,
                     config,
                     keep,
+                    start,
                 },
             )??;
+            row.preprocess_ms = row.preprocess_ms.filter(|_| kind.preprocesses());
             // The oracle's triangles come from the first structure that agrees on every sampled
             // ray (its per-pixel hits are then exact up to edge ambiguity).
             if let (Some(h), false) = (hits, row.flagged()) {

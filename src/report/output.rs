@@ -154,6 +154,15 @@ impl Report {
                 100.0 * o.hit_fraction
             );
         }
+        for r in &self.rows {
+            if let Some(p) = r.preprocess_ms {
+                let _ = writeln!(
+                    s,
+                    "\n`{}`: preprocessing {:.0} ms, once for the whole animation (before frame 0; not in the update column).",
+                    r.structure, p
+                );
+            }
+        }
         let flagged: Vec<_> = self.rows.iter().filter(|r| r.flagged()).collect();
         if !flagged.is_empty() {
             s.push_str("\n**Structures that disagree with the reference:**\n");
@@ -187,6 +196,7 @@ impl Report {
                     "tri_tests_per_ray": r.tri_tests_per_ray,
                     "steps_per_ray": r.steps_per_ray,
                     "memory_bytes": r.memory_bytes,
+                    "preprocess_ms": r.preprocess_ms,
                     "checked_rays": t.rays,
                     "agree": t.agree,
                     "ties": t.ties,
