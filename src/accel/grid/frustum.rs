@@ -116,9 +116,9 @@ impl Group {
             .andnot(dx.cmpeq(zero) & dy.cmpeq(zero) & dz.cmpeq(zero));
         let active = valid.bitmask() & ((1u32 << n) - 1);
         let act = M32x4::from_bits(active);
-        let o4 = [F32x4::splat(o.x), F32x4::splat(o.y), F32x4::splat(o.z)];
         Group {
-            pre: RayPre4::from_soa(o4, [dx, dy, dz], zero, act),
+            // Set up by `prepare` when the packet first meets a triangle.
+            pre: RayPre4::default(),
             t_max: F32x4::select(act, F32x4::splat(t_max), F32x4::splat(f32::NEG_INFINITY)),
             o: [[o.x; 4], [o.y; 4], [o.z; 4]],
             d: [dx.to_array(), dy.to_array(), dz.to_array()],
@@ -143,15 +143,22 @@ impl Group {
     fn seal(&mut self) {
         let act = M32x4::from_bits(self.active);
         let f = F32x4::from_array;
+        self.t_max = F32x4::select(act, f(self.t_end), F32x4::splat(f32::NEG_INFINITY));
+        self.hit = 0;
+        self.live = 0;
+    }
+
+    /// The watertight set-up of the four lanes (deferred until the packet meets a triangle:
+    /// packets that only cross empty cells, or miss the grid, never pay for it).
+    #[inline]
+    fn prepare(&mut self) {
+        let f = F32x4::from_array;
         self.pre = RayPre4::from_soa(
             [f(self.o[0]), f(self.o[1]), f(self.o[2])],
             [f(self.d[0]), f(self.d[1]), f(self.d[2])],
             f(self.t_min),
-            act,
+            M32x4::from_bits(self.active),
         );
-        self.t_max = F32x4::select(act, f(self.t_end), F32x4::splat(f32::NEG_INFINITY));
-        self.hit = 0;
-        self.live = 0;
     }
 
     #[inline]
@@ -613,14 +620,10 @@ fn run_packet(
         }
     }
     let zeta_common = origin.map(|_| zeta_ref);
-    // One watertight axis permutation for the whole packet (the usual case for coherent rays):
-    // each triangle is permuted once, not once per group.
-    let mut perms = groups
-        .iter()
-        .filter(|g| g.active != 0)
-        .map(|g| g.pre.permutation());
-    let first = perms.next().flatten();
-    let packet_perm = first.filter(|&q| perms.all(|p| p == Some(q)));
+    // Set at the first triangle that survives culling: the groups' watertight set-up, and the
+    // one axis permutation of the whole packet if it has one (the usual case for coherent rays:
+    // each triangle is then permuted once, not once per group).
+    let mut packet_perm: Option<Option<(usize, usize, usize)>> = None;
     for n in 0..=walk.n_end {
         // Retire lanes whose last slice has passed (only when some group's has).
         if n > retire_min {
@@ -690,7 +693,8 @@ fn run_packet(
                     // Tried (session 2): four groups as one 16-lane AVX-512 test
                     // (`RayPreN::from_pre4` + `intersect_tri_n_isa`); wave/twister 100K 1024²
                     // trace 74–87 ms either way, side by side, so the 4-lane loop stayed.
-                    let pt = packet_perm.map(|q| PermutedTri::new(&t, q));
+                    let perm = *packet_perm.get_or_insert_with(|| prepare(groups));
+                    let pt = perm.map(|q| PermutedTri::new(&t, q));
                     // Sub-packets whose frustum the triangle misses (bit `i`: groups 4i..4i+4).
                     let mut sub_culled = 0u64;
                     for (i, sp) in sub_planes.iter().enumerate() {
@@ -718,6 +722,20 @@ fn run_packet(
             }
         }
     }
+}
+
+/// Sets up every group ([`Group::prepare`]) and returns the permutation all valid lanes share.
+#[cold]
+fn prepare(groups: &mut [Group]) -> Option<(usize, usize, usize)> {
+    for g in groups.iter_mut() {
+        g.prepare();
+    }
+    let mut perms = groups
+        .iter()
+        .filter(|g| g.active != 0)
+        .map(|g| g.pre.permutation());
+    let first = perms.next().flatten();
+    first.filter(|&q| perms.all(|p| p == Some(q)))
 }
 
 /// `min(last[i])` over the lanes of `live` (`i32::MAX` when none).
