@@ -626,6 +626,43 @@ fn raypre4_setup_matches_scalar_per_lane() {
     assert!(checked > 50_000 && mixed > 100);
 }
 
+/// `RayPre4::from_dirs` (SoA transpose and validity lane-parallel, `simd::dirs_soa`) equals the
+/// set-up from four `Ray`s of the same origin: same active lanes, same bits per lane.
+#[test]
+fn raypre4_from_dirs_matches_rays() {
+    let mut r = Rng::new(0x51d);
+    for case in 0..20_000 {
+        let o = Vec3A::new(r.range(-5.0, 5.0), r.range(-5.0, 5.0), r.range(-5.0, 5.0));
+        let dirs: [Vec3A; 4] = std::array::from_fn(|_| adversarial_ray(&mut r).dir);
+        let lanes = 1 + case % 4;
+        let pre = RayPre4::from_dirs(o, &dirs, lanes);
+        let rays: Vec<Ray> = dirs[..lanes].iter().map(|&d| Ray::new(o, d)).collect();
+        let want = RayPre4::new(&Ray4::from_slice(&rays));
+        let (_, valid) = dynray::simd::dirs_soa(&dirs);
+        for (i, ray) in rays.iter().enumerate() {
+            assert_eq!(valid.lane(i), ray.is_valid(), "{:?}", ray.dir);
+            if !ray.is_valid() {
+                continue;
+            }
+            let (a, b) = (pre.lane(i), want.lane(i));
+            assert_eq!([a.kx, a.ky, a.kz], [b.kx, b.ky, b.kz]);
+            assert_eq!(
+                [a.sx, a.sy, a.sz, a.org.x, a.org.y, a.org.z].map(f32::to_bits),
+                [b.sx, b.sy, b.sz, b.org.x, b.org.y, b.org.z].map(f32::to_bits)
+            );
+        }
+        // Inactive lanes never hit.
+        let tri = [
+            Vec3A::new(-1e9, -1e9, 0.0),
+            Vec3A::new(1e9, -1e9, 0.0),
+            Vec3A::new(0.0, 1e9, 0.0),
+        ];
+        let (h, _, _, _) =
+            intersect_tri4(&pre, tri[0], tri[1], tri[2], F32x4::splat(f32::INFINITY));
+        assert_eq!(h.bitmask() >> lanes, 0);
+    }
+}
+
 #[test]
 fn tri4_matches_scalar_bit_for_bit() {
     let (bad, hits, fallbacks, mixed): (usize, usize, usize, usize) = (0..64u64)

@@ -22,8 +22,9 @@ use crate::math::{Hit, Ray};
 use crate::render::{RenderSettings, Renderer, TileLayout};
 use crate::scene::procedural::Rng;
 use crate::scene::{Frame, Scene};
-use crate::simd::{intersect_tri4, F32x4, Ray4, RayPre4};
+use crate::simd::{intersect_tri4, F32x4, RayPre4};
 use crate::verify::{compare, Tally};
+use glam::Vec3A;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -333,17 +334,17 @@ pub fn run_oracle(fixture: &Fixture, config: &BenchConfig, tris: &PixelTris) -> 
                     t_max: f32::INFINITY,
                 };
                 // Packets of four consecutive rays of a tile row, as the 4-wide structures trace
-                // them: each packet is tested once per distinct triangle its rays truly hit
+                // them, set up lane-parallel as the grid's packets are (`RayPre4::from_dirs`):
+                // each packet is tested once per distinct triangle its rays truly hit
                 // (`simd::intersect_tri4`); a packet of misses pays only its ray setup.
                 let mut n = 0u64;
                 for y in 0..h {
                     for x in (0..w).step_by(4) {
                         let lanes = (w - x).min(4) as usize;
                         let base = (y * w + x) as usize;
-                        let rays: [Ray; 4] =
-                            std::array::from_fn(|l| tile.ray(base + l.min(lanes - 1)));
-                        let packet = Ray4::from_slice(&rays[..lanes]);
-                        let pre = RayPre4::new(&packet);
+                        let four: [Vec3A; 4] =
+                            std::array::from_fn(|l| tile.dirs[base + l.min(lanes - 1)]);
+                        let pre = RayPre4::from_dirs(tile.origin, &four, lanes);
                         let row = ((y0 + y) * config.width + x0 + x) as usize;
                         let mut targets: [Option<u32>; 4] = [None; 4];
                         for (l, t) in targets.iter_mut().enumerate().take(lanes) {

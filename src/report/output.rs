@@ -149,7 +149,7 @@ impl Report {
             );
             let _ = writeln!(
                 s,
-                "\nOracle floor: each ray of the same tiles tested against only its true hit triangle (4-ray packets of a tile row through `simd::intersect_tri4`, one test per distinct true triangle of the packet; misses cost the ray setup); triangles taken from `{}`; {:.1}% of rays hit.",
+                "\nOracle floor: each ray of the same tiles tested against only its true hit triangle (4-ray packets of a tile row set up by `RayPre4::from_dirs` and tested with `simd::intersect_tri4`, one test per distinct true triangle of the packet; misses cost the ray setup); triangles taken from `{}`; {:.1}% of rays hit.",
                 self.oracle_source,
                 100.0 * o.hit_fraction
             );

@@ -224,6 +224,19 @@ pub fn slab4_signs(
     (t0.cmple(t1) & rays.active4(), t0, t1)
 }
 
+/// Four directions in SoA form (`[x, y, z]` lanes) and the lanes whose direction is valid for a
+/// ray (finite and non-zero, as [`Ray::is_valid`] asks of a direction), lane-parallel.
+#[inline(always)]
+pub fn dirs_soa(d: &[Vec3A; 4]) -> ([F32x4; 3], M32x4) {
+    let dx = F32x4::new(d[0].x, d[1].x, d[2].x, d[3].x);
+    let dy = F32x4::new(d[0].y, d[1].y, d[2].y, d[3].y);
+    let dz = F32x4::new(d[0].z, d[1].z, d[2].z, d[3].z);
+    let zero = F32x4::splat(0.0);
+    let valid = (dx.is_finite() & dy.is_finite() & dz.is_finite())
+        .andnot(dx.cmpeq(zero) & dy.cmpeq(zero) & dz.cmpeq(zero));
+    ([dx, dy, dz], valid)
+}
+
 /// Per-packet precomputation of the watertight test: for each lane what [`RayPre`] holds for that
 /// lane (dominant axis `kz`, `kx`/`ky` in winding order, shear `sx, sy, sz`), in SoA form,
 /// computed lane-parallel ([`RayPre4::from_soa`]): the axis choice compares `|d|` exactly as
@@ -290,6 +303,20 @@ impl RayPre4 {
             rays.t_min4(),
             rays.active4(),
         )
+    }
+
+    /// Precomputes the rays `origin + t·dirs[i]`, `t ≥ 0`, of the first `lanes` directions (the
+    /// others, and invalid directions, are inactive). `origin` must be finite.
+    #[inline]
+    pub fn from_dirs(origin: Vec3A, dirs: &[Vec3A; 4], lanes: usize) -> Self {
+        let (d, valid) = dirs_soa(dirs);
+        let act = M32x4::from_bits(valid.bitmask() & ((1u32 << lanes.min(4)) - 1));
+        let o = [
+            F32x4::splat(origin.x),
+            F32x4::splat(origin.y),
+            F32x4::splat(origin.z),
+        ];
+        Self::from_soa(o, d, F32x4::splat(0.0), act)
     }
 
     /// Precomputes four rays given as SoA origins `o`, directions `d`, `t_min` and the active

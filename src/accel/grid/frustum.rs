@@ -32,7 +32,9 @@ use super::{cell_floor, Grid, GridScratch, Layout, CELL_EPS};
 use crate::accel::TileRays;
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
-use crate::simd::{intersect_tri4, intersect_tri4_permuted, F32x4, M32x4, PermutedTri, RayPre4};
+use crate::simd::{
+    dirs_soa, intersect_tri4, intersect_tri4_permuted, F32x4, M32x4, PermutedTri, RayPre4,
+};
 use glam::Vec3A;
 
 /// Four rays of a packet in SoA form, with their closest hits so far.
@@ -108,12 +110,7 @@ impl Group {
     /// lane-parallel: transposed to SoA, each direction checked (finite, non-zero).
     #[inline]
     fn from_dirs(o: Vec3A, d: [Vec3A; 4], n: usize, slot: [u32; 4], t_max: f32) -> Group {
-        let dx = F32x4::new(d[0].x, d[1].x, d[2].x, d[3].x);
-        let dy = F32x4::new(d[0].y, d[1].y, d[2].y, d[3].y);
-        let dz = F32x4::new(d[0].z, d[1].z, d[2].z, d[3].z);
-        let zero = F32x4::splat(0.0);
-        let valid = (dx.is_finite() & dy.is_finite() & dz.is_finite())
-            .andnot(dx.cmpeq(zero) & dy.cmpeq(zero) & dz.cmpeq(zero));
+        let ([dx, dy, dz], valid) = dirs_soa(&d);
         let active = valid.bitmask() & ((1u32 << n) - 1);
         let act = M32x4::from_bits(active);
         Group {
