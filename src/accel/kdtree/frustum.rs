@@ -19,18 +19,15 @@
 //! further; at the smallest size their packets are split by octant.
 
 use super::node::{split_voxel, KdTree};
-use super::traverse::{lane_octant, octant_groups};
+use super::packet::{octant_masks, PacketHits};
 use crate::accel::{Counters, TileRays};
 use crate::math::{Aabb, Hit, Ray};
 use crate::scene::Frame;
-use crate::simd::{Frustum, Ray4};
+use crate::simd::{slab_n, Frustum, RayN, RayPreN};
 use glam::Vec3A;
 
 /// Relative margin of the cull comparison (rounding of the coordinate differences).
 const CULL_PAD: f32 = 1e-6;
-
-/// Rays in a region at or below which the beam is no longer split.
-const MIN_RAYS: u32 = 64;
 
 /// Interval bounds of a beam of rays with a common origin and equal direction signs.
 #[derive(Clone, Copy, Debug)]
@@ -86,6 +83,17 @@ impl Beam {
             negative,
             t_max,
             planes: None,
+        })
+    }
+
+    /// The beam of the rays of both beams (`None` when their direction signs differ).
+    pub fn merge(&self, o: &Beam) -> Option<Beam> {
+        (self.negative == o.negative && self.origin == o.origin).then(|| Beam {
+            inv_min: self.inv_min.min(o.inv_min),
+            inv_max: self.inv_max.max(o.inv_max),
+            t_max: self.t_max.max(o.t_max),
+            planes: None,
+            ..*self
         })
     }
 
@@ -178,120 +186,169 @@ impl KdTree {
             voxel: self.bounds,
             depth: 0,
         };
+        let full = (w * h) as usize;
         if tile.origin.is_finite() && !tile.t_max.is_nan() && h > 0 {
-            let mut buf = Vec::with_capacity((w * h) as usize);
-            self.region(frame, tile, (0, 0, w, h), root, out, &mut buf, s);
+            // One beam per 4×4 block (a region's beam is the merge of its blocks' beams).
+            let (bw, bh) = (w.div_ceil(BLOCK), h.div_ceil(BLOCK));
+            let mut beams = Vec::with_capacity((bw * bh) as usize);
+            for by in 0..bh {
+                for bx in 0..bw {
+                    let (x0, y0) = (bx * BLOCK, by * BLOCK);
+                    let dirs = (y0..(y0 + BLOCK).min(h)).flat_map(|y| {
+                        (x0..(x0 + BLOCK).min(w)).map(move |x| tile.dirs[(y * w + x) as usize])
+                    });
+                    beams.push(Beam::new(tile.origin, dirs, tile.t_max));
+                }
+            }
+            let grid = BlockGrid {
+                tile,
+                beams: &beams,
+                bw,
+                w,
+                h,
+            };
+            self.region(frame, &grid, (0, 0, bw, bh), root, out, s);
         }
         // Rays of an incomplete last row (or a bad origin, which gives misses).
-        for (i, o) in out
-            .iter_mut()
-            .enumerate()
-            .take(n)
-            .skip((w * h) as usize * tile.origin.is_finite() as usize)
-        {
+        let skip = if tile.origin.is_finite() { full } else { 0 };
+        for (i, o) in out.iter_mut().enumerate().take(n).skip(skip) {
             *o = self.intersect(frame, &tile.ray(i), s);
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
+    /// A region of `bw × bh` blocks from block `(bx0, by0)`: entry-point search with the
+    /// region's beam, then 2×2 splitting or tracing.
     fn region(
         &self,
         frame: &Frame,
-        tile: &TileRays,
-        (x0, y0, w, h): (u32, u32, u32, u32),
+        g: &BlockGrid<'_>,
+        (bx0, by0, bw, bh): (u32, u32, u32, u32),
         entry: Entry,
         out: &mut [Option<Hit>],
-        buf: &mut Vec<Vec3A>,
         s: &mut Counters,
     ) {
-        let tw = tile.width;
-        buf.clear();
-        buf.extend(
-            (y0..y0 + h).flat_map(|y| (x0..x0 + w).map(move |x| tile.dirs[(y * tw + x) as usize])),
-        );
-        // Tried: also culling with the SIMD core's plane frustum (`b.planes =
-        // Frustum::from_rays(..)`): the same entry depths (2.53 per ray on wave 100K at 1024²),
-        // slower, so the interval test alone is used.
-        let beam = Beam::new(tile.origin, buf.iter().copied(), tile.t_max);
-        let small = w * h <= MIN_RAYS;
+        let mut beam = g.beams[(by0 * g.bw + bx0) as usize];
+        for by in by0..by0 + bh {
+            for bx in bx0..bx0 + bw {
+                let b = g.beams[(by * g.bw + bx) as usize];
+                beam = beam.zip(b).and_then(|(a, b)| a.merge(&b));
+            }
+        }
+        let small = bw * bh <= MIN_BLOCKS;
         let entry = match beam {
             Some(b) => match self.entry_point(&b, entry) {
                 Some(e) => e,
                 // No ray of the region reaches any non-empty cell: all miss (`out` is cleared).
                 None => {
-                    crate::count!(s, rays += w * h);
+                    crate::count!(s, rays += g.rays_in(bx0, by0, bw, bh));
                     return;
                 }
             },
-            None if small => {
-                crate::count!(s, fallbacks += 1);
+            None => {
+                crate::count!(s, fallbacks += small as u32);
                 entry
             }
-            None => entry,
         };
-        if small || self.nodes[entry.node as usize].is_leaf() || (w < 2 && h < 2) {
-            self.packets(frame, tile, (x0, y0, w, h), entry, out, s);
+        if small || self.nodes[entry.node as usize].is_leaf() {
+            for by in by0..by0 + bh {
+                for bx in bx0..bx0 + bw {
+                    let (x0, y0) = (bx * BLOCK, by * BLOCK);
+                    let rect = (x0, y0, BLOCK.min(g.w - x0), BLOCK.min(g.h - y0));
+                    self.trace_block(frame, g.tile, rect, entry.node, &entry.voxel, out, s);
+                    crate::count!(s, entry_depth += entry.depth * rect.2 * rect.3);
+                }
+            }
             return;
         }
-        let (wl, hl) = (w.div_ceil(2), h.div_ceil(2));
-        for (qx, qw) in [(x0, wl), (x0 + wl, w - wl)] {
-            for (qy, qh) in [(y0, hl), (y0 + hl, h - hl)] {
+        let (wl, hl) = (bw.div_ceil(2), bh.div_ceil(2));
+        for (qx, qw) in [(bx0, wl), (bx0 + wl, bw - wl)] {
+            for (qy, qh) in [(by0, hl), (by0 + hl, bh - hl)] {
                 if qw > 0 && qh > 0 {
-                    self.region(frame, tile, (qx, qy, qw, qh), entry, out, buf, s);
+                    self.region(frame, g, (qx, qy, qw, qh), entry, out, s);
                 }
             }
         }
     }
 
-    /// Traces a region as 2×2 packets from `entry` (lanes grouped by octant).
-    fn packets(
+    /// Traces the rays of the rectangle `(x0, y0, w, h)` (at most 16 rays) of `tile` as one
+    /// wide packet from node `start` with voxel `voxel` (lanes split by direction octant).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn trace_block(
         &self,
         frame: &Frame,
         tile: &TileRays,
         (x0, y0, w, h): (u32, u32, u32, u32),
-        entry: Entry,
+        start: u32,
+        voxel: &Aabb,
         out: &mut [Option<Hit>],
         s: &mut Counters,
     ) {
         let tw = tile.width;
-        let none = Ray::new(tile.origin, Vec3A::ZERO);
-        for qy in (y0..y0 + h).step_by(2) {
-            for qx in (x0..x0 + w).step_by(2) {
-                let mut idx = [usize::MAX; 4];
-                let mut rays = [none; 4];
-                for (l, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
-                    let (x, y) = (qx + dx, qy + dy);
-                    if x < x0 + w && y < y0 + h {
-                        idx[l] = (y * tw + x) as usize;
-                        rays[l] = tile.ray(idx[l]);
-                    }
-                }
-                let r4 = Ray4::from_rays(&rays);
-                let mut t0 = [0.0f32; 4];
-                let mut t1 = [0.0f32; 4];
-                let mut octant = [u8::MAX; 4];
-                for l in 0..4 {
-                    if !r4.is_active(l) {
-                        continue;
-                    }
-                    crate::count!(s, rays += 1);
-                    crate::count!(s, entry_depth += entry.depth);
-                    if let Some((a, b)) = entry.voxel.intersect_ray(&rays[l]) {
-                        t0[l] = a;
-                        t1[l] = b;
-                        octant[l] = lane_octant(&r4, l);
-                    }
-                }
-                let mut hits = [None; 4];
-                for active in octant_groups(&octant) {
-                    self.packet_from(frame, &r4, entry.node, t0, t1, active, &mut hits, s);
-                }
-                for l in 0..4 {
-                    if idx[l] != usize::MAX {
-                        out[idx[l]] = hits[l];
-                    }
+        let mut rays = [Ray::new(tile.origin, Vec3A::ZERO); PACKET];
+        let mut idx = [0usize; PACKET];
+        let mut k = 0;
+        for y in y0..y0 + h {
+            for x in x0..x0 + w {
+                if k < PACKET {
+                    idx[k] = (y * tw + x) as usize;
+                    rays[k] = tile.ray(idx[k]);
+                    k += 1;
                 }
             }
         }
+        crate::count!(s, rays += k);
+        let rn = RayN::<PACKET>::from_rays(&rays[..k]);
+        let slab = slab_n(&rn, voxel, &rn.t_max);
+        let active = rn.active & slab.hit;
+        if active == 0 {
+            return;
+        }
+        let pre = RayPreN::new(&rn);
+        let mut best = PacketHits::new(&rn);
+        let (masks, octs, groups) = octant_masks(&rn, active);
+        crate::count!(s, fallbacks += (groups > 1) as u32);
+        for g in 0..groups {
+            self.packet_n(
+                frame,
+                &rn,
+                &pre,
+                start,
+                slab.t_near,
+                slab.t_far,
+                masks[g],
+                octs[g],
+                &mut best,
+                s,
+            );
+        }
+        for (i, &o) in idx.iter().enumerate().take(k) {
+            out[o] = best.hit(frame, i);
+        }
+    }
+}
+
+/// Rays per wide packet (a 4×4 block).
+const PACKET: usize = 16;
+/// Edge of a block in rays.
+const BLOCK: u32 = 4;
+/// Regions of at most this many blocks are traced without further splitting.
+const MIN_BLOCKS: u32 = 4;
+
+/// The blocks of a tile and their beams (`None`: mixed signs or an invalid direction).
+struct BlockGrid<'a> {
+    tile: &'a TileRays<'a>,
+    beams: &'a [Option<Beam>],
+    bw: u32,
+    w: u32,
+    h: u32,
+}
+
+impl BlockGrid<'_> {
+    /// Rays in a region of blocks (the `stats` ray count of a culled region).
+    #[cfg_attr(not(feature = "stats"), allow(dead_code))]
+    fn rays_in(&self, bx0: u32, by0: u32, bw: u32, bh: u32) -> u32 {
+        let xs = ((bx0 + bw) * BLOCK).min(self.w) - bx0 * BLOCK;
+        let ys = ((by0 + bh) * BLOCK).min(self.h) - by0 * BLOCK;
+        xs * ys
     }
 }

@@ -15,6 +15,7 @@
 mod build;
 mod frustum;
 mod node;
+mod packet;
 mod traverse;
 mod validate;
 
@@ -124,7 +125,7 @@ impl Accel for KdTreeAccel {
 }
 
 impl KdTreeAccel {
-    /// A tile as 2×2 packets from the root.
+    /// A tile as 4×4-ray wide packets from the root.
     fn trace_tile_packets(
         &self,
         frame: &Frame,
@@ -133,31 +134,24 @@ impl KdTreeAccel {
         s: &mut Counters,
     ) {
         let n = tile.dirs.len().min(out.len());
-        let w = tile.width as usize;
-        if w == 0 {
+        let w = tile.width;
+        if w == 0 || self.tree.nodes.is_empty() {
+            out[..n].fill(None);
             return;
         }
-        let h = n / w;
-        let none = Ray::new(tile.origin, glam::Vec3A::ZERO);
-        for y in (0..h).step_by(2) {
-            for x in (0..w).step_by(2) {
-                let mut idx = [usize::MAX; 4];
-                let mut rays = [none; 4];
-                for (l, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
-                    if x + dx < w && y + dy < h {
-                        idx[l] = (y + dy) * w + x + dx;
-                        rays[l] = tile.ray(idx[l]);
-                    }
+        let h = (n / w as usize) as u32;
+        let bounds = self.tree.bounds;
+        for y in (0..h).step_by(4) {
+            for x in (0..w).step_by(4) {
+                let rect = (x, y, 4.min(w - x), 4.min(h - y));
+                for yy in y..y + rect.3 {
+                    let r = (yy * w + x) as usize;
+                    out[r..r + rect.2 as usize].fill(None);
                 }
-                let hits = self.tree.intersect4(frame, &Ray4::from_rays(&rays), s);
-                for l in 0..4 {
-                    if idx[l] != usize::MAX {
-                        out[idx[l]] = hits[l];
-                    }
-                }
+                self.tree.trace_block(frame, tile, rect, 0, &bounds, out, s);
             }
         }
-        for (i, o) in out.iter_mut().enumerate().take(n).skip(h * w) {
+        for (i, o) in out.iter_mut().enumerate().take(n).skip((w * h) as usize) {
             *o = self.tree.intersect(frame, &tile.ray(i), s);
         }
     }
