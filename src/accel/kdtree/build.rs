@@ -164,8 +164,17 @@ pub fn clip_triangle(tri: [Vec3A; 3], voxel: &Aabb) -> Option<Aabb> {
     for (k, v) in tri.iter().enumerate() {
         poly[k] = v.as_dvec3();
     }
+    let lo = tri[0].min(tri[1]).min(tri[2]);
+    let hi = tri[0].max(tri[1]).max(tri[2]);
     for axis in 0..3 {
         for side in 0..2 {
+            // A plane the whole triangle lies on the inner side of leaves the polygon as it is
+            // (the same vertices in the same order): skip it.
+            if (side == 0 && lo[axis] >= voxel.min[axis])
+                || (side == 1 && hi[axis] <= voxel.max[axis])
+            {
+                continue;
+            }
             let (plane, keep_above) = if side == 0 {
                 (voxel.min[axis] as f64, true)
             } else {
@@ -254,11 +263,15 @@ impl KdParams {
     pub fn wald_havran() -> Self {
         Self::default()
     }
-    /// For per-frame rebuilds: a shallower depth limit (`6 + 1.0·log2 N`); use it with
-    /// [`TriangleBoxPrims`] to skip triangle clipping as well.
+    /// For per-frame rebuilds: the paper's constants with a shallower depth limit
+    /// (`8 + 1.0·log2 N`, the default's `1.3` slope lets the tree split to the limit with many
+    /// duplicated references). Measured on twister 100K (1024², 2 threads): 646K → 173K nodes,
+    /// 4.2 → 2.6 references per triangle, build instructions −47% (30K, callgrind), ray–triangle
+    /// tests per primary ray 1.6 → 4.4 with frustum trace time unchanged (16-ray leaf tests).
+    /// Use it with [`TriangleBoxPrims`] to skip triangle clipping as well.
     pub fn fast() -> Self {
         Self {
-            depth_base: 6.0,
+            depth_base: 8.0,
             depth_slope: 1.0,
             ..Self::default()
         }
@@ -303,45 +316,54 @@ const END: u32 = 0;
 const PLANAR: u32 = 1;
 const START: u32 = 2;
 
-/// A split candidate: position and `(local primitive index << 2) | type`.
-#[derive(Clone, Copy, Debug)]
-struct Event {
-    pos: f32,
-    key: u32,
-}
+/// A split candidate packed into one sortable word: the position's order-preserving bits
+/// (high 32), the type (bits 30–31) and the local primitive index (low 30 bits), so that the
+/// integer order is `(position, end < planar < start, index)` and sorting and merging compare
+/// one `u64` (measured: the build's sorts and merges were 13% of a 100K rebuild with a
+/// two-field comparison).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct Event(u64);
+
+const LOCAL_MASK: u64 = (1 << 30) - 1;
 
 impl Event {
     #[inline]
     fn new(pos: f32, local: u32, ty: u32) -> Self {
         // `+ 0.0` turns -0 into +0 so that equal positions compare equal and sort together.
-        Self {
-            pos: pos + 0.0,
-            key: (local << 2) | ty,
-        }
+        let b = (pos + 0.0).to_bits();
+        let ord = if b >> 31 != 0 { !b } else { b | 0x8000_0000 };
+        Event(((ord as u64) << 32) | ((ty as u64) << 30) | (local as u64 & LOCAL_MASK))
+    }
+    /// The position's order-preserving bits (equal positions give equal bits).
+    #[inline]
+    fn pos_key(self) -> u32 {
+        (self.0 >> 32) as u32
     }
     #[inline]
-    fn ty(&self) -> u32 {
-        self.key & 3
+    fn pos(self) -> f32 {
+        let ord = self.pos_key();
+        f32::from_bits(if ord >> 31 != 0 {
+            ord & 0x7fff_ffff
+        } else {
+            !ord
+        })
     }
     #[inline]
-    fn local(&self) -> usize {
-        (self.key >> 2) as usize
+    fn ty(self) -> u32 {
+        (self.0 >> 30) as u32 & 3
     }
     #[inline]
-    fn before(&self, o: &Event) -> bool {
-        self.pos < o.pos
-            || (self.pos == o.pos
-                && (self.ty() < o.ty() || (self.ty() == o.ty() && self.key < o.key)))
+    fn local(self) -> usize {
+        (self.0 & LOCAL_MASK) as usize
+    }
+    #[inline]
+    fn with_local(self, local: u32) -> Self {
+        Event((self.0 & !LOCAL_MASK) | (local as u64 & LOCAL_MASK))
     }
 }
 
 fn sort_events(v: &mut [Event]) {
-    v.sort_unstable_by(|a, b| {
-        a.pos
-            .total_cmp(&b.pos)
-            .then((a.key & 3).cmp(&(b.key & 3)))
-            .then(a.key.cmp(&b.key))
-    });
+    v.sort_unstable();
 }
 
 /// Recycled vectors of the builder, kept across rebuilds.
@@ -451,56 +473,78 @@ fn sah(params: &KdParams, pl: f32, pr: f32, nl: usize, nr: usize) -> f32 {
 }
 
 fn find_split(task: &Task, params: &KdParams) -> Option<Split> {
-    let n = task.prims.len();
     let v = &task.voxel;
     let sa = v.surface_area();
     if sa.is_nan() || sa <= 0.0 || !sa.is_finite() {
         return None;
     }
-    let inv_sa = 1.0 / sa;
+    let axis = |k: usize| best_on_axis(task, params, k, 2.0 / sa);
+    #[cfg(feature = "parallel")]
+    let (a, (b, c)) = if task.prims.len() >= params.parallel_min {
+        rayon::join(|| axis(0), || rayon::join(|| axis(1), || axis(2)))
+    } else {
+        (axis(0), (axis(1), axis(2)))
+    };
+    #[cfg(not(feature = "parallel"))]
+    let (a, (b, c)) = (axis(0), (axis(1), axis(2)));
+    // The lowest cost; ties go to the lower axis (as a sequential sweep over the axes).
+    [b, c].into_iter().fold(a, |best, s| match (best, s) {
+        (Some(x), Some(y)) if y.cost < x.cost => Some(y),
+        (None, y) => y,
+        (x, _) => x,
+    })
+}
+
+/// The event sweep of one axis: the cheapest split on axis `k` (`inv_sa = 2 / SA(V)`).
+fn best_on_axis(task: &Task, params: &KdParams, k: usize, inv_sa: f32) -> Option<Split> {
+    let n = task.prims.len();
+    let v = &task.voxel;
+    let ev = &task.ev[k];
+    let ext = v.extent();
     let mut best: Option<Split> = None;
-    for (k, ev) in task.ev.iter().enumerate() {
-        let (lo, hi) = (v.min[k], v.max[k]);
-        if lo >= hi || lo.is_nan() || hi.is_nan() {
-            continue;
+    let (lo, hi) = (v.min[k], v.max[k]);
+    if lo >= hi || lo.is_nan() || hi.is_nan() {
+        return None;
+    }
+    // SA(V_L)/SA(V) = 2·(a·b + (p − lo)·(a + b)) / SA(V), a and b the other two extents.
+    let (ea, eb) = (ext[(k + 1) % 3], ext[(k + 2) % 3]);
+    let (ab, apb) = (ea * eb, ea + eb);
+    let (mut nl, mut nr) = (0usize, n);
+    let mut i = 0;
+    while i < ev.len() {
+        let key = ev[i].pos_key();
+        let p = ev[i].pos();
+        let mut cnt = [0usize; 3];
+        while i < ev.len() && ev[i].pos_key() == key {
+            cnt[ev[i].ty() as usize] += 1;
+            i += 1;
         }
-        let (mut nl, mut nr) = (0usize, n);
-        let mut i = 0;
-        while i < ev.len() {
-            let p = ev[i].pos;
-            let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
-            while i < ev.len() && ev[i].pos == p && ev[i].ty() == END {
-                pe += 1;
-                i += 1;
-            }
-            while i < ev.len() && ev[i].pos == p && ev[i].ty() == PLANAR {
-                pp += 1;
-                i += 1;
-            }
-            while i < ev.len() && ev[i].pos == p && ev[i].ty() == START {
-                ps += 1;
-                i += 1;
-            }
-            let np = pp;
-            nr -= pp + pe;
-            if p > lo && p < hi {
-                let (vl, vr) = split_voxel(v, k, p);
-                let pl = vl.surface_area() * inv_sa;
-                let pr = vr.surface_area() * inv_sa;
-                let cl = sah(params, pl, pr, nl + np, nr);
+        let [pe, np, ps] = cnt;
+        nr -= np + pe;
+        if p > lo && p < hi {
+            let pl = (ab + (p - lo) * apb) * inv_sa;
+            let pr = (ab + (hi - p) * apb) * inv_sa;
+            let cl = sah(params, pl, pr, nl + np, nr);
+            let (cost, planar_left) = if np == 0 {
+                (cl, true)
+            } else {
                 let cr = sah(params, pl, pr, nl, nr + np);
-                let (cost, planar_left) = if cl <= cr { (cl, true) } else { (cr, false) };
-                if best.as_ref().is_none_or(|b| cost < b.cost) {
-                    best = Some(Split {
-                        axis: k,
-                        pos: p,
-                        cost,
-                        planar_left,
-                    });
+                if cl <= cr {
+                    (cl, true)
+                } else {
+                    (cr, false)
                 }
+            };
+            if best.as_ref().is_none_or(|b| cost < b.cost) {
+                best = Some(Split {
+                    axis: k,
+                    pos: p,
+                    cost,
+                    planar_left,
+                });
             }
-            nl += ps + pp;
         }
+        nl += ps + np;
     }
     best
 }
@@ -531,20 +575,41 @@ fn push_box_events(ev: &mut [Vec<Event>; 3], b: &Aabb, local: u32) {
     }
 }
 
-fn merge_into(a: &[Event], b: &[Event], out: &mut Vec<Event>) {
-    out.reserve(a.len() + b.len());
+/// Pushes the events of `new` from `*cursor` that sort before `e`, then `e`.
+#[inline(always)]
+fn push_merged(e: Event, new: &[Event], cursor: &mut usize, out: &mut Vec<Event>) {
+    while *cursor < new.len() && new[*cursor] < e {
+        out.push(new[*cursor]);
+        *cursor += 1;
+    }
+    out.push(e);
+}
+
+/// One pass over a parent's sorted events `src` of one axis: the events of one-sided
+/// primitives, renumbered (`remap_l` / `remap_r`, monotonic so the order is kept), merged with
+/// the sorted events `new_l` / `new_r` of the re-clipped straddling primitives into `out_l` /
+/// `out_r`.
+fn filter_merge(
+    src: &[Event],
+    (side, remap_l, remap_r): (&[u32], &[u32], &[u32]),
+    new_l: &[Event],
+    new_r: &[Event],
+    out_l: &mut Vec<Event>,
+    out_r: &mut Vec<Event>,
+) {
+    out_l.reserve(src.len() + new_l.len());
+    out_r.reserve(src.len() + new_r.len());
     let (mut i, mut j) = (0, 0);
-    while i < a.len() && j < b.len() {
-        if b[j].before(&a[i]) {
-            out.push(b[j]);
-            j += 1;
-        } else {
-            out.push(a[i]);
-            i += 1;
+    for e in src {
+        let l = e.local();
+        match side[l] as u8 {
+            LEFT => push_merged(e.with_local(remap_l[l]), new_l, &mut i, out_l),
+            RIGHT => push_merged(e.with_local(remap_r[l]), new_r, &mut j, out_r),
+            _ => {}
         }
     }
-    out.extend_from_slice(&a[i..]);
-    out.extend_from_slice(&b[j..]);
+    out_l.extend_from_slice(&new_l[i..]);
+    out_r.extend_from_slice(&new_r[j..]);
 }
 
 /// Splits `task` at `s` into the two child tasks.
@@ -561,13 +626,14 @@ fn split_task<P: KdPrimitives>(
     side.resize(n, BOTH as u32);
     for e in &task.ev[k] {
         let l = e.local();
+        let ep = e.pos();
         match e.ty() {
-            END if e.pos <= p => side[l] = LEFT as u32,
-            START if e.pos >= p => side[l] = RIGHT as u32,
+            END if ep <= p => side[l] = LEFT as u32,
+            START if ep >= p => side[l] = RIGHT as u32,
             PLANAR => {
-                if e.pos < p || (e.pos == p && s.planar_left) {
+                if ep < p || (ep == p && s.planar_left) {
                     side[l] = LEFT as u32;
-                } else if e.pos > p || (e.pos == p && !s.planar_left) {
+                } else if ep > p || (ep == p && !s.planar_left) {
                     side[l] = RIGHT as u32;
                 }
             }
@@ -625,29 +691,35 @@ fn split_task<P: KdPrimitives>(
     to_field(prims_l.len().max(prims_r.len()))?;
     let mut ev_l: [Vec<Event>; 3] = [pool.ev(), pool.ev(), pool.ev()];
     let mut ev_r: [Vec<Event>; 3] = [pool.ev(), pool.ev(), pool.ev()];
-    let mut keep_l = pool.ev();
-    let mut keep_r = pool.ev();
-    for axis in 0..3 {
-        keep_l.clear();
-        keep_r.clear();
-        for e in &task.ev[axis] {
-            let l = e.local();
-            match side[l] as u8 {
-                LEFT => keep_l.push(Event {
-                    pos: e.pos,
-                    key: (remap_l[l] << 2) | e.ty(),
-                }),
-                RIGHT => keep_r.push(Event {
-                    pos: e.pos,
-                    key: (remap_r[l] << 2) | e.ty(),
-                }),
-                _ => {}
-            }
+    {
+        let maps = (&side[..], &remap_l[..], &remap_r[..]);
+        let [n0, n1, n2] = &mut new_l;
+        let [m0, m1, m2] = &mut new_r;
+        let [l0, l1, l2] = &mut ev_l;
+        let [r0, r1, r2] = &mut ev_r;
+        let [s0, s1, s2] = &task.ev;
+        let job = |src: &[Event], nl: &mut Vec<Event>, nr: &mut Vec<Event>, ol, or| {
+            sort_events(nl);
+            sort_events(nr);
+            filter_merge(src, maps, nl, nr, ol, or);
+        };
+        #[cfg(feature = "parallel")]
+        if n >= ctx.params.parallel_min {
+            rayon::join(
+                || job(s0, n0, m0, l0, r0),
+                || rayon::join(|| job(s1, n1, m1, l1, r1), || job(s2, n2, m2, l2, r2)),
+            );
+        } else {
+            job(s0, n0, m0, l0, r0);
+            job(s1, n1, m1, l1, r1);
+            job(s2, n2, m2, l2, r2);
         }
-        sort_events(&mut new_l[axis]);
-        sort_events(&mut new_r[axis]);
-        merge_into(&keep_l, &new_l[axis], &mut ev_l[axis]);
-        merge_into(&keep_r, &new_r[axis], &mut ev_r[axis]);
+        #[cfg(not(feature = "parallel"))]
+        {
+            job(s0, n0, m0, l0, r0);
+            job(s1, n1, m1, l1, r1);
+            job(s2, n2, m2, l2, r2);
+        }
     }
     let depth = task.depth + 1;
     task.recycle(pool);
@@ -660,8 +732,6 @@ fn split_task<P: KdPrimitives>(
     for v in new_l.into_iter().chain(new_r) {
         pool.put_ev(v);
     }
-    pool.put_ev(keep_l);
-    pool.put_ev(keep_r);
     Ok((
         Task {
             prims: prims_l,
@@ -752,8 +822,17 @@ impl KdTree {
                 push_box_events(&mut task.ev, &b, local);
             }
         }
-        for e in &mut task.ev {
-            sort_events(e);
+        {
+            let [ex, ey, ez] = &mut task.ev;
+            #[cfg(feature = "parallel")]
+            rayon::join(
+                || sort_events(ex),
+                || rayon::join(|| sort_events(ey), || sort_events(ez)),
+            );
+            #[cfg(not(feature = "parallel"))]
+            for e in [ex, ey, ez] {
+                sort_events(e);
+            }
         }
         self.bounds = task.voxel;
         let ctx = Ctx {

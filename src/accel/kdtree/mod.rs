@@ -55,10 +55,12 @@ pub struct KdTreeAccel {
 }
 
 impl KdTreeAccel {
-    /// An empty structure tracing in `mode` with the default (Wald–Havran) parameters.
+    /// An empty structure tracing in `mode`, rebuilt per frame with [`KdParams::fast`] (the
+    /// Wald–Havran constants with a shallower depth limit) and perfect splits.
     pub fn new(mode: KdMode) -> Self {
         Self {
             mode,
+            params: KdParams::fast(),
             ..Self::default()
         }
     }
