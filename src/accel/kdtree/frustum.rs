@@ -19,11 +19,12 @@
 //! further; at the smallest size their packets are split by octant.
 
 use super::node::{split_voxel, KdTree};
-use super::packet::{octant_masks, PacketHits};
+use super::packet::{octant_masks, PacketHits, PacketStack};
+use super::traverse::STACK;
 use crate::accel::{Counters, TileRays};
-use crate::math::{Aabb, Hit, Ray};
+use crate::math::{Aabb, Hit};
 use crate::scene::Frame;
-use crate::simd::{slab_n, Frustum, RayN, RayPreN};
+use crate::simd::{slab_n, F32x4, Frustum, RayN, RayPreN};
 use glam::Vec3A;
 
 /// Relative margin of the cull comparison (rounding of the coordinate differences).
@@ -80,6 +81,45 @@ impl Beam {
             origin,
             inv_min: lo,
             inv_max: hi,
+            negative,
+            t_max,
+            planes: None,
+        })
+    }
+
+    /// The beam of the first `k` lanes of a packet built by `block_rays` (its lanes from `k` on
+    /// repeat lane 0); `None` as for [`Beam::new`] (an invalid lane or mixed signs).
+    fn of_packet(rn: &RayN<PACKET>, k: usize, t_max: f32) -> Option<Beam> {
+        let full = if k >= 32 { u32::MAX } else { (1u32 << k) - 1 };
+        if k == 0 || rn.active & full != full || t_max.is_nan() {
+            return None;
+        }
+        let mut lo = [0.0f32; 3];
+        let mut hi = [0.0f32; 3];
+        let mut negative = [false; 3];
+        for a in 0..3 {
+            let q = |c: usize| {
+                let v = &rn.inv_d[a];
+                F32x4::new(v[4 * c], v[4 * c + 1], v[4 * c + 2], v[4 * c + 3])
+            };
+            let (mut mn, mut mx) = (q(0), q(0));
+            let mut signs = q(0).sign_mask().bitmask();
+            for c in 1..PACKET / 4 {
+                mn = q(c).min(mn);
+                mx = q(c).max(mx);
+                signs |= q(c).sign_mask().bitmask() << (4 * c);
+            }
+            if signs != 0 && signs != (1 << PACKET) - 1 {
+                return None;
+            }
+            negative[a] = signs != 0;
+            lo[a] = mn.hmin();
+            hi[a] = mx.hmax();
+        }
+        Some(Beam {
+            origin: Vec3A::new(rn.o[0][0], rn.o[1][0], rn.o[2][0]),
+            inv_min: Vec3A::from(lo),
+            inv_max: Vec3A::from(hi),
             negative,
             t_max,
             planes: None,
@@ -194,10 +234,9 @@ impl KdTree {
             for by in 0..bh {
                 for bx in 0..bw {
                     let (x0, y0) = (bx * BLOCK, by * BLOCK);
-                    let dirs = (y0..(y0 + BLOCK).min(h)).flat_map(|y| {
-                        (x0..(x0 + BLOCK).min(w)).map(move |x| tile.dirs[(y * w + x) as usize])
-                    });
-                    beams.push(Beam::new(tile.origin, dirs, tile.t_max));
+                    let rect = (x0, y0, BLOCK.min(w - x0), BLOCK.min(h - y0));
+                    let (rn, _, k) = block_rays(tile, rect);
+                    beams.push(Beam::of_packet(&rn, k, tile.t_max));
                 }
             }
             let grid = BlockGrid {
@@ -207,7 +246,8 @@ impl KdTree {
                 w,
                 h,
             };
-            self.region(frame, &grid, (0, 0, bw, bh), root, out, s);
+            let mut stack = PacketStack::with_capacity(STACK);
+            self.region(frame, &grid, (0, 0, bw, bh), root, out, &mut stack, s);
         }
         // Rays of an incomplete last row (or a bad origin, which gives misses).
         let skip = if tile.origin.is_finite() { full } else { 0 };
@@ -218,6 +258,7 @@ impl KdTree {
 
     /// A region of `bw × bh` blocks from block `(bx0, by0)`: entry-point search with the
     /// region's beam, then 2×2 splitting or tracing.
+    #[allow(clippy::too_many_arguments)]
     fn region(
         &self,
         frame: &Frame,
@@ -225,6 +266,7 @@ impl KdTree {
         (bx0, by0, bw, bh): (u32, u32, u32, u32),
         entry: Entry,
         out: &mut [Option<Hit>],
+        stack: &mut PacketStack<PACKET>,
         s: &mut Counters,
     ) {
         let mut beam = g.beams[(by0 * g.bw + bx0) as usize];
@@ -254,7 +296,15 @@ impl KdTree {
                 for bx in bx0..bx0 + bw {
                     let (x0, y0) = (bx * BLOCK, by * BLOCK);
                     let rect = (x0, y0, BLOCK.min(g.w - x0), BLOCK.min(g.h - y0));
-                    self.trace_block(frame, g.tile, rect, entry.node, &entry.voxel, out, s);
+                    self.trace_block(
+                        frame,
+                        g.tile,
+                        rect,
+                        (entry.node, &entry.voxel),
+                        out,
+                        stack,
+                        s,
+                    );
                     crate::count!(s, entry_depth += entry.depth * rect.2 * rect.3);
                 }
             }
@@ -264,7 +314,7 @@ impl KdTree {
         for (qx, qw) in [(bx0, wl), (bx0 + wl, bw - wl)] {
             for (qy, qh) in [(by0, hl), (by0 + hl, bh - hl)] {
                 if qw > 0 && qh > 0 {
-                    self.region(frame, g, (qx, qy, qw, qh), entry, out, s);
+                    self.region(frame, g, (qx, qy, qw, qh), entry, out, stack, s);
                 }
             }
         }
@@ -278,26 +328,13 @@ impl KdTree {
         frame: &Frame,
         tile: &TileRays,
         (x0, y0, w, h): (u32, u32, u32, u32),
-        start: u32,
-        voxel: &Aabb,
+        (start, voxel): (u32, &Aabb),
         out: &mut [Option<Hit>],
+        stack: &mut PacketStack<PACKET>,
         s: &mut Counters,
     ) {
-        let tw = tile.width;
-        let mut rays = [Ray::new(tile.origin, Vec3A::ZERO); PACKET];
-        let mut idx = [0usize; PACKET];
-        let mut k = 0;
-        for y in y0..y0 + h {
-            for x in x0..x0 + w {
-                if k < PACKET {
-                    idx[k] = (y * tw + x) as usize;
-                    rays[k] = tile.ray(idx[k]);
-                    k += 1;
-                }
-            }
-        }
+        let (rn, idx, k) = block_rays(tile, (x0, y0, w, h));
         crate::count!(s, rays += k);
-        let rn = RayN::<PACKET>::from_rays(&rays[..k]);
         let slab = slab_n(&rn, voxel, &rn.t_max);
         let active = rn.active & slab.hit;
         if active == 0 {
@@ -318,6 +355,7 @@ impl KdTree {
                 masks[g],
                 octs[g],
                 &mut best,
+                stack,
                 s,
             );
         }
@@ -325,6 +363,54 @@ impl KdTree {
             out[o] = best.hit(frame, i);
         }
     }
+}
+
+/// The rays of the rectangle `(x0, y0, w, h)` (at most [`PACKET`] rays, row-major) of `tile`
+/// as a wide packet, their indices in the tile and their number `k`. Lanes from `k` on repeat
+/// lane 0's direction but are inactive (`t_max = -1`), so per-lane extrema over all lanes are
+/// those of the `k` rays. Equal lane by lane to `RayN::from_rays` of `tile.ray(i)`.
+fn block_rays(
+    tile: &TileRays,
+    (x0, y0, w, h): (u32, u32, u32, u32),
+) -> (RayN<PACKET>, [usize; PACKET], usize) {
+    let tw = tile.width as usize;
+    let mut idx = [0usize; PACKET];
+    // No lane active, `t_max = -1` everywhere.
+    let mut rn = RayN::<PACKET>::from_rays(&[]);
+    let mut k = 0;
+    for y in y0 as usize..(y0 + h) as usize {
+        for x in x0 as usize..(x0 + w) as usize {
+            if k < PACKET {
+                idx[k] = y * tw + x;
+                k += 1;
+            }
+        }
+    }
+    let valid_o = tile.origin.is_finite() && !tile.t_max.is_nan();
+    for i in 0..PACKET {
+        let d = tile.dirs[idx[if i < k { i } else { 0 }]];
+        for a in 0..3 {
+            rn.o[a][i] = tile.origin[a];
+            rn.d[a][i] = d[a];
+        }
+        if i < k {
+            rn.t_max[i] = tile.t_max;
+            rn.active |= ((valid_o && d.is_finite() && d != Vec3A::ZERO) as u32) << i;
+        }
+    }
+    let one = F32x4::splat(1.0);
+    for a in 0..3 {
+        for c in 0..PACKET / 4 {
+            let d = F32x4::new(
+                rn.d[a][4 * c],
+                rn.d[a][4 * c + 1],
+                rn.d[a][4 * c + 2],
+                rn.d[a][4 * c + 3],
+            );
+            rn.inv_d[a][4 * c..4 * c + 4].copy_from_slice(&(one / d).to_array());
+        }
+    }
+    (rn, idx, k)
 }
 
 /// Rays per wide packet (a 4×4 block).

@@ -143,6 +143,7 @@ impl KdTreeAccel {
         }
         let h = (n / w as usize) as u32;
         let bounds = self.tree.bounds;
+        let mut stack = Vec::with_capacity(traverse::STACK);
         for y in (0..h).step_by(4) {
             for x in (0..w).step_by(4) {
                 let rect = (x, y, 4.min(w - x), 4.min(h - y));
@@ -150,7 +151,8 @@ impl KdTreeAccel {
                     let r = (yy * w + x) as usize;
                     out[r..r + rect.2 as usize].fill(None);
                 }
-                self.tree.trace_block(frame, tile, rect, 0, &bounds, out, s);
+                self.tree
+                    .trace_block(frame, tile, rect, (0, &bounds), out, &mut stack, s);
             }
         }
         for (i, o) in out.iter_mut().enumerate().take(n).skip((w * h) as usize) {

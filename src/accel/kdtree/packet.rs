@@ -93,6 +93,10 @@ pub(super) fn octant_masks<const N: usize>(
     (masks, octs, k)
 }
 
+/// The traversal stack of a wide packet, kept by the caller across packets (a fresh array per
+/// packet cost a 6.6 KB memset: 4% of a frustum frame's instructions).
+pub(super) type PacketStack<const N: usize> = Vec<(u32, [f32; N], [f32; N])>;
+
 impl KdTree {
     /// Traverses the lanes of `rays` in `mask` (which must share the direction octant `oct`,
     /// bit `k` = axis `k` negative) from node `start`, each lane with its interval
@@ -110,6 +114,7 @@ impl KdTree {
         mask: u32,
         oct: u8,
         best: &mut PacketHits<N>,
+        stack: &mut PacketStack<N>,
         s: &mut Counters,
     ) {
         let neg = [0, 1, 2].map(|k| ((oct >> k) & 1) as u32);
@@ -124,8 +129,7 @@ impl KdTree {
                 t1[i] = t1[i].min(best.t[i]);
             }
         }
-        let mut stack = [(0u32, [0.0f32; N], [0.0f32; N]); STACK];
-        let mut sp = 0usize;
+        stack.clear();
         let mut node = start;
         let lo_s = F32x4::splat(1.0 - SPLIT_PAD);
         let hi_s = F32x4::splat(1.0 + SPLIT_PAD);
@@ -154,7 +158,7 @@ impl KdTree {
                 }
                 let near = n.child() + neg[a];
                 let far = n.child() + 1 - neg[a];
-                if near_m != 0 && far_m != 0 && sp < STACK {
+                if near_m != 0 && far_m != 0 && stack.len() < STACK {
                     let mut ft0 = [0.0f32; N];
                     let ft1 = t1;
                     for c in 0..N / 4 {
@@ -162,8 +166,7 @@ impl KdTree {
                         let v = ld(&hi, c).min(ld(&t1, c));
                         st(&mut t1, c, v);
                     }
-                    stack[sp] = (far, ft0, ft1);
-                    sp += 1;
+                    stack.push((far, ft0, ft1));
                     node = near;
                 } else if near_m != 0 || far_m == 0 {
                     for c in 0..N / 4 {
@@ -195,22 +198,20 @@ impl KdTree {
             }
             // Pop the next cell that some lane still needs.
             loop {
-                if sp == 0 {
+                let Some((nn, a, b)) = stack.pop() else {
                     return;
-                }
-                sp -= 1;
-                let (nn, a, b) = &stack[sp];
+                };
                 let mut any = 0u32;
                 for c in 0..N / 4 {
-                    let a4 = ld(a, c);
-                    let b4 = ld(&best.t, c).min(ld(b, c));
+                    let a4 = ld(&a, c);
+                    let b4 = ld(&best.t, c).min(ld(&b, c));
                     let keep = a4.cmple(b4);
                     any |= keep.bitmask();
                     st(&mut t0, c, F32x4::select(keep, a4, inf));
                     st(&mut t1, c, F32x4::select(keep, b4, ninf));
                 }
                 if any != 0 {
-                    node = *nn;
+                    node = nn;
                     break;
                 }
             }
