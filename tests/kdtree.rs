@@ -615,3 +615,82 @@ fn bad_params_are_errors() {
     };
     assert!(t.rebuild(&TrianglePrims(&frame), &bad).is_err());
 }
+
+/// The 4×4 wide-packet paths (`trace_tile` of the packet and frustum modes) on tiles whose sides
+/// are not multiples of 4, with an incomplete last row, a non-finite direction, and wide fans of
+/// directions from inside and outside the scene so that blocks mix direction signs. Hits must
+/// agree with the reference and equal the single-ray path's.
+#[test]
+fn wide_packets_odd_tiles_and_mixed_signs() {
+    let scene = Procedural::Marbles.build(4_000, 5).expect("scene");
+    let mut frame = scene.frame();
+    scene.evaluate(0.3, &mut frame);
+    let b = frame.bounds();
+    let mut rng = Rng::new(17);
+    let inside = b.center() + b.extent() * Vec3A::new(0.05, -0.1, 0.02);
+    let outside = b.center() - b.extent() * Vec3A::new(0.3, -0.2, 1.5);
+    let accs: Vec<KdTreeAccel> = [KdMode::Single, KdMode::Packet, KdMode::Frustum]
+        .into_iter()
+        .map(|m| build(&frame, m))
+        .collect();
+    let mut equal_to_single = 0usize;
+    let mut total = 0usize;
+    for (case, (origin, w, h, extra)) in [
+        (inside, 37u32, 23u32, 5usize),
+        (outside, 13, 9, 0),
+        (inside, 1, 7, 0),
+        (outside, 64, 64, 3),
+        (inside, 5, 1, 2),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        // A fan over most of the sphere of directions (all sign combinations appear, with
+        // exact zero components on the axes).
+        let mut dirs: Vec<Vec3A> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| {
+                let u = (x as f32 + 0.5) / w as f32 * 2.0 - 1.0;
+                let v = (y as f32 + 0.5) / h as f32 * 2.0 - 1.0;
+                let z = if case % 2 == 0 { 1.0 - u.abs() } else { 0.8 };
+                Vec3A::new(u * 2.0, v * 1.5, z)
+            })
+            .collect();
+        dirs.extend(
+            (0..extra).map(|_| Vec3A::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5)),
+        );
+        if case == 3 {
+            dirs[5] = Vec3A::new(f32::NAN, 1.0, 0.0);
+            dirs[70] = Vec3A::new(0.0, 0.0, 1.0);
+            dirs[71] = Vec3A::new(0.0, -0.0, -1.0);
+        }
+        let tile = TileRays {
+            origin,
+            dirs: &dirs,
+            width: w,
+            t_max: f32::INFINITY,
+        };
+        let rays: Vec<Ray> = (0..dirs.len()).map(|i| tile.ray(i)).collect();
+        let want = reference_hits(&frame, &rays);
+        let mut outs = Vec::new();
+        for acc in &accs {
+            let mut out = vec![None; dirs.len()];
+            acc.trace_tile(&frame, &tile, &mut out, &mut Counters::default());
+            assert_clean(
+                &format!("case {case} {}", acc.name()),
+                &tally(&frame, &rays, &out, &want),
+            );
+            outs.push(out);
+        }
+        for out in &outs[1..] {
+            total += out.len();
+            equal_to_single += out
+                .iter()
+                .zip(&outs[0])
+                .filter(|(a, b)| a.map(|h| (h.t, h.tri)) == b.map(|h| (h.t, h.tri)))
+                .count();
+        }
+    }
+    eprintln!("wide packets equal to single rays: {equal_to_single} / {total}");
+    assert_eq!(equal_to_single, total);
+}
