@@ -150,11 +150,17 @@ fn procedural_scenes_five_frames_all_modes() {
     }
 }
 
-#[test]
-fn random_rays_inside_and_outside() {
-    let scene = Procedural::Marbles.build(4_000, 3).expect("scene");
+/// A 4K-triangle marbles frame at t = 0.3.
+fn marbles_frame(seed: u64) -> Frame {
+    let scene = Procedural::Marbles.build(4_000, seed).expect("scene");
     let mut frame = scene.frame();
     scene.evaluate(0.3, &mut frame);
+    frame
+}
+
+#[test]
+fn random_rays_inside_and_outside() {
+    let frame = marbles_frame(3);
     let b = frame.bounds();
     let mut rng = Rng::new(5);
     let rays: Vec<Ray> = (0..3000)
@@ -622,9 +628,7 @@ fn bad_params_are_errors() {
 /// agree with the reference and equal the single-ray path's.
 #[test]
 fn wide_packets_odd_tiles_and_mixed_signs() {
-    let scene = Procedural::Marbles.build(4_000, 5).expect("scene");
-    let mut frame = scene.frame();
-    scene.evaluate(0.3, &mut frame);
+    let frame = marbles_frame(5);
     let b = frame.bounds();
     let mut rng = Rng::new(17);
     let inside = b.center() + b.extent() * Vec3A::new(0.05, -0.1, 0.02);
