@@ -371,7 +371,6 @@ fn sort_events(v: &mut [Event]) {
 pub struct BuildPool {
     events: Vec<Vec<Event>>,
     words: Vec<Vec<u32>>,
-    boxes: Vec<Vec<Aabb>>,
 }
 
 impl BuildPool {
@@ -385,19 +384,11 @@ impl BuildPool {
         v.clear();
         v
     }
-    fn boxes(&mut self) -> Vec<Aabb> {
-        let mut v = self.boxes.pop().unwrap_or_default();
-        v.clear();
-        v
-    }
     fn put_ev(&mut self, v: Vec<Event>) {
         self.events.push(v);
     }
     fn put_words(&mut self, v: Vec<u32>) {
         self.words.push(v);
-    }
-    fn put_boxes(&mut self, v: Vec<Aabb>) {
-        self.boxes.push(v);
     }
 }
 
@@ -575,6 +566,11 @@ fn push_box_events(ev: &mut [Vec<Event>; 3], b: &Aabb, local: u32) {
     }
 }
 
+/// Destination tags of a one-sided primitive's events (with its local index in the child; one
+/// array read per event instead of a side and a renumbering array).
+const TO_LEFT: u32 = 1 << 31;
+const TO_RIGHT: u32 = 1 << 30;
+
 /// Pushes the events of `new` from `*cursor` that sort before `e`, then `e`.
 #[inline(always)]
 fn push_merged(e: Event, new: &[Event], cursor: &mut usize, out: &mut Vec<Event>) {
@@ -586,12 +582,13 @@ fn push_merged(e: Event, new: &[Event], cursor: &mut usize, out: &mut Vec<Event>
 }
 
 /// One pass over a parent's sorted events `src` of one axis: the events of one-sided
-/// primitives, renumbered (`remap_l` / `remap_r`, monotonic so the order is kept), merged with
+/// primitives, renumbered by their tags in `dest` ([`TO_LEFT`] / [`TO_RIGHT`] with the child's
+/// local index, monotonic so the order is kept; 0 = straddling, dropped), merged with
 /// the sorted events `new_l` / `new_r` of the re-clipped straddling primitives into `out_l` /
 /// `out_r`.
 fn filter_merge(
     src: &[Event],
-    (side, remap_l, remap_r): (&[u32], &[u32], &[u32]),
+    dest: &[u32],
     new_l: &[Event],
     new_r: &[Event],
     out_l: &mut Vec<Event>,
@@ -601,11 +598,11 @@ fn filter_merge(
     out_r.reserve(src.len() + new_r.len());
     let (mut i, mut j) = (0, 0);
     for e in src {
-        let l = e.local();
-        match side[l] as u8 {
-            LEFT => push_merged(e.with_local(remap_l[l]), new_l, &mut i, out_l),
-            RIGHT => push_merged(e.with_local(remap_r[l]), new_r, &mut j, out_r),
-            _ => {}
+        let t = dest[e.local()];
+        if t & TO_LEFT != 0 {
+            push_merged(e.with_local(t & !TO_LEFT), new_l, &mut i, out_l);
+        } else if t & TO_RIGHT != 0 {
+            push_merged(e.with_local(t & !TO_RIGHT), new_r, &mut j, out_r);
         }
     }
     out_l.extend_from_slice(&new_l[i..]);
@@ -642,19 +639,14 @@ fn split_task<P: KdPrimitives>(
     }
     let (vl, vr) = split_voxel(&task.voxel, k, p);
     // Straddling primitives: clip to each child; give every child primitive its local index.
-    let mut clip_l = pool.boxes();
-    let mut clip_r = pool.boxes();
-    let mut remap_l = pool.words();
-    let mut remap_r = pool.words();
     let mut prims_l = pool.words();
     let mut prims_r = pool.words();
     let mut new_l: [Vec<Event>; 3] = [pool.ev(), pool.ev(), pool.ev()];
     let mut new_r: [Vec<Event>; 3] = [pool.ev(), pool.ev(), pool.ev()];
-    remap_l.resize(n, u32::MAX);
-    remap_r.resize(n, u32::MAX);
-    for i in 0..n {
-        let g = task.prims[i];
-        let sd = side[i] as u8;
+    for (tag, &g) in side.iter_mut().zip(&task.prims) {
+        let sd = *tag as u8;
+        // From here on `tag` is the destination of the primitive's old events.
+        *tag = 0;
         if sd == LEFT || sd == BOTH {
             let cl = if sd == BOTH {
                 ctx.prims.clip(g, &vl)
@@ -663,11 +655,10 @@ fn split_task<P: KdPrimitives>(
             };
             if sd == LEFT || cl.is_some() {
                 let li = prims_l.len() as u32;
-                remap_l[i] = li;
                 prims_l.push(g);
-                if let Some(b) = cl {
-                    push_box_events(&mut new_l, &b, li);
-                    clip_l.push(b);
+                match cl {
+                    Some(b) => push_box_events(&mut new_l, &b, li),
+                    None => *tag = TO_LEFT | li,
                 }
             }
         }
@@ -679,11 +670,10 @@ fn split_task<P: KdPrimitives>(
             };
             if sd == RIGHT || cr.is_some() {
                 let ri = prims_r.len() as u32;
-                remap_r[i] = ri;
                 prims_r.push(g);
-                if let Some(b) = cr {
-                    push_box_events(&mut new_r, &b, ri);
-                    clip_r.push(b);
+                match cr {
+                    Some(b) => push_box_events(&mut new_r, &b, ri),
+                    None => *tag = TO_RIGHT | ri,
                 }
             }
         }
@@ -692,7 +682,7 @@ fn split_task<P: KdPrimitives>(
     let mut ev_l: [Vec<Event>; 3] = [pool.ev(), pool.ev(), pool.ev()];
     let mut ev_r: [Vec<Event>; 3] = [pool.ev(), pool.ev(), pool.ev()];
     {
-        let maps = (&side[..], &remap_l[..], &remap_r[..]);
+        let maps = &side[..];
         let [n0, n1, n2] = &mut new_l;
         let [m0, m1, m2] = &mut new_r;
         let [l0, l1, l2] = &mut ev_l;
@@ -723,12 +713,7 @@ fn split_task<P: KdPrimitives>(
     }
     let depth = task.depth + 1;
     task.recycle(pool);
-    for v in [side, remap_l, remap_r] {
-        pool.put_words(v);
-    }
-    for v in [clip_l, clip_r] {
-        pool.put_boxes(v);
-    }
+    pool.put_words(side);
     for v in new_l.into_iter().chain(new_r) {
         pool.put_ev(v);
     }
