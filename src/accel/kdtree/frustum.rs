@@ -13,10 +13,12 @@
 //! (rounding is monotonic, so they bound every ray's f32 slab values), compared with a small
 //! relative margin. The entry-point search descends from the beam's parent entry while exactly
 //! one child survives culling (an empty leaf counts as culled); the deepest such node contains
-//! every leaf the beam can reach. Tiles are split 2×2 and searched again until 8×8 rays, or until
-//! the entry is a leaf, then traced as 2×2 packets from the entry node, each ray starting with
-//! its slab interval in the entry voxel. Regions whose directions do not share signs are split
-//! further; at the smallest size their packets are split by octant.
+//! every leaf the beam can reach. A tile's beams are computed once per 4×4 block and merged per
+//! region; regions are split 2×2 and searched again down to 16×16 rays (or until the entry is a
+//! leaf), then each 4×4 block is traced as one 16-ray wide packet from the entry node
+//! (`packet.rs`), each ray starting with its slab interval in the entry voxel. Blocks whose
+//! directions do not share signs get no beam (no culling); their packets are traced once per
+//! direction octant.
 
 use super::node::{split_voxel, KdTree};
 use super::packet::{octant_masks, PacketHits, PacketStack};
@@ -417,8 +419,11 @@ fn block_rays(
 const PACKET: usize = 16;
 /// Edge of a block in rays.
 const BLOCK: u32 = 4;
-/// Regions of at most this many blocks are traced without further splitting.
-const MIN_BLOCKS: u32 = 4;
+/// Regions of at most this many blocks (16×16 rays) are traced without further splitting.
+/// Measured (wave 100K 512², 1 thread, callgrind, trace instructions): 1 block 635M, 4 blocks
+/// 625M, 16 blocks 620M; the 16-ray packets already share the upper levels, so deeper entry
+/// points save little.
+const MIN_BLOCKS: u32 = 16;
 
 /// The blocks of a tile and their beams (`None`: mixed signs or an invalid direction).
 struct BlockGrid<'a> {

@@ -6,7 +6,9 @@
 //! * `build.rs`: the builder, generic over [`KdPrimitives`] (triangles or boxes) — see the
 //!   governing SAH formula there;
 //! * `validate.rs`: [`KdTree::validate`];
-//! * `traverse.rs`: single-ray and packet traversal;
+//! * `traverse.rs`: single-ray and 4-ray packet traversal;
+//! * `packet.rs`: 16-ray wide packet traversal (shared stack, per-packet decisions, wide leaf
+//!   tests);
 //! * `frustum.rs`: frustum traversal of common-origin tiles.
 //!
 //! [`KdTreeAccel`] wraps it as an [`Accel`]; its [`KdMode`] chooses what `intersect4` and
@@ -38,7 +40,8 @@ pub enum KdMode {
     /// Every ray on its own (`intersect4` and `trace_tile` loop over single rays).
     #[default]
     Single,
-    /// 4-ray packets (`trace_tile` in 2×2 packets from the root).
+    /// Packets: `trace_tile` as 16-ray (4×4) wide packets from the root, `intersect4` as 4-ray
+    /// packets.
     Packet,
     /// `trace_tile` by frustum traversal with adaptive splitting; `intersect4` by packets.
     Frustum,
@@ -127,7 +130,7 @@ impl Accel for KdTreeAccel {
 }
 
 impl KdTreeAccel {
-    /// A tile as 4×4-ray wide packets from the root.
+    /// A tile as 4×4-ray wide packets from the root (its incomplete last row ray by ray).
     fn trace_tile_packets(
         &self,
         frame: &Frame,
