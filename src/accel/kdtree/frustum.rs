@@ -89,41 +89,40 @@ impl Beam {
         })
     }
 
-    /// The beam of the first `k` lanes of a packet built by `block_rays` (its lanes from `k` on
-    /// repeat lane 0); `None` as for [`Beam::new`] (an invalid lane or mixed signs).
-    fn of_packet(rn: &RayN<PACKET>, k: usize, t_max: f32) -> Option<Beam> {
-        let full = if k >= 32 { u32::MAX } else { (1u32 << k) - 1 };
-        if k == 0 || rn.active & full != full || t_max.is_nan() {
+    /// The beam of the rays of the rectangle `(x0, y0, w, h)` of `tile`; `None` as for
+    /// [`Beam::new`] (an invalid direction or mixed signs). No division per ray: `1/d` is
+    /// decreasing on each sign's half-line and rounding is monotonic, so over rays of one sign
+    /// `min_r fl(1/d_r) = fl(1/max_r d_r)` and `max_r fl(1/d_r) = fl(1/min_r d_r)` (zeros give
+    /// the same infinities as [`Ray::inv_dir`](crate::math::Ray::inv_dir)).
+    fn of_block(tile: &TileRays, (x0, y0, w, h): (u32, u32, u32, u32)) -> Option<Beam> {
+        if !tile.origin.is_finite() || tile.t_max.is_nan() || w == 0 || h == 0 {
             return None;
         }
-        let mut lo = [0.0f32; 3];
-        let mut hi = [0.0f32; 3];
-        let mut negative = [false; 3];
-        for a in 0..3 {
-            let q = |c: usize| {
-                let v = &rn.inv_d[a];
-                F32x4::new(v[4 * c], v[4 * c + 1], v[4 * c + 2], v[4 * c + 3])
-            };
-            let (mut mn, mut mx) = (q(0), q(0));
-            let mut signs = q(0).sign_mask().bitmask();
-            for c in 1..PACKET / 4 {
-                mn = q(c).min(mn);
-                mx = q(c).max(mx);
-                signs |= q(c).sign_mask().bitmask() << (4 * c);
+        let mut lo = Vec3A::INFINITY;
+        let mut hi = Vec3A::NEG_INFINITY;
+        let (mut all_neg, mut any_neg) = (7u32, 0u32);
+        for y in y0..y0 + h {
+            let row = (y * tile.width) as usize;
+            for &d in &tile.dirs[row + x0 as usize..row + (x0 + w) as usize] {
+                if !d.is_finite() || d == Vec3A::ZERO {
+                    return None;
+                }
+                lo = lo.min(d);
+                hi = hi.max(d);
+                let m = d.is_negative_bitmask();
+                all_neg &= m;
+                any_neg |= m;
             }
-            if signs != 0 && signs != (1 << PACKET) - 1 {
-                return None;
-            }
-            negative[a] = signs != 0;
-            lo[a] = mn.hmin();
-            hi[a] = mx.hmax();
+        }
+        if all_neg != any_neg {
+            return None;
         }
         Some(Beam {
-            origin: Vec3A::new(rn.o[0][0], rn.o[1][0], rn.o[2][0]),
-            inv_min: Vec3A::from(lo),
-            inv_max: Vec3A::from(hi),
-            negative,
-            t_max,
+            origin: tile.origin,
+            inv_min: Vec3A::ONE / hi,
+            inv_max: Vec3A::ONE / lo,
+            negative: [0, 1, 2].map(|k| any_neg >> k & 1 != 0),
+            t_max: tile.t_max,
             planes: None,
         })
     }
@@ -237,8 +236,7 @@ impl KdTree {
                 for bx in 0..bw {
                     let (x0, y0) = (bx * BLOCK, by * BLOCK);
                     let rect = (x0, y0, BLOCK.min(w - x0), BLOCK.min(h - y0));
-                    let (rn, _, k) = block_rays(tile, rect);
-                    beams.push(Beam::of_packet(&rn, k, tile.t_max));
+                    beams.push(Beam::of_block(tile, rect));
                 }
             }
             let grid = BlockGrid {
