@@ -142,6 +142,8 @@ impl KdTree {
                 let mut lo = [0.0f32; N];
                 let mut hi = [0.0f32; N];
                 let (mut near_m, mut far_m) = (0u32, 0u32);
+                // Tried: `split − o_a` once per node when all lanes share the origin (camera
+                // tiles): more instructions (611M vs 590M, wave 100K 512² frustum trace).
                 for c in 0..N / 4 {
                     let ts = (split - ld(&rays.o[a], c)) * ld(&rays.inv_d[a], c);
                     let pa = ts * lo_s;
