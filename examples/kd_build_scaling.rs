@@ -6,7 +6,7 @@
 //! * SIZES: comma-separated triangle counts (default 10000,30000,100000,300000,1000000);
 //! * PRESET: `default` (Wald–Havran, perfect splits), `fast` ([`KdParams::fast`], perfect
 //!   splits) or `fast-box` (`fast` with box clipping); default `default`;
-//!   or `kt=K,base=B,slope=S` (the default parameters with these changed);
+//!   or `kt=K,base=B,slope=S,par=P` (the default parameters with these changed);
 //! * REPS: rebuilds per size (buffers reused, as per frame; the best is printed), default 3;
 //! * THREADS: rayon threads (default 2).
 //!
@@ -81,7 +81,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// `kt=K,base=B,slope=S` (any subset) over the default parameters.
+/// `kt=K,base=B,slope=S,par=P` (any subset) over the default parameters.
 fn custom_params(spec: &str) -> Result<KdParams, Box<dyn std::error::Error>> {
     let mut p = KdParams::default();
     for kv in spec.split(',') {
@@ -91,6 +91,7 @@ fn custom_params(spec: &str) -> Result<KdParams, Box<dyn std::error::Error>> {
             "kt" => p.k_t = v,
             "base" => p.depth_base = v,
             "slope" => p.depth_slope = v,
+            "par" => p.parallel_min = v as usize,
             _ => return Err(format!("unknown parameter {k}").into()),
         }
     }
