@@ -6,7 +6,8 @@ use dynray::geom::watertight::{intersect_f32, RayPre};
 use dynray::math::{Aabb, Ray};
 use dynray::scene::procedural::Rng;
 use dynray::simd::{
-    intersect_tri4, scalar, slab4, slab4_signs, F32x4, M32x4, Ray4, RayPre4, BACKEND,
+    intersect_tri4, intersect_tri4_permuted, scalar, slab4, slab4_signs, F32x4, M32x4, PermutedTri,
+    Ray4, RayPre4, BACKEND,
 };
 use glam::Vec3A;
 use rayon::prelude::*;
@@ -491,6 +492,19 @@ fn check_tri(rays: &[Ray; 4], v: [Vec3A; 3], t_max: [f32; 4]) -> usize {
     let pre = RayPre4::new(&r4);
     let (hit, t, u, w) = intersect_tri4(&pre, v[0], v[1], v[2], F32x4::from_array(t_max));
     let mut bad = 0;
+    // The hoisted-permutation variant gives the same bits whenever the packet is uniform.
+    if let Some(q) = pre.permutation() {
+        let (h2, t2, u2, w2) =
+            intersect_tri4_permuted(&pre, &PermutedTri::new(&v, q), F32x4::from_array(t_max));
+        for i in 0..4 {
+            let same = h2.lane(i) == hit.lane(i)
+                && (!hit.lane(i)
+                    || (t2.lane(i).to_bits() == t.lane(i).to_bits()
+                        && u2.lane(i).to_bits() == u.lane(i).to_bits()
+                        && w2.lane(i).to_bits() == w.lane(i).to_bits()));
+            bad += !same as usize;
+        }
+    }
     for i in 0..4 {
         let want = if rays[i].is_valid() {
             let p = RayPre {
@@ -569,6 +583,47 @@ fn random_tri_case(r: &mut Rng) -> ([Ray; 4], [Vec3A; 3]) {
         Ray::new(o, d).with_range(if r.below(8) == 0 { 0.5 } else { 0.0 }, t_max)
     });
     (rays, v)
+}
+
+/// The lane-parallel `RayPre4` set-up (axis choice, winding swap, three divisions) against the
+/// scalar `RayPre::new` of each active lane, field by field and bit for bit, on random and
+/// adversarial rays (ties in |d|, zero and signed-zero components, mixed packets).
+#[test]
+fn raypre4_setup_matches_scalar_per_lane() {
+    let mut r = Rng::new(0x9a3);
+    let ties = [
+        Vec3A::new(1.0, 1.0, 1.0),
+        Vec3A::new(-1.0, 1.0, -1.0),
+        Vec3A::new(0.0, -2.0, 2.0),
+        Vec3A::new(-0.0, 0.0, -3.0),
+        Vec3A::new(3.0, -3.0, 0.5),
+    ];
+    let (mut checked, mut mixed) = (0usize, 0usize);
+    for case in 0..20_000 {
+        let rays: [Ray; 4] = std::array::from_fn(|i| {
+            if case % 3 == 0 && r.below(2) == 0 {
+                Ray::new(Vec3A::new(0.5, -1.0, 2.0), ties[(case + i) % ties.len()])
+            } else {
+                adversarial_ray(&mut r)
+            }
+        });
+        let r4 = Ray4::from_rays(&rays);
+        let pre = RayPre4::new(&r4);
+        mixed += !pre.is_uniform() as usize;
+        for (i, ray) in rays.iter().enumerate().filter(|(_, x)| x.is_valid()) {
+            let (want, got) = (RayPre::new(ray), pre.lane(i));
+            let bits = |p: &RayPre| {
+                (
+                    [p.kx, p.ky, p.kz],
+                    [p.org.x, p.org.y, p.org.z, p.sx, p.sy, p.sz, p.t_min].map(f32::to_bits),
+                )
+            };
+            assert_eq!(bits(&want), bits(&got), "lane {i} of {rays:?}");
+            checked += 1;
+        }
+    }
+    println!("raypre4: {checked} lanes checked, {mixed} mixed-axis packets");
+    assert!(checked > 50_000 && mixed > 100);
 }
 
 #[test]
@@ -812,7 +867,23 @@ fn check_wide<const N: usize>(isa: Isa, seed: u64, packets: usize) -> (usize, us
             assert!(pre.is_uniform() || huge);
         }
         let tm: [f32; N] = std::array::from_fn(|i| tr[i].t_max);
+        // The same packet assembled from lane-parallel 4-ray set-ups gives the same bits.
+        let chunks: Vec<RayPre4> = (0..N / 4)
+            .map(|c| RayPre4::new(&Ray4::from_slice(&tr[4 * c..4 * c + 4])))
+            .collect();
+        let from4 = RayPreN::<N>::from_pre4(&chunks);
+        assert_eq!(from4.is_uniform(), pre.is_uniform());
         let h = intersect_tri_n_isa(isa, &pre, tri[0], tri[1], tri[2], &tm);
+        let h4 = intersect_tri_n_isa(isa, &from4, tri[0], tri[1], tri[2], &tm);
+        for i in 0..N {
+            let same = h.hit >> i & 1 == h4.hit >> i & 1;
+            let bits = |x: &[f32; N]| x[i].to_bits();
+            bad += !(same
+                && (h.hit >> i & 1 == 0
+                    || (bits(&h.t) == bits(&h4.t)
+                        && bits(&h.u) == bits(&h4.u)
+                        && bits(&h.v) == bits(&h4.v)))) as usize;
+        }
         for (i, ray) in tr.iter().enumerate() {
             let want = ray
                 .is_valid()

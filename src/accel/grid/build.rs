@@ -1,16 +1,18 @@
-//! Per-frame grid rebuild: triangle boxes and scene bounds, resolution, count pass, prefix sum,
+//! Per-frame grid rebuild: triangle boxes and scene bounds (degenerate triangles left out, see
+//! [`crate::geom::is_degenerate`]), resolution, each triangle's cell range, count pass, prefix sum,
 //! fill pass (Wald et al. 2006, §"grid rebuild"; resolution after Cleary & Wyvill 1988:
 //! `R_i = d_i · ∛(λN / V)`). Exact triangle–box overlap after Akenine-Möller, "Fast 3D
 //! triangle-box overlap testing" (JGT 6(1), 2001): separating axes = 3 box normals, the triangle
 //! normal and the 9 cross products of box and triangle edges.
 //!
 //! The count and fill passes split the outermost index axis into one slab of cells per thread;
-//! each slab scans all triangle boxes in order, so cell lists come out ascending and identical for
+//! each slab scans all triangles' cell ranges in order, so cell lists come out ascending and identical for
 //! any thread count, with no atomics.
 
 use super::{cell_floor, Grid, Layout, CELL_EPS};
 use crate::accel::UpdateStats;
 use crate::error::{Error, Result};
+use crate::geom::is_degenerate;
 use crate::math::Aabb;
 use crate::scene::Frame;
 use glam::DVec3;
@@ -152,6 +154,19 @@ fn for_each_cell(
     } else {
         None
     };
+    let (so, sm, si) = (l.stride[o], l.stride[mid], l.stride[inner]);
+    let Some((p, q, r)) = verts else {
+        // Box overlap: every cell of the range, the flat index stepped by the strides.
+        for z in lo[o]..=hi[o] {
+            for y in lo[mid]..=hi[mid] {
+                let row = z as usize * so + y as usize * sm;
+                for x in lo[inner]..=hi[inner] {
+                    f(row + x as usize * si);
+                }
+            }
+        }
+        return;
+    };
     let half = l.cell * (0.5 + CELL_EPS);
     for z in lo[o]..=hi[o] {
         for y in lo[mid]..=hi[mid] {
@@ -160,14 +175,11 @@ fn for_each_cell(
                 c[o] = z;
                 c[mid] = y;
                 c[inner] = x;
-                if let Some((p, q, r)) = verts {
-                    let centre = l.origin
-                        + (DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) + 0.5) * l.cell;
-                    if !tri_box_overlap(centre, half, p, q, r) {
-                        continue;
-                    }
+                let centre =
+                    l.origin + (DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) + 0.5) * l.cell;
+                if tri_box_overlap(centre, half, p, q, r) {
+                    f(l.index(c));
                 }
-                f(l.index(c));
             }
         }
     }
@@ -233,7 +245,8 @@ fn run<T: Send, R: Send>(items: Vec<T>, f: impl Fn(T) -> R + Sync + Send) -> Vec
     items.into_iter().map(f).collect()
 }
 
-/// Fills `boxes` with the triangle boxes (`Aabb::EMPTY` for a triangle with a non-finite vertex)
+/// Fills `boxes` with the triangle boxes (`Aabb::EMPTY` for a degenerate triangle: collinear or
+/// with a non-finite vertex)
 /// and returns the union of the finite ones and their number; errors on an index out of range.
 fn triangle_boxes(frame: &Frame, boxes: &mut Vec<Aabb>) -> Result<(Aabb, usize)> {
     let n = frame.len();
@@ -251,13 +264,16 @@ fn triangle_boxes(frame: &Frame, boxes: &mut Vec<Aabb>) -> Result<(Aabb, usize)>
                 *b = Aabb::EMPTY;
                 continue;
             }
-            *b = match frame.tri_bounds(i as u32) {
-                Some(bb) => {
-                    finite += 1;
-                    acc = acc.union(bb);
-                    bb
-                }
-                None => Aabb::EMPTY,
+            // Degenerate triangles (collinear or non-finite, `geom::is_degenerate`) are left out:
+            // the reference never hits them, whereas the f32 kernel's rounded shear can.
+            let [p, q, r] = frame.tri(i as u32);
+            *b = if is_degenerate(p, q, r) {
+                Aabb::EMPTY
+            } else {
+                let bb = Aabb::new(p.min(q).min(r), p.max(q).max(r));
+                finite += 1;
+                acc = acc.union(bb);
+                bb
             };
         }
         (acc, finite, bad)
@@ -386,7 +402,6 @@ impl Grid {
         let bounds_of = |s: usize| (outer_res as usize * s / slabs) as u32;
         let exact = self.config.exact_overlap;
         cell_ranges(&l, &self.boxes, &mut self.ranges);
-        let boxes = &self.boxes[..];
         let ranges = &self.ranges[..];
 
         // Count pass: slot c+1 of cell_start counts cell c; then an exclusive prefix per slab.
@@ -403,11 +418,9 @@ impl Grid {
         let totals = run(parts, |(z0, z1, slots)| {
             slots.fill(0);
             let base = z0 as usize * outer_stride;
-            for (i, b) in boxes.iter().enumerate() {
-                if !b.is_valid() {
-                    continue;
-                }
-                for_each_cell(&l, frame, exact, i as u32, &ranges[i], (z0, z1), |c| {
+            // Invalid boxes have empty ranges, so only the 12-byte ranges are read.
+            for (i, r) in ranges.iter().enumerate() {
+                for_each_cell(&l, frame, exact, i as u32, r, (z0, z1), |c| {
                     slots[c - base] += 1
                 });
             }
@@ -443,11 +456,8 @@ impl Grid {
         }
         run(parts, |(z0, z1, base_ref, slots, ids)| {
             let base = z0 as usize * outer_stride;
-            for (i, b) in boxes.iter().enumerate() {
-                if !b.is_valid() {
-                    continue;
-                }
-                for_each_cell(&l, frame, exact, i as u32, &ranges[i], (z0, z1), |c| {
+            for (i, r) in ranges.iter().enumerate() {
+                for_each_cell(&l, frame, exact, i as u32, r, (z0, z1), |c| {
                     let s = &mut slots[c - base];
                     ids[*s as usize] = i as u32;
                     *s += 1;

@@ -14,6 +14,12 @@
 //! first well-fitting cluster of `marbles` took triangles of other marbles (whose motion it
 //! explained better than the compromise fit of the rest) and the growth stalled at 4 clusters.
 //!
+//! **Rigid pieces first**: when the mesh has `2..=max_components` connected components (of
+//! `seed_size` triangles on average at least) and each moves rigidly (every residual within `residual_tol`), the components are the clusters and
+//! the growth below is skipped ([`ClusterParams::max_components`]): a growth capped at
+//! `max_clusters` would otherwise merge rigid objects (166 marbles at 100K triangles) into
+//! clusters whose boxes sweep their whole paths.
+//!
 //! **Termination rule** (the paper's is not published): grow until every triangle's residual
 //! displacement is below `residual_tol × scene diagonal` (the motion is captured: rigid scenes
 //! stop at one cluster per object), or `max_clusters` is reached, or the mean residual
@@ -41,6 +47,31 @@
 //! where the tests fall 5×, and it is not monotone during growth on any of them (first
 //! insertions make compromise fits worse before whole parts separate), so stopping at its first
 //! rise stalled at one cluster.
+//!
+//! The cap `max_clusters` against the packet traversal, 16K triangles (`cargo run --release
+//! --features stats --example spacetime_growth 16000 8,16,32,64,128`: tiles of 4-ray packets,
+//! 256² at the middle frame, all frames sampled; growth capped at the given count, default rule
+//! otherwise; measured before the rigid-components pass, which now gives marbles its 27 clusters
+//! at every cap). Tests count every lane a packet tests; steps include the top-level box tests:
+//!
+//! | scene, cap | 8 | 16 | 32 | 64 | 128 |
+//! |---|---|---|---|---|---|
+//! | wave: clusters, prep s | 8, 0.6 | 16, 1.1 | 32, 3.0 | 64, 9.1 | 128, 36.6 |
+//! | wave: tests / steps per ray | 211 / 184 | 69 / 90 | 52 / 81 | 40 / 72 | 26 / 50 |
+//! | marbles: clusters, prep s | 8, 0.9 | 16, 2.0 | 27, 3.2 | 27, 2.8 | 27, 3.1 |
+//! | marbles: tests / steps | 15166 / 107 | 10997 / 107 | 4.2 / 11.6 | 4.2 / 11.6 | 4.2 / 11.6 |
+//! | twister: clusters, prep s | 8, 0.9 | 16, 1.8 | 32, 5.7 | 64, 12.5 | 68, 14.0 |
+//! | twister: tests / steps | 112 / 27 | 16.7 / 17.3 | 5.5 / 15.3 | 5.2 / 16.2 | 5.2 / 16.3 |
+//! | explode: clusters, prep s | 8, 1.1 | 16, 3.0 | 32, 7.1 | 64, 13.7 | 74, 18.9 |
+//! | explode: tests / steps | 186 / 291 | 188 / 334 | 154 / 398 | 293 / 519 | 1316 / 607 |
+//!
+//! So the default cap of 32 is kept: on the articulated scene the tests flatten beyond it
+//! (5.5 → 5.2) while the preprocessing doubles per doubling of the cap (the growth refits every
+//! cluster after each insertion, `O(K²·N)`); rigid scenes stop by the residual rule (or the
+//! components pass) below any cap; incoherent motion (`explode`) gets worse with more clusters
+//! (each cluster's box sweeps its fragments' paths), and the deforming sheet (`wave`) would need
+//! hundreds of clusters (tests still 26 per ray at 128): the space-time structure is the wrong
+//! tool for it, as for `explode`.
 
 use super::fit::{Affine64, FitAccum, FitKind};
 use crate::math::Aabb;
@@ -74,6 +105,10 @@ pub struct ClusterParams {
     /// Compute the estimated cost at every step even when it does not select (for reports; it
     /// costs a fit over all sampled frames per step).
     pub record_cost: bool,
+    /// Try the connected components first, when there are between 2 and this many (and no
+    /// more than one per `seed_size` triangles): if each moves rigidly (every residual below
+    /// `residual_tol`), they are the clusters and the growth is skipped (`0` disables).
+    pub max_components: usize,
 }
 
 impl Default for ClusterParams {
@@ -89,6 +124,7 @@ impl Default for ClusterParams {
             spatial_weight: 0.05,
             select_lowest_cost: false,
             record_cost: false,
+            max_components: 4096,
         }
     }
 }
@@ -266,6 +302,69 @@ fn assign(
         })
         .collect();
     (out, changed)
+}
+
+/// The connected components (triangles sharing a vertex) as clusters, when there are
+/// `2..=max_components` of them and each moves rigidly: every midpoint's residual under its
+/// component's fit at the clustering frames is within `residual_tol × diag`. Returns the
+/// clustering, its size and its growth step.
+fn rigid_components(
+    adj: &VertexTris,
+    tris: &[[u32; 3]],
+    samples: &[Vec<Vec3A>],
+    mids: &Mids,
+    cframes: &[usize],
+    diag: f64,
+    p: &ClusterParams,
+) -> Option<(Vec<u32>, usize, GrowthStep)> {
+    let nt = tris.len();
+    // Pieces must average `seed_size` triangles: fragments of a few triangles each (`explode`)
+    // would make a top level of thousands of clusters.
+    let limit = p.max_components.min(nt / p.seed_size.max(1));
+    let mut comp = vec![u32::MAX; nt];
+    let mut k = 0u32;
+    let mut queue = Vec::new();
+    for start in 0..nt {
+        if comp[start] != u32::MAX {
+            continue;
+        }
+        if k as usize >= limit {
+            return None;
+        }
+        comp[start] = k;
+        queue.clear();
+        queue.push(start as u32);
+        while let Some(t) = queue.pop() {
+            for &v in &tris[t as usize] {
+                for &u in adj.around(v) {
+                    if comp[u as usize] == u32::MAX {
+                        comp[u as usize] = k;
+                        queue.push(u);
+                    }
+                }
+            }
+        }
+        k += 1;
+    }
+    let k = k as usize;
+    if k < 2 {
+        return None;
+    }
+    let (fits, _) = fit_all(samples, tris, &comp, k, cframes);
+    let res: Vec<f64> = (0..nt)
+        .into_par_iter()
+        .map(|t| mids.residual(t, &fits[comp[t] as usize]).1)
+        .collect();
+    let max_res = res.iter().copied().fold(0.0, f64::max) / diag;
+    (max_res <= p.residual_tol).then(|| {
+        let step = GrowthStep {
+            clusters: k,
+            mean_residual: res.iter().sum::<f64>() / (nt as f64 * diag),
+            max_residual: max_res,
+            cost: f64::NAN,
+        };
+        (comp, k, step)
+    })
 }
 
 /// Triangles around each vertex (compressed rows).
@@ -500,9 +599,22 @@ pub fn decompose(samples: &[Vec<Vec3A>], tris: &[[u32; 3]], p: &ClusterParams) -
         two_level_cost(samples, tris, cluster_of, &tf, &boxes)
     };
 
+    let mut history = Vec::new();
+    if let Some((cluster_of, k, step)) =
+        rigid_components(&adj, tris, samples, &mids, &cframes, diag, p)
+    {
+        history.push(step);
+        let (transforms, translation_fallbacks) =
+            fit_all(samples, tris, &cluster_of, k, &all_frames);
+        return Decomposition {
+            cluster_of,
+            transforms,
+            translation_fallbacks,
+            history,
+        };
+    }
     let mut cluster_of = vec![0u32; nt];
     let mut k = usize::from(nt > 0);
-    let mut history = Vec::new();
     let mut best = (f64::INFINITY, cluster_of.clone(), k);
     let mut since_best = 0;
     let mut best_res = f64::INFINITY;
