@@ -13,24 +13,24 @@
 //! (rounding is monotonic, so they bound every ray's f32 slab values), compared with a small
 //! relative margin. The entry-point search descends from the beam's parent entry while exactly
 //! one child survives culling (an empty leaf counts as culled); the deepest such node contains
-//! every leaf the beam can reach. Tiles are split 2×2 and searched again until 8×8 rays, or until
-//! the entry is a leaf, then traced as 2×2 packets from the entry node, each ray starting with
-//! its slab interval in the entry voxel. Regions whose directions do not share signs are split
-//! further; at the smallest size their packets are split by octant.
+//! every leaf the beam can reach. A tile's beams are computed once per 4×4 block and merged per
+//! region; regions are split 2×2 and searched again down to 16×16 rays (or until the entry is a
+//! leaf), then each 4×4 block is traced as one 16-ray wide packet from the entry node
+//! (`packet.rs`), each ray starting with its slab interval in the entry voxel. Blocks whose
+//! directions do not share signs get no beam (no culling); their packets are traced once per
+//! direction octant.
 
 use super::node::{split_voxel, KdTree};
-use super::traverse::{lane_octant, octant_groups};
+use super::packet::{octant_masks, PacketHits, PacketStack};
+use super::traverse::STACK;
 use crate::accel::{Counters, TileRays};
-use crate::math::{Aabb, Hit, Ray};
+use crate::math::{Aabb, Hit};
 use crate::scene::Frame;
-use crate::simd::{Frustum, Ray4};
+use crate::simd::{slab_n, F32x4, Frustum, RayN, RayPreN};
 use glam::Vec3A;
 
 /// Relative margin of the cull comparison (rounding of the coordinate differences).
 const CULL_PAD: f32 = 1e-6;
-
-/// Rays in a region at or below which the beam is no longer split.
-const MIN_RAYS: u32 = 64;
 
 /// Interval bounds of a beam of rays with a common origin and equal direction signs.
 #[derive(Clone, Copy, Debug)]
@@ -86,6 +86,55 @@ impl Beam {
             negative,
             t_max,
             planes: None,
+        })
+    }
+
+    /// The beam of the rays of the rectangle `(x0, y0, w, h)` of `tile`; `None` as for
+    /// [`Beam::new`] (an invalid direction or mixed signs). No division per ray: `1/d` is
+    /// decreasing on each sign's half-line and rounding is monotonic, so over rays of one sign
+    /// `min_r fl(1/d_r) = fl(1/max_r d_r)` and `max_r fl(1/d_r) = fl(1/min_r d_r)` (zeros give
+    /// the same infinities as [`Ray::inv_dir`](crate::math::Ray::inv_dir)).
+    fn of_block(tile: &TileRays, (x0, y0, w, h): (u32, u32, u32, u32)) -> Option<Beam> {
+        if !tile.origin.is_finite() || tile.t_max.is_nan() || w == 0 || h == 0 {
+            return None;
+        }
+        let mut lo = Vec3A::INFINITY;
+        let mut hi = Vec3A::NEG_INFINITY;
+        let (mut all_neg, mut any_neg) = (7u32, 0u32);
+        for y in y0..y0 + h {
+            let row = (y * tile.width) as usize;
+            for &d in &tile.dirs[row + x0 as usize..row + (x0 + w) as usize] {
+                if !d.is_finite() || d == Vec3A::ZERO {
+                    return None;
+                }
+                lo = lo.min(d);
+                hi = hi.max(d);
+                let m = d.is_negative_bitmask();
+                all_neg &= m;
+                any_neg |= m;
+            }
+        }
+        if all_neg != any_neg {
+            return None;
+        }
+        Some(Beam {
+            origin: tile.origin,
+            inv_min: Vec3A::ONE / hi,
+            inv_max: Vec3A::ONE / lo,
+            negative: [0, 1, 2].map(|k| any_neg >> k & 1 != 0),
+            t_max: tile.t_max,
+            planes: None,
+        })
+    }
+
+    /// The beam of the rays of both beams (`None` when their direction signs differ).
+    pub fn merge(&self, o: &Beam) -> Option<Beam> {
+        (self.negative == o.negative && self.origin == o.origin).then(|| Beam {
+            inv_min: self.inv_min.min(o.inv_min),
+            inv_max: self.inv_max.max(o.inv_max),
+            t_max: self.t_max.max(o.t_max),
+            planes: None,
+            ..*self
         })
     }
 
@@ -178,120 +227,217 @@ impl KdTree {
             voxel: self.bounds,
             depth: 0,
         };
+        let full = (w * h) as usize;
         if tile.origin.is_finite() && !tile.t_max.is_nan() && h > 0 {
-            let mut buf = Vec::with_capacity((w * h) as usize);
-            self.region(frame, tile, (0, 0, w, h), root, out, &mut buf, s);
+            // One beam per 4×4 block (a region's beam is the merge of its blocks' beams).
+            let (bw, bh) = (w.div_ceil(BLOCK), h.div_ceil(BLOCK));
+            let mut beams = Vec::with_capacity((bw * bh) as usize);
+            for by in 0..bh {
+                for bx in 0..bw {
+                    let (x0, y0) = (bx * BLOCK, by * BLOCK);
+                    let rect = (x0, y0, BLOCK.min(w - x0), BLOCK.min(h - y0));
+                    beams.push(Beam::of_block(tile, rect));
+                }
+            }
+            let grid = BlockGrid {
+                tile,
+                beams: &beams,
+                bw,
+                w,
+                h,
+            };
+            let mut stack = PacketStack::with_capacity(STACK);
+            self.region(frame, &grid, (0, 0, bw, bh), root, out, &mut stack, s);
         }
         // Rays of an incomplete last row (or a bad origin, which gives misses).
-        for (i, o) in out
-            .iter_mut()
-            .enumerate()
-            .take(n)
-            .skip((w * h) as usize * tile.origin.is_finite() as usize)
-        {
+        let skip = if tile.origin.is_finite() { full } else { 0 };
+        for (i, o) in out.iter_mut().enumerate().take(n).skip(skip) {
             *o = self.intersect(frame, &tile.ray(i), s);
         }
     }
 
+    /// A region of `bw × bh` blocks from block `(bx0, by0)`: entry-point search with the
+    /// region's beam, then 2×2 splitting or tracing.
     #[allow(clippy::too_many_arguments)]
     fn region(
         &self,
         frame: &Frame,
-        tile: &TileRays,
-        (x0, y0, w, h): (u32, u32, u32, u32),
+        g: &BlockGrid<'_>,
+        (bx0, by0, bw, bh): (u32, u32, u32, u32),
         entry: Entry,
         out: &mut [Option<Hit>],
-        buf: &mut Vec<Vec3A>,
+        stack: &mut PacketStack<PACKET>,
         s: &mut Counters,
     ) {
-        let tw = tile.width;
-        buf.clear();
-        buf.extend(
-            (y0..y0 + h).flat_map(|y| (x0..x0 + w).map(move |x| tile.dirs[(y * tw + x) as usize])),
-        );
-        // Tried: also culling with the SIMD core's plane frustum (`b.planes =
-        // Frustum::from_rays(..)`): the same entry depths (2.53 per ray on wave 100K at 1024²),
-        // slower, so the interval test alone is used.
-        let beam = Beam::new(tile.origin, buf.iter().copied(), tile.t_max);
-        let small = w * h <= MIN_RAYS;
+        let mut beam = g.beams[(by0 * g.bw + bx0) as usize];
+        for by in by0..by0 + bh {
+            for bx in bx0..bx0 + bw {
+                let b = g.beams[(by * g.bw + bx) as usize];
+                beam = beam.zip(b).and_then(|(a, b)| a.merge(&b));
+            }
+        }
+        let small = bw * bh <= MIN_BLOCKS;
         let entry = match beam {
             Some(b) => match self.entry_point(&b, entry) {
                 Some(e) => e,
                 // No ray of the region reaches any non-empty cell: all miss (`out` is cleared).
                 None => {
-                    crate::count!(s, rays += w * h);
+                    crate::count!(s, rays += g.rays_in(bx0, by0, bw, bh));
                     return;
                 }
             },
-            None if small => {
-                crate::count!(s, fallbacks += 1);
+            None => {
+                crate::count!(s, fallbacks += small as u32);
                 entry
             }
-            None => entry,
         };
-        if small || self.nodes[entry.node as usize].is_leaf() || (w < 2 && h < 2) {
-            self.packets(frame, tile, (x0, y0, w, h), entry, out, s);
+        if small || self.nodes[entry.node as usize].is_leaf() {
+            for by in by0..by0 + bh {
+                for bx in bx0..bx0 + bw {
+                    let (x0, y0) = (bx * BLOCK, by * BLOCK);
+                    let rect = (x0, y0, BLOCK.min(g.w - x0), BLOCK.min(g.h - y0));
+                    self.trace_block(
+                        frame,
+                        g.tile,
+                        rect,
+                        (entry.node, &entry.voxel),
+                        out,
+                        stack,
+                        s,
+                    );
+                    crate::count!(s, entry_depth += entry.depth * rect.2 * rect.3);
+                }
+            }
             return;
         }
-        let (wl, hl) = (w.div_ceil(2), h.div_ceil(2));
-        for (qx, qw) in [(x0, wl), (x0 + wl, w - wl)] {
-            for (qy, qh) in [(y0, hl), (y0 + hl, h - hl)] {
+        let (wl, hl) = (bw.div_ceil(2), bh.div_ceil(2));
+        for (qx, qw) in [(bx0, wl), (bx0 + wl, bw - wl)] {
+            for (qy, qh) in [(by0, hl), (by0 + hl, bh - hl)] {
                 if qw > 0 && qh > 0 {
-                    self.region(frame, tile, (qx, qy, qw, qh), entry, out, buf, s);
+                    self.region(frame, g, (qx, qy, qw, qh), entry, out, stack, s);
                 }
             }
         }
     }
 
-    /// Traces a region as 2×2 packets from `entry` (lanes grouped by octant).
-    fn packets(
+    /// Traces the rays of the rectangle `(x0, y0, w, h)` (at most 16 rays) of `tile` as one
+    /// wide packet from node `start` with voxel `voxel` (lanes split by direction octant).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn trace_block(
         &self,
         frame: &Frame,
         tile: &TileRays,
         (x0, y0, w, h): (u32, u32, u32, u32),
-        entry: Entry,
+        (start, voxel): (u32, &Aabb),
         out: &mut [Option<Hit>],
+        stack: &mut PacketStack<PACKET>,
         s: &mut Counters,
     ) {
-        let tw = tile.width;
-        let none = Ray::new(tile.origin, Vec3A::ZERO);
-        for qy in (y0..y0 + h).step_by(2) {
-            for qx in (x0..x0 + w).step_by(2) {
-                let mut idx = [usize::MAX; 4];
-                let mut rays = [none; 4];
-                for (l, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
-                    let (x, y) = (qx + dx, qy + dy);
-                    if x < x0 + w && y < y0 + h {
-                        idx[l] = (y * tw + x) as usize;
-                        rays[l] = tile.ray(idx[l]);
-                    }
-                }
-                let r4 = Ray4::from_rays(&rays);
-                let mut t0 = [0.0f32; 4];
-                let mut t1 = [0.0f32; 4];
-                let mut octant = [u8::MAX; 4];
-                for l in 0..4 {
-                    if !r4.is_active(l) {
-                        continue;
-                    }
-                    crate::count!(s, rays += 1);
-                    crate::count!(s, entry_depth += entry.depth);
-                    if let Some((a, b)) = entry.voxel.intersect_ray(&rays[l]) {
-                        t0[l] = a;
-                        t1[l] = b;
-                        octant[l] = lane_octant(&r4, l);
-                    }
-                }
-                let mut hits = [None; 4];
-                for active in octant_groups(&octant) {
-                    self.packet_from(frame, &r4, entry.node, t0, t1, active, &mut hits, s);
-                }
-                for l in 0..4 {
-                    if idx[l] != usize::MAX {
-                        out[idx[l]] = hits[l];
-                    }
-                }
+        let (rn, idx, k) = block_rays(tile, (x0, y0, w, h));
+        crate::count!(s, rays += k);
+        let slab = slab_n(&rn, voxel, &rn.t_max);
+        let active = rn.active & slab.hit;
+        if active == 0 {
+            return;
+        }
+        let pre = RayPreN::new(&rn);
+        let mut best = PacketHits::new(&rn);
+        let (masks, octs, groups) = octant_masks(&rn, active);
+        crate::count!(s, fallbacks += (groups > 1) as u32);
+        for g in 0..groups {
+            self.packet_n(
+                frame,
+                &rn,
+                &pre,
+                start,
+                slab.t_near,
+                slab.t_far,
+                masks[g],
+                octs[g],
+                &mut best,
+                stack,
+                s,
+            );
+        }
+        for (i, &o) in idx.iter().enumerate().take(k) {
+            out[o] = best.hit(frame, i);
+        }
+    }
+}
+
+/// The rays of the rectangle `(x0, y0, w, h)` (at most [`PACKET`] rays, row-major) of `tile`
+/// as a wide packet, their indices in the tile and their number `k`. Lanes from `k` on repeat
+/// lane 0's direction but are inactive (`t_max = -1`), so per-lane extrema over all lanes are
+/// those of the `k` rays. Equal lane by lane to `RayN::from_rays` of `tile.ray(i)`.
+fn block_rays(
+    tile: &TileRays,
+    (x0, y0, w, h): (u32, u32, u32, u32),
+) -> (RayN<PACKET>, [usize; PACKET], usize) {
+    let tw = tile.width as usize;
+    let mut idx = [0usize; PACKET];
+    // No lane active, `t_max = -1` everywhere.
+    let mut rn = RayN::<PACKET>::from_rays(&[]);
+    let mut k = 0;
+    for y in y0 as usize..(y0 + h) as usize {
+        for x in x0 as usize..(x0 + w) as usize {
+            if k < PACKET {
+                idx[k] = y * tw + x;
+                k += 1;
             }
         }
+    }
+    let valid_o = tile.origin.is_finite() && !tile.t_max.is_nan();
+    for i in 0..PACKET {
+        let d = tile.dirs[idx[if i < k { i } else { 0 }]];
+        for a in 0..3 {
+            rn.o[a][i] = tile.origin[a];
+            rn.d[a][i] = d[a];
+        }
+        if i < k {
+            rn.t_max[i] = tile.t_max;
+            rn.active |= ((valid_o && d.is_finite() && d != Vec3A::ZERO) as u32) << i;
+        }
+    }
+    let one = F32x4::splat(1.0);
+    for a in 0..3 {
+        for c in 0..PACKET / 4 {
+            let d = F32x4::new(
+                rn.d[a][4 * c],
+                rn.d[a][4 * c + 1],
+                rn.d[a][4 * c + 2],
+                rn.d[a][4 * c + 3],
+            );
+            rn.inv_d[a][4 * c..4 * c + 4].copy_from_slice(&(one / d).to_array());
+        }
+    }
+    (rn, idx, k)
+}
+
+/// Rays per wide packet (a 4×4 block).
+const PACKET: usize = 16;
+/// Edge of a block in rays.
+const BLOCK: u32 = 4;
+/// Regions of at most this many blocks (16×16 rays) are traced without further splitting.
+/// Measured (wave 100K 512², 1 thread, callgrind, trace instructions): 1 block 635M, 4 blocks
+/// 625M, 16 blocks 620M; the 16-ray packets already share the upper levels, so deeper entry
+/// points save little.
+const MIN_BLOCKS: u32 = 16;
+
+/// The blocks of a tile and their beams (`None`: mixed signs or an invalid direction).
+struct BlockGrid<'a> {
+    tile: &'a TileRays<'a>,
+    beams: &'a [Option<Beam>],
+    bw: u32,
+    w: u32,
+    h: u32,
+}
+
+impl BlockGrid<'_> {
+    /// Rays in a region of blocks (the `stats` ray count of a culled region).
+    #[cfg_attr(not(feature = "stats"), allow(dead_code))]
+    fn rays_in(&self, bx0: u32, by0: u32, bw: u32, bh: u32) -> u32 {
+        let xs = ((bx0 + bw) * BLOCK).min(self.w) - bx0 * BLOCK;
+        let ys = ((by0 + bh) * BLOCK).min(self.h) - by0 * BLOCK;
+        xs * ys
     }
 }
