@@ -1,5 +1,5 @@
-//! Per-frame grid rebuild: triangle boxes and scene bounds (degenerate triangles left out, see
-//! [`crate::geom::is_degenerate`]), resolution, each triangle's cell range, count pass, prefix sum,
+//! Per-frame grid rebuild: bounds of the frame's vertices, resolution, each triangle's cell range
+//! (degenerate triangles left out, see [`crate::geom::is_degenerate`]), count pass, prefix sum,
 //! fill pass (Wald et al. 2006, §"grid rebuild"; resolution after Cleary & Wyvill 1988:
 //! `R_i = d_i · ∛(λN / V)`). Exact triangle–box overlap after Akenine-Möller, "Fast 3D
 //! triangle-box overlap testing" (JGT 6(1), 2001): separating axes = 3 box normals, the triangle
@@ -185,40 +185,68 @@ fn for_each_cell(
     }
 }
 
-/// Fills `ranges` with the inclusive cell range of every valid box (an empty range, `lo > hi`,
-/// for the others), in parallel under the `parallel` feature. `MAX_RES` is 4096, so `u16` holds
-/// every index.
-fn cell_ranges(l: &Layout, boxes: &[Aabb], ranges: &mut Vec<[u16; 6]>) {
+/// Fills `ranges` with the inclusive cell range of every triangle's box, read straight from the
+/// frame's vertices (an empty range, `lo > hi`, for a degenerate triangle: collinear or with a
+/// non-finite vertex, [`is_degenerate`]), in parallel under the `parallel` feature. Returns the
+/// number of triangles kept; errors on a vertex index out of range. `MAX_RES` is 4096, so `u16`
+/// holds every index.
+fn triangle_ranges(l: &Layout, frame: &Frame, ranges: &mut Vec<[u16; 6]>) -> Result<usize> {
     const _: () = assert!(MAX_RES as usize <= u16::MAX as usize + 1);
-    ranges.resize(boxes.len(), [0; 6]);
-    let one = |(r, b): (&mut [u16; 6], &Aabb)| {
-        *r = if b.is_valid() {
-            let (lo, hi) = cell_range(l, b);
-            [
-                lo[0] as u16,
-                lo[1] as u16,
-                lo[2] as u16,
-                hi[0] as u16,
-                hi[1] as u16,
-                hi[2] as u16,
-            ]
-        } else {
-            [u16::MAX, u16::MAX, u16::MAX, 0, 0, 0]
-        };
-    };
-    #[cfg(feature = "parallel")]
-    {
-        use rayon::prelude::*;
-        if boxes.len() >= PAR_MIN_TRIS {
-            ranges
-                .par_iter_mut()
-                .zip(boxes.par_iter())
-                .with_min_len(4096)
-                .for_each(one);
-            return;
+    const EMPTY: [u16; 6] = [u16::MAX, u16::MAX, u16::MAX, 0, 0, 0];
+    let npos = frame.positions.len();
+    ranges.resize(frame.len(), EMPTY);
+    let chunk = |(ci, ch): (usize, &mut [[u16; 6]]), size: usize| -> (usize, bool) {
+        let (mut kept, mut bad) = (0usize, false);
+        for (j, r) in ch.iter_mut().enumerate() {
+            let t = frame.triangles[ci * size + j];
+            if t.iter().any(|&v| v as usize >= npos) {
+                bad = true;
+                *r = EMPTY;
+                continue;
+            }
+            let [p, q, w] = t.map(|v| frame.positions[v as usize]);
+            *r = if is_degenerate(p, q, w) {
+                EMPTY
+            } else {
+                kept += 1;
+                let (lo, hi) = cell_range(l, &Aabb::new(p.min(q).min(w), p.max(q).max(w)));
+                [
+                    lo[0] as u16,
+                    lo[1] as u16,
+                    lo[2] as u16,
+                    hi[0] as u16,
+                    hi[1] as u16,
+                    hi[2] as u16,
+                ]
+            };
         }
+        (kept, bad)
+    };
+    let merge = |a: (usize, bool), b: (usize, bool)| (a.0 + b.0, a.1 | b.1);
+    let n = frame.len();
+    #[cfg(feature = "parallel")]
+    let r = {
+        use rayon::prelude::*;
+        if n >= PAR_MIN_TRIS {
+            let size = n.div_ceil(rayon::current_num_threads() * 4).max(1024);
+            ranges
+                .par_chunks_mut(size)
+                .enumerate()
+                .map(|c| chunk(c, size))
+                .reduce(|| (0, false), merge)
+        } else {
+            chunk((0, &mut ranges[..]), n.max(1))
+        }
+    };
+    #[cfg(not(feature = "parallel"))]
+    let r = chunk((0, &mut ranges[..]), n.max(1));
+    let _ = merge;
+    if r.1 {
+        return Err(Error::InvalidScene(format!(
+            "a triangle index is out of range ({npos} vertices)"
+        )));
     }
-    ranges.iter_mut().zip(boxes).for_each(one);
+    Ok(r.0)
 }
 
 /// Number of slabs the count and fill passes use.
@@ -245,67 +273,31 @@ fn run<T: Send, R: Send>(items: Vec<T>, f: impl Fn(T) -> R + Sync + Send) -> Vec
     items.into_iter().map(f).collect()
 }
 
-/// Fills `boxes` with the triangle boxes (`Aabb::EMPTY` for a degenerate triangle: collinear or
-/// with a non-finite vertex)
-/// and returns the union of the finite ones and their number; errors on an index out of range.
-fn triangle_boxes(frame: &Frame, boxes: &mut Vec<Aabb>) -> Result<(Aabb, usize)> {
-    let n = frame.len();
-    let npos = frame.positions.len();
-    boxes.resize(n, Aabb::EMPTY);
-    let chunk = |(ci, ch): (usize, &mut [Aabb]), size: usize| -> (Aabb, usize, bool) {
-        let mut acc = Aabb::EMPTY;
-        let mut finite = 0usize;
-        let mut bad = false;
-        for (j, b) in ch.iter_mut().enumerate() {
-            let i = ci * size + j;
-            let t = frame.triangles[i];
-            if t.iter().any(|&v| v as usize >= npos) {
-                bad = true;
-                *b = Aabb::EMPTY;
-                continue;
-            }
-            // Degenerate triangles (collinear or non-finite, `geom::is_degenerate`) are left out:
-            // the reference never hits them, whereas the f32 kernel's rounded shear can.
-            let [p, q, r] = frame.tri(i as u32);
-            *b = if is_degenerate(p, q, r) {
-                Aabb::EMPTY
-            } else {
-                let bb = Aabb::new(p.min(q).min(r), p.max(q).max(r));
-                finite += 1;
-                acc = acc.union(bb);
-                bb
-            };
-        }
-        (acc, finite, bad)
+/// The box of the frame's finite vertices (the grid's extent; a vertex that only degenerate
+/// triangles use may widen it, which costs cells, never a hit), in parallel chunks.
+fn vertex_bounds(frame: &Frame) -> Aabb {
+    let chunk = |vs: &[glam::Vec3A]| {
+        vs.iter()
+            .filter(|v| v.is_finite())
+            .fold(Aabb::EMPTY, |b, &v| Aabb::new(b.min.min(v), b.max.max(v)))
     };
-    let merge =
-        |a: (Aabb, usize, bool), b: (Aabb, usize, bool)| (a.0.union(b.0), a.1 + b.1, a.2 | b.2);
     #[cfg(feature = "parallel")]
-    let r = {
+    {
         use rayon::prelude::*;
+        let n = frame.positions.len();
         if n >= PAR_MIN_TRIS {
-            let size = n.div_ceil(rayon::current_num_threads() * 4).max(1024);
-            boxes
-                .par_chunks_mut(size)
-                .enumerate()
-                .map(|c| chunk(c, size))
-                .reduce(|| (Aabb::EMPTY, 0, false), merge)
-        } else {
-            chunk((0, &mut boxes[..]), n.max(1))
+            let size = n.div_ceil(rayon::current_num_threads() * 2).max(4096);
+            return frame
+                .positions
+                .par_chunks(size)
+                .map(chunk)
+                .reduce(|| Aabb::EMPTY, Aabb::union);
         }
-    };
-    #[cfg(not(feature = "parallel"))]
-    let r = chunk((0, &mut boxes[..]), n.max(1));
-    let _ = merge;
-    if r.2 {
-        return Err(Error::InvalidScene(format!(
-            "a triangle index is out of range ({npos} vertices)"
-        )));
     }
-    Ok((r.0, r.1))
+    chunk(&frame.positions)
 }
 
-/// The grid geometry for scene bounds `b` holding `n` finite triangles.
+/// The grid geometry for scene bounds `b` holding `n` triangles.
 fn layout_for(b: &Aabb, n: usize, lambda: f64, fixed: Option<[u32; 3]>) -> Layout {
     let min = b.min.as_dvec3();
     let extent = b.max.as_dvec3() - min;
@@ -380,28 +372,47 @@ impl Grid {
             )));
         }
         self.tri_count = 0;
-        let (bounds, finite) = triangle_boxes(frame, &mut self.boxes)?;
-        if finite == 0 || !bounds.is_valid() {
-            self.layout = Layout::EMPTY;
-            self.cell_start.clear();
-            self.cell_start.push(0);
-            self.tri_ids.clear();
-            self.tri_count = frame.len();
-            return Ok(self.stats());
+        let bounds = vertex_bounds(frame);
+        let empty = |g: &mut Grid| {
+            g.layout = Layout::EMPTY;
+            g.cell_start.clear();
+            g.cell_start.push(0);
+            g.tri_ids.clear();
+            g.tri_count = frame.len();
+            g.stats()
+        };
+        if frame.is_empty() || !bounds.is_valid() {
+            // Still check the indices: a broken frame is an error, not an empty grid.
+            if frame
+                .triangles
+                .iter()
+                .flatten()
+                .any(|&v| v as usize >= frame.positions.len())
+            {
+                return Err(Error::InvalidScene(format!(
+                    "a triangle index is out of range ({} vertices)",
+                    frame.positions.len()
+                )));
+            }
+            return Ok(empty(self));
         }
+        // N in the resolution formula: all triangles of the frame (degenerate ones are found in
+        // the same pass that needs the layout).
         let l = layout_for(
             &bounds,
-            finite,
+            frame.len(),
             self.config.lambda as f64,
             self.config.fixed_res,
         );
+        if triangle_ranges(&l, frame, &mut self.ranges)? == 0 {
+            return Ok(empty(self));
+        }
         let cells = l.cells();
         let outer_res = l.res[l.outer];
         let outer_stride = l.stride[l.outer];
         let slabs = slab_count(frame.len(), outer_res);
         let bounds_of = |s: usize| (outer_res as usize * s / slabs) as u32;
         let exact = self.config.exact_overlap;
-        cell_ranges(&l, &self.boxes, &mut self.ranges);
         let ranges = &self.ranges[..];
 
         // Count pass: slot c+1 of cell_start counts cell c; then an exclusive prefix per slab.

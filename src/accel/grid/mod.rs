@@ -4,8 +4,8 @@
 //! Animated Scenes using Coherent Grid Traversal", SIGGRAPH 2006).
 //!
 //! **Resolution** (Wald et al. 2006 / Cleary & Wyvill): `R_i = d_i · ∛(λN / V)` over the
-//! non-degenerate axes of the scene box (`d_i` its extents, `V` their product, `N` the finite
-//! triangles), clamped to `1..=MAX_RES` and to [`MAX_CELLS`] cells in all. λ is
+//! non-degenerate axes of the scene box (`d_i` its extents, `V` their product, `N` the
+//! frame's triangles, the scene box that of its finite vertices), clamped to `1..=MAX_RES` and to [`MAX_CELLS`] cells in all. λ is
 //! [`GridConfig::lambda`] (default [`DEFAULT_LAMBDA`], measured with `benches/grid.rs`).
 //!
 //! **Layout**: CSR, `cell_start[c]..cell_start[c+1]` indexes `tri_ids`; within a cell triangle ids
@@ -138,8 +138,6 @@ pub struct Grid {
     cell_start: Vec<u32>,
     /// Triangle ids of all cells, concatenated.
     tri_ids: Vec<u32>,
-    /// Build scratch: the box of each triangle (`Aabb::EMPTY` for non-finite ones).
-    boxes: Vec<crate::math::Aabb>,
     /// Inclusive cell range of every triangle (`lo[3]`, `hi[3]`), computed once per rebuild and
     /// read by both the count and the fill pass.
     ranges: Vec<[u16; 6]>,
@@ -161,7 +159,6 @@ impl Grid {
             layout: Layout::EMPTY,
             cell_start: vec![0],
             tri_ids: Vec::new(),
-            boxes: Vec::new(),
             ranges: Vec::new(),
             tri_count: 0,
         }
@@ -242,7 +239,6 @@ impl Grid {
     pub fn capacity_bytes(&self) -> usize {
         self.cell_start.capacity() * 4
             + self.tri_ids.capacity() * 4
-            + self.boxes.capacity() * std::mem::size_of::<crate::math::Aabb>()
             + self.ranges.capacity() * std::mem::size_of::<[u16; 6]>()
     }
 
