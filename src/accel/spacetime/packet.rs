@@ -392,13 +392,8 @@ mod tests {
     /// values (zeros compare equal whatever their sign).
     #[test]
     fn slab4_common_equals_scalar() {
-        let mut st = 5u64;
-        let mut r = || {
-            st = st
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((st >> 40) as f32 / (1u64 << 24) as f32) * 4.0 - 2.0
-        };
+        let mut rng = crate::scene::procedural::Rng::new(5);
+        let mut r = || rng.range(-2.0, 2.0);
         let mut hits = 0;
         for i in 0..3000 {
             let (a, b) = (Vec3A::new(r(), r(), r()), Vec3A::new(r(), r(), r()));

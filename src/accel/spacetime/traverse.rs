@@ -294,13 +294,8 @@ mod tests {
     /// rays in a face plane, zero-size boxes and empty boxes.
     #[test]
     fn slab_entry_equals_intersect_ray() {
-        let mut st = 11u64;
-        let mut r = || {
-            st = st
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((st >> 40) as f32 / (1u64 << 24) as f32) * 4.0 - 2.0
-        };
+        let mut rng = crate::scene::procedural::Rng::new(11);
+        let mut r = || rng.range(-2.0, 2.0);
         let mut boxes = vec![Aabb::EMPTY, Aabb::new(Vec3A::ZERO, Vec3A::ZERO)];
         for _ in 0..200 {
             let (a, b) = (Vec3A::new(r(), r(), r()), Vec3A::new(r(), r(), r()));
