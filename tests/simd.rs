@@ -904,23 +904,7 @@ fn check_wide<const N: usize>(isa: Isa, seed: u64, packets: usize) -> (usize, us
             assert!(pre.is_uniform() || huge);
         }
         let tm: [f32; N] = std::array::from_fn(|i| tr[i].t_max);
-        // The same packet assembled from lane-parallel 4-ray set-ups gives the same bits.
-        let chunks: Vec<RayPre4> = (0..N / 4)
-            .map(|c| RayPre4::new(&Ray4::from_slice(&tr[4 * c..4 * c + 4])))
-            .collect();
-        let from4 = RayPreN::<N>::from_pre4(&chunks);
-        assert_eq!(from4.is_uniform(), pre.is_uniform());
         let h = intersect_tri_n_isa(isa, &pre, tri[0], tri[1], tri[2], &tm);
-        let h4 = intersect_tri_n_isa(isa, &from4, tri[0], tri[1], tri[2], &tm);
-        for i in 0..N {
-            let same = h.hit >> i & 1 == h4.hit >> i & 1;
-            let bits = |x: &[f32; N]| x[i].to_bits();
-            bad += !(same
-                && (h.hit >> i & 1 == 0
-                    || (bits(&h.t) == bits(&h4.t)
-                        && bits(&h.u) == bits(&h4.u)
-                        && bits(&h.v) == bits(&h4.v)))) as usize;
-        }
         for (i, ray) in tr.iter().enumerate() {
             let want = ray
                 .is_valid()

@@ -60,13 +60,7 @@ impl Accel for BruteF32 {
                 // Strictly closer only: equal t keeps the earlier (smaller) triangle index.
                 if best.is_none_or(|b| h.t < b.t) {
                     r.t_max = h.t;
-                    best = Some(Hit {
-                        t: h.t,
-                        tri: i,
-                        mesh: frame.mesh_of(i),
-                        u: h.u,
-                        v: h.v,
-                    });
+                    best = Some(h.hit(i, frame.mesh_of(i)));
                 }
             }
         }

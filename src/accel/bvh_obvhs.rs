@@ -264,13 +264,7 @@ impl Accel for ObvhsBvh {
             tests += 1;
             let [a, b, c] = frame.tri(tri);
             if let Some(h) = intersect_f32(&pre, a, b, c) {
-                let hit = Hit {
-                    t: h.t,
-                    tri,
-                    mesh: frame.mesh_of(tri),
-                    u: h.u,
-                    v: h.v,
-                };
+                let hit = h.hit(tri, frame.mesh_of(tri));
                 if best.is_none_or(|b| hit.closer_than(&b)) {
                     best = Some(hit);
                     pre.t_max = h.t;

@@ -19,6 +19,20 @@ pub struct TriHit {
     pub v: f32,
 }
 
+impl TriHit {
+    /// The [`Hit`](crate::math::Hit) of triangle `tri` of mesh `mesh`.
+    #[inline]
+    pub fn hit(self, tri: u32, mesh: u32) -> crate::math::Hit {
+        crate::math::Hit {
+            t: self.t,
+            tri,
+            mesh,
+            u: self.u,
+            v: self.v,
+        }
+    }
+}
+
 /// The geometric normal `(v1 − v0) × (v2 − v0)`, normalised (zero for a degenerate triangle).
 #[inline]
 pub fn geometric_normal(v0: Vec3A, v1: Vec3A, v2: Vec3A) -> Vec3A {

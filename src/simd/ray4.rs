@@ -454,31 +454,6 @@ impl RayPre4 {
         self.uniform
     }
 
-    /// The SoA fields, for the wide packets: origin (world order), `sx, sy, sz, t_min`, active
-    /// lanes and the shared permutation.
-    #[allow(clippy::type_complexity)]
-    pub(super) fn parts(
-        &self,
-    ) -> (
-        [F32x4; 3],
-        F32x4,
-        F32x4,
-        F32x4,
-        F32x4,
-        M32x4,
-        Option<(usize, usize, usize)>,
-    ) {
-        (
-            self.org,
-            self.sx,
-            self.sy,
-            self.sz,
-            self.t_min,
-            self.active,
-            self.uniform,
-        )
-    }
-
     /// `v - org` permuted into (kx, ky, kz) per lane.
     #[inline(always)]
     fn rel(&self, v: Vec3A) -> [F32x4; 3] {

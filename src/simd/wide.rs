@@ -280,64 +280,6 @@ impl<const N: usize> RayPreN<N> {
         }
     }
 
-    /// The `N / 4` four-lane precomputations `chunks` (lanes `4c..4c+4` from `chunks[c]`) as
-    /// one wide packet: the same lanes, copied (no recomputation). `N` must be `4·chunks.len()`.
-    pub fn from_pre4(chunks: &[RayPre4]) -> Self {
-        assert_eq!(
-            chunks.len() * 4,
-            N,
-            "RayPreN::<N>::from_pre4 needs N / 4 chunks"
-        );
-        let mut out = Self {
-            org: [[0.0; N]; 3],
-            sx: [0.0; N],
-            sy: [0.0; N],
-            sz: [0.0; N],
-            t_min: [0.0; N],
-            active: 0,
-            perm: None,
-            lane_perm: [[0, 1, 2]; N],
-        };
-        let mut common: Option<(usize, usize, usize)> = None;
-        let mut mixed = false;
-        for (c, ch) in chunks.iter().enumerate() {
-            let r = 4 * c..4 * c + 4;
-            let (org, sx, sy, sz, t_min, active, uniform) = ch.parts();
-            out.sx[r.clone()].copy_from_slice(&sx.to_array());
-            out.sy[r.clone()].copy_from_slice(&sy.to_array());
-            out.sz[r.clone()].copy_from_slice(&sz.to_array());
-            out.t_min[r.clone()].copy_from_slice(&t_min.to_array());
-            for (dst, src) in out.org.iter_mut().zip(org) {
-                dst[r.clone()].copy_from_slice(&src.to_array());
-            }
-            let bits = active.bitmask();
-            out.active |= bits << (4 * c);
-            match uniform {
-                _ if bits == 0 => {}
-                Some(k) if common.is_none_or(|q| q == k) => common = Some(k),
-                _ => mixed = true,
-            }
-            for i in 0..4 {
-                out.lane_perm[4 * c + i] = match uniform {
-                    Some((x, y, z)) => [x as u8, y as u8, z as u8],
-                    None => {
-                        let l = ch.lane(i);
-                        [l.kx as u8, l.ky as u8, l.kz as u8]
-                    }
-                };
-            }
-        }
-        out.perm = if mixed {
-            None
-        } else {
-            Some(common.map_or([0, 1, 2], |(x, y, z)| [x, y, z]))
-        };
-        if let Some(k) = out.perm {
-            out.org = k.map(|a| out.org[a]);
-        }
-        out
-    }
-
     /// True when all active lanes share one axis permutation (wide kernels apply).
     pub fn is_uniform(&self) -> bool {
         self.perm.is_some()

@@ -688,8 +688,9 @@ fn run_packet(
                     // Tried (session 1): a per-group frustum cull before this test; twister 100K
                     // 1024² CGT 8×8 stayed at 152–167 ms trace (was 166), so it was dropped.
                     // Tried (session 2): four groups as one 16-lane AVX-512 test
-                    // (`RayPreN::from_pre4` + `intersect_tri_n_isa`); wave/twister 100K 1024²
-                    // trace 74–87 ms either way, side by side, so the 4-lane loop stayed.
+                    // (`intersect_tri_n_isa` on a `RayPreN<16>` assembled from the groups);
+                    // wave/twister 100K 1024² trace 74–87 ms either way, side by side, so the
+                    // 4-lane loop stayed.
                     let perm = *packet_perm.get_or_insert_with(|| prepare(groups));
                     let pt = perm.map(|q| PermutedTri::new(&t, q));
                     // Sub-packets whose frustum the triangle misses (bit `i`: groups 4i..4i+4).

@@ -76,13 +76,7 @@ pub(super) fn intersect_dda(
             crate::count!(s, tri_tests += 1);
             let [a, b, cc] = frame.tri(tri);
             if let Some(h) = intersect_f32(&pre, a, b, cc) {
-                let hit = Hit {
-                    t: h.t,
-                    tri,
-                    mesh: 0,
-                    u: h.u,
-                    v: h.v,
-                };
+                let hit = h.hit(tri, 0);
                 if best.is_none_or(|bh| hit.closer_than(&bh)) {
                     pre.t_max = h.t;
                     best = Some(hit);

@@ -60,13 +60,7 @@ fn leaf_hits(frame: &Frame, refs: &[u32], pre: &RayPre, t_max: f32, best: &mut O
         p.t_max = best.map_or(t_max, |h| h.t);
         let [a, b, c] = frame.tri(tri);
         if let Some(h) = intersect_f32(&p, a, b, c) {
-            let cand = Hit {
-                t: h.t,
-                tri,
-                mesh: 0,
-                u: h.u,
-                v: h.v,
-            };
+            let cand = h.hit(tri, 0);
             if best.is_none_or(|b| cand.closer_than(&b)) {
                 *best = Some(cand);
             }

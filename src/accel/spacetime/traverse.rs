@@ -268,13 +268,7 @@ fn traverse_cluster(
             p.t_max = best.map_or(ray.t_max, |b| b.t);
             // Degenerate at this frame (the reference skips it): checked on a hit only.
             if let Some(h) = intersect_f32(&p, v0, v1, v2).filter(|_| !is_degenerate(v0, v1, v2)) {
-                let hit = Hit {
-                    t: h.t,
-                    tri,
-                    mesh: frame.mesh_of(tri),
-                    u: h.u,
-                    v: h.v,
-                };
+                let hit = h.hit(tri, frame.mesh_of(tri));
                 if best.is_none_or(|b| hit.closer_than(&b)) {
                     *best = Some(hit);
                     if any {
