@@ -98,7 +98,12 @@ fn lane_ops_match_scalar_twin() {
                     && x.cmpeq(y).to_array() == xs.cmpeq(ys).to_array()
                     && x.cmpne(y).to_array() == xs.cmpne(ys).to_array()
                     && x.is_finite().to_array() == xs.is_finite().to_array()
-                    && x.sign_mask().to_array() == xs.sign_mask().to_array();
+                    && x.sign_mask().to_array() == xs.sign_mask().to_array()
+                    && x.trunc_i32() == xs.trunc_i32()
+                    && same4(
+                        F32x4::from_vec3a(Vec3A::new(a[0], a[1], a[2])),
+                        scalar::F32x4::from_vec3a(Vec3A::new(a[0], a[1], a[2])),
+                    );
                 // Masks.
                 let n: [bool; 4] = std::array::from_fn(|_| r.below(2) == 1);
                 let (nm, ns) = (M32x4::from_array(n), scalar::M32x4::from_array(n));
@@ -122,6 +127,17 @@ fn lane_ops_match_scalar_twin() {
         })
         .sum();
     assert_eq!(bad, 0, "lane ops differ from the scalar twin");
+}
+
+#[test]
+fn trunc_i32_rule_at_the_edges() {
+    let two31 = 2_147_483_648.0f32;
+    let x = F32x4::new(-0.99, 4095.999, two31, -two31);
+    assert_eq!(x.trunc_i32(), [0, 4095, i32::MIN, i32::MIN]);
+    let y = F32x4::new(f32::NAN, f32::INFINITY, two31 - 128.0, -(two31 - 128.0));
+    assert_eq!(y.trunc_i32(), [i32::MIN, i32::MIN, 2_147_483_520, -2_147_483_520]);
+    assert_eq!(scalar::F32x4::from_array(y.to_array()).trunc_i32(), y.trunc_i32());
+    assert_eq!(F32x4::from_vec3a(Vec3A::new(1.0, 2.0, 3.0)).to_array(), [1.0, 2.0, 3.0, 0.0]);
 }
 
 #[test]

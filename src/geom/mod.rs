@@ -48,7 +48,8 @@ pub fn geometric_normal(v0: Vec3A, v1: Vec3A, v2: Vec3A) -> Vec3A {
 /// them a tiny non-zero determinant.
 #[inline]
 pub fn is_degenerate(v0: Vec3A, v1: Vec3A, v2: Vec3A) -> bool {
-    if !(v0.is_finite() && v1.is_finite() && v2.is_finite()) {
+    // `x · 0` is ±0 for finite `x` and NaN for ±inf or NaN: one test for all nine coordinates.
+    if v0 * 0.0 + v1 * 0.0 + v2 * 0.0 != Vec3A::ZERO {
         return true;
     }
     let (a, b, c) = (v0.as_dvec3(), v1.as_dvec3(), v2.as_dvec3());

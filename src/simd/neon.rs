@@ -138,6 +138,26 @@ impl F32x4 {
     pub fn hmax(self) -> f32 {
         super::scalar::F32x4::from_array(self.to_array()).hmax()
     }
+    /// `v.x, v.y, v.z` in lanes 0–2, lane 3 zero.
+    #[inline(always)]
+    pub fn from_vec3a(v: glam::Vec3A) -> Self {
+        Self::new(v.x, v.y, v.z, 0.0)
+    }
+    /// Each lane truncated toward zero to an i32; NaN lanes and lanes outside `(−2³¹, 2³¹)`
+    /// give `i32::MIN` (the x86 rule; `fcvtzs` saturates instead, so those lanes are replaced).
+    #[inline(always)]
+    pub fn trunc_i32(self) -> [i32; 4] {
+        let ok = self.abs().cmplt(Self::splat(2_147_483_648.0));
+        let v = neon!(vbslq_s32(
+            ok.0,
+            vcvtq_s32_f32(self.0),
+            vdupq_n_s32(i32::MIN)
+        ));
+        let mut out = [0i32; 4];
+        // SAFETY: `out` is a valid, writable 16-byte buffer.
+        unsafe { vst1q_s32(out.as_mut_ptr(), v) };
+        out
+    }
 }
 
 macro_rules! binop {

@@ -142,6 +142,23 @@ impl F32x4 {
         let m = |a: f32, b: f32| if a > b { a } else { b };
         m(m(a, b), m(c, d))
     }
+    /// `v.x, v.y, v.z` in lanes 0–2, lane 3 zero.
+    #[inline(always)]
+    pub fn from_vec3a(v: glam::Vec3A) -> Self {
+        Self([v.x, v.y, v.z, 0.0])
+    }
+    /// Each lane truncated toward zero to an i32; NaN lanes and lanes outside `(−2³¹, 2³¹)`
+    /// give `i32::MIN` (the x86 `cvttps2dq` rule).
+    #[inline(always)]
+    pub fn trunc_i32(self) -> [i32; 4] {
+        self.0.map(|x| {
+            if x.abs() < 2_147_483_648.0 {
+                x as i32
+            } else {
+                i32::MIN
+            }
+        })
+    }
 }
 
 macro_rules! binop {

@@ -163,6 +163,24 @@ impl F32x4 {
             _mm_cvtss_f32(t)
         })
     }
+    /// `v.x, v.y, v.z` in lanes 0–2, lane 3 zero.
+    #[inline(always)]
+    pub fn from_vec3a(v: glam::Vec3A) -> Self {
+        let m: __m128 = v.into();
+        // All-ones bits in lanes 0–2, zero in lane 3.
+        let keep = sse!(_mm_castsi128_ps(_mm_setr_epi32(-1, -1, -1, 0)));
+        Self(sse!(_mm_and_ps(m, keep)))
+    }
+    /// Each lane truncated toward zero to an i32 (`cvttps2dq`); NaN lanes and lanes outside
+    /// `(−2³¹, 2³¹)` give `i32::MIN`.
+    #[inline(always)]
+    pub fn trunc_i32(self) -> [i32; 4] {
+        let v = sse!(_mm_cvttps_epi32(self.0));
+        let mut out = [0i32; 4];
+        // SAFETY: `out` is a valid, writable 16-byte buffer; `storeu` has no alignment need.
+        unsafe { _mm_storeu_si128(out.as_mut_ptr().cast(), v) };
+        out
+    }
 }
 
 macro_rules! binop {

@@ -5,9 +5,14 @@
 //! triangle-box overlap testing" (JGT 6(1), 2001): separating axes = 3 box normals, the triangle
 //! normal and the 9 cross products of box and triangle edges.
 //!
-//! The count and fill passes split the outermost index axis into one slab of cells per thread;
-//! each slab scans all triangles' cell ranges in order, so cell lists come out ascending and identical for
-//! any thread count, with no atomics.
+//! Parallel without atomics, and the same cell lists (ascending triangle ids) for any thread
+//! count: pass 1 splits the triangles into one chunk per thread, each counting its references
+//! per cell in its own array and binning them `[cell, triangle]` by *fill slab* (one slab of
+//! outer-axis cells per thread); pass 2 sums the chunks' counts per slab into slab-local
+//! offsets; pass 3 has each slab scatter its references, chunk by chunk, into its own part of
+//! the id array. Every triangle's vertices are read once per frame and every reference written
+//! twice (its bin, its place). Cell ranges are computed in f32 lanes ([`FastMap`], with a margin
+//! proven to cover the rounding) unless the layout's scale needs the f64 path.
 
 use super::{cell_floor, Grid, Layout, CELL_EPS};
 use crate::accel::UpdateStats;
@@ -15,7 +20,8 @@ use crate::error::{Error, Result};
 use crate::geom::is_degenerate;
 use crate::math::Aabb;
 use crate::scene::Frame;
-use glam::DVec3;
+use crate::simd::F32x4;
+use glam::{DVec3, Vec3A};
 
 /// Default cells per triangle. Measured with `GRID_REPORT=lambda cargo bench --bench grid` (frame time
 /// = rebuild + CGT 8×8 trace, wave/marbles/twister at 16K and 100K); the paper's range is 3..5.
@@ -116,68 +122,67 @@ pub(super) fn cell_range(l: &Layout, b: &Aabb) -> ([u32; 3], [u32; 3]) {
     (cl, ch)
 }
 
-/// Calls `f(flat cell index)` for every cell of triangle `i` whose outer coordinate lies in
-/// `outer_lo..outer_hi`, in ascending index order.
-#[inline]
-fn for_each_cell(
-    l: &Layout,
-    frame: &Frame,
-    exact: bool,
-    i: u32,
-    range: &[u16; 6],
-    (outer_lo, outer_hi): (u32, u32),
-    mut f: impl FnMut(usize),
-) {
-    let mut lo = [range[0] as u32, range[1] as u32, range[2] as u32];
-    let mut hi = [range[3] as u32, range[4] as u32, range[5] as u32];
-    let o = l.outer;
-    lo[o] = lo[o].max(outer_lo);
-    hi[o] = hi[o].min(outer_hi.saturating_sub(1));
-    if lo[o] > hi[o] || outer_lo >= outer_hi {
-        return;
-    }
-    // Axis order by stride: inner (stride 1), middle, outer.
-    let (a0, a1) = match o {
+/// The two axes other than `o`, lower first.
+#[inline(always)]
+const fn others(o: usize) -> (usize, usize) {
+    match o {
         0 => (1, 2),
         1 => (0, 2),
         _ => (0, 1),
-    };
-    let (inner, mid) = if l.stride[a0] <= l.stride[a1] {
-        (a0, a1)
-    } else {
-        (a1, a0)
-    };
-    let single = lo == hi;
-    let verts = if exact && !single {
-        let [p, q, r] = frame.tri(i);
-        Some((p.as_dvec3(), q.as_dvec3(), r.as_dvec3()))
-    } else {
-        None
-    };
-    let (so, sm, si) = (l.stride[o], l.stride[mid], l.stride[inner]);
-    let Some((p, q, r)) = verts else {
-        // Box overlap: every cell of the range, the flat index stepped by the strides.
-        for z in lo[o]..=hi[o] {
-            for y in lo[mid]..=hi[mid] {
-                let row = z as usize * so + y as usize * sm;
-                for x in lo[inner]..=hi[inner] {
-                    f(row + x as usize * si);
-                }
+    }
+}
+
+/// Calls `f(flat cell index)` for every cell of the inclusive range `r` (`lo[3]` then `hi[3]`,
+/// natural axis order, `stride` the layout's, `O` its outer axis, a constant so the
+/// per-triangle code has no axis logic), outer planes in ascending order (so indices ascend
+/// from plane to plane; within a plane any order: each cell gets the triangle once).
+#[inline(always)]
+fn box_cells<const O: usize>(stride: &[usize; 3], r: &[u16; 6], mut f: impl FnMut(usize)) {
+    let (a, b) = others(O);
+    let (zlo, zhi) = (r[O] as u32, r[3 + O] as u32);
+    let na = (r[3 + a] as usize + 1).saturating_sub(r[a] as usize);
+    let nb = (r[3 + b] as usize + 1).saturating_sub(r[b] as usize);
+    let (sa, sb, so) = (stride[a], stride[b], stride[O]);
+    let mut plane = zlo as usize * so + r[a] as usize * sa + r[b] as usize * sb;
+    for _ in zlo..zhi + 1 {
+        let mut row = plane;
+        for _ in 0..nb {
+            let mut c = row;
+            for _ in 0..na {
+                f(c);
+                c += sa;
             }
+            row += sb;
         }
-        return;
-    };
+        plane += so;
+    }
+}
+
+/// Like [`box_cells`], but only the cells that triangle `i` itself overlaps
+/// ([`tri_box_overlap`], in f64), in ascending order (the exact-overlap build).
+fn exact_cells(l: &Layout, frame: &Frame, i: u32, r: &[u16; 6], mut f: impl FnMut(usize)) {
+    let o = l.outer;
+    let (a, b) = others(o);
+    let (zlo, zhi) = (r[o] as u32, r[3 + o] as u32);
+    let [p, q, w] = frame.tri(i);
+    let (p, q, w) = (p.as_dvec3(), q.as_dvec3(), w.as_dvec3());
     let half = l.cell * (0.5 + CELL_EPS);
-    for z in lo[o]..=hi[o] {
-        for y in lo[mid]..=hi[mid] {
-            for x in lo[inner]..=hi[inner] {
+    // `b`'s stride is below `o`'s; iterate the smaller-stride of `a`, `b` innermost.
+    let (mid, inner) = if l.stride[a] <= l.stride[b] {
+        (b, a)
+    } else {
+        (a, b)
+    };
+    for z in zlo..=zhi {
+        for y in r[mid] as u32..=r[3 + mid] as u32 {
+            for x in r[inner] as u32..=r[3 + inner] as u32 {
                 let mut c = [0u32; 3];
                 c[o] = z;
                 c[mid] = y;
                 c[inner] = x;
                 let centre =
                     l.origin + (DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) + 0.5) * l.cell;
-                if tri_box_overlap(centre, half, p, q, r) {
+                if tri_box_overlap(centre, half, p, q, w) {
                     f(l.index(c));
                 }
             }
@@ -185,31 +190,125 @@ fn for_each_cell(
     }
 }
 
-/// Fills `ranges` with the inclusive cell range of every triangle's box, read straight from the
-/// frame's vertices (an empty range, `lo > hi`, for a degenerate triangle: collinear or with a
-/// non-finite vertex, [`is_degenerate`]), in parallel under the `parallel` feature. Returns the
-/// number of triangles kept; errors on a vertex index out of range. `MAX_RES` is 4096, so `u16`
-/// holds every index.
-fn triangle_ranges(l: &Layout, frame: &Frame, ranges: &mut Vec<[u16; 6]>) -> Result<usize> {
+/// Every cell of triangle `i` (range `r`), in ascending order: [`exact_cells`]
+/// with `exact` unless the range is one cell, else [`box_cells`].
+#[inline(always)]
+fn cells_of<const O: usize>(
+    l: &Layout,
+    frame: &Frame,
+    exact: bool,
+    i: u32,
+    r: &[u16; 6],
+    f: impl FnMut(usize),
+) {
+    if exact && r[..3] != r[3..] {
+        exact_cells(l, frame, i, r, f)
+    } else {
+        box_cells::<O>(&l.stride, r, f)
+    }
+}
+
+/// The cell mapping `g = (p − origin)·inv_cell` in f32 lanes, with a margin that covers its
+/// rounding, so a triangle's f32 cell range contains its f64 range widened by [`CELL_EPS`].
+///
+/// Bound: `origin` is the box of the frame's f32 vertices, so `p − origin` is one f32 rounding
+/// of a value in `[0, extent]`; `inv_cell` rounded to f32 is one more, the product a third, so
+/// `|g̃ − g| ≤ 3.0001·2⁻²⁴·|g|` with `|g| ≤ R` (`R` the largest resolution; vertices lie in the
+/// box); adding or subtracting the margin rounds once more, `≤ 2⁻²⁴·2R`. The margin is
+/// `CELL_EPS + 8·2⁻²⁴·R ≥ CELL_EPS + 5.0001·2⁻²⁴·R`. Used only when every cell edge lies in
+/// `[2⁻¹⁰⁰, 2¹⁰⁰]`, so no lane overflows or loses precision to subnormals (a subnormal `p −
+/// origin` is off by at most `2⁻¹⁴⁹·2¹⁰⁰` cells); other layouts take the f64 path.
+#[derive(Clone, Copy, Debug)]
+struct FastMap {
+    origin: F32x4,
+    inv: F32x4,
+    top: F32x4,
+    margin: F32x4,
+}
+
+impl FastMap {
+    fn new(l: &Layout) -> Option<Self> {
+        let ok = (0..3).all(|a| (2f64.powi(-100)..=2f64.powi(100)).contains(&l.cell[a]));
+        let rmax = l.res.iter().copied().max().unwrap_or(1) as f64;
+        let margin = CELL_EPS + 8.0 * 2f64.powi(-24) * rmax;
+        let v = |d: DVec3| F32x4::from_vec3a(d.as_vec3a());
+        ok.then(|| Self {
+            origin: v(l.origin),
+            inv: v(l.inv_cell),
+            top: F32x4::from_array([0, 1, 2, 0].map(|a| l.res[a].saturating_sub(1) as f32)),
+            // Rounded up so the f32 margin is never below the bound.
+            margin: F32x4::splat((margin * (1.0 + 1e-6)) as f32),
+        })
+    }
+
+    /// Inclusive cell range of the box `lo..hi` (finite).
+    #[inline]
+    fn range(&self, lo: Vec3A, hi: Vec3A) -> [u16; 6] {
+        // Lanes in [0, top] (finite inputs, bounded scale), so truncation is the floor.
+        let cell = |p: Vec3A, m: F32x4| {
+            ((F32x4::from_vec3a(p) - self.origin) * self.inv + m)
+                .max(F32x4::splat(0.0))
+                .min(self.top)
+                .trunc_i32()
+        };
+        let (a, b) = (cell(lo, -self.margin), cell(hi, self.margin));
+        [
+            a[0] as u16,
+            a[1] as u16,
+            a[2] as u16,
+            b[0] as u16,
+            b[1] as u16,
+            b[2] as u16,
+        ]
+    }
+}
+
+/// Pass 1 over the triangles `tris` (the first one has index `first`): each kept triangle
+/// (degenerate ones — collinear or with a non-finite vertex, [`is_degenerate`] — and ones with a
+/// vertex index out of range are left out) is counted in every cell it overlaps, in `counts`
+/// (zeroed here, `cells` entries), and its references `[cell, triangle]` are appended to
+/// `bins[s]`, `s` the fill slab holding the cell (cells `cell_bounds[s]..cell_bounds[s + 1]`),
+/// in ascending triangle order. Returns (triangles kept, a bad index seen).
+#[allow(clippy::too_many_arguments)]
+fn bin_triangles<const O: usize>(
+    l: &Layout,
+    fast: Option<&FastMap>,
+    frame: &Frame,
+    exact: bool,
+    (first, tris): (usize, &[[u32; 3]]),
+    counts: &mut Vec<u32>,
+    cell_bounds: &[usize],
+    bins: &mut [Vec<[u32; 2]>],
+) -> (usize, bool) {
     const _: () = assert!(MAX_RES as usize <= u16::MAX as usize + 1);
-    const EMPTY: [u16; 6] = [u16::MAX, u16::MAX, u16::MAX, 0, 0, 0];
-    let npos = frame.positions.len();
-    ranges.resize(frame.len(), EMPTY);
-    let chunk = |(ci, ch): (usize, &mut [[u16; 6]]), size: usize| -> (usize, bool) {
-        let (mut kept, mut bad) = (0usize, false);
-        for (j, r) in ch.iter_mut().enumerate() {
-            let t = frame.triangles[ci * size + j];
-            if t.iter().any(|&v| v as usize >= npos) {
-                bad = true;
-                *r = EMPTY;
-                continue;
-            }
-            let [p, q, w] = t.map(|v| frame.positions[v as usize]);
-            *r = if is_degenerate(p, q, w) {
-                EMPTY
-            } else {
-                kept += 1;
-                let (lo, hi) = cell_range(l, &Aabb::new(p.min(q).min(w), p.max(q).max(w)));
+    const _: () = assert!(MAX_CELLS <= u32::MAX as usize);
+    counts.clear();
+    counts.resize(l.cells(), 0);
+    let counts = &mut counts[..];
+    for b in bins.iter_mut() {
+        b.clear();
+    }
+    let so = l.stride[O];
+    let (mut kept, mut bad) = (0usize, false);
+    let pos = &frame.positions;
+    for (j, t) in tris.iter().enumerate() {
+        let (Some(&p), Some(&q), Some(&w)) = (
+            pos.get(t[0] as usize),
+            pos.get(t[1] as usize),
+            pos.get(t[2] as usize),
+        ) else {
+            bad = true;
+            continue;
+        };
+        if is_degenerate(p, q, w) {
+            continue;
+        }
+        kept += 1;
+        let (lo, hi) = (p.min(q).min(w), p.max(q).max(w));
+        let r = match fast {
+            Some(m) => m.range(lo, hi),
+            None => {
+                let (lo, hi) = cell_range(l, &Aabb::new(lo, hi));
                 [
                     lo[0] as u16,
                     lo[1] as u16,
@@ -218,35 +317,34 @@ fn triangle_ranges(l: &Layout, frame: &Frame, ranges: &mut Vec<[u16; 6]>) -> Res
                     hi[1] as u16,
                     hi[2] as u16,
                 ]
-            };
+            }
+        };
+        let i = (first + j) as u32;
+        // The slabs of the range's first and last outer planes (slabs are few: a short walk).
+        let (zlo, zhi) = (r[O] as usize * so, r[3 + O] as usize * so);
+        let mut s = 0;
+        while zlo >= cell_bounds[s + 1] {
+            s += 1;
         }
-        (kept, bad)
-    };
-    let merge = |a: (usize, bool), b: (usize, bool)| (a.0 + b.0, a.1 | b.1);
-    let n = frame.len();
-    #[cfg(feature = "parallel")]
-    let r = {
-        use rayon::prelude::*;
-        if n >= PAR_MIN_TRIS {
-            let size = n.div_ceil(rayon::current_num_threads() * 4).max(1024);
-            ranges
-                .par_chunks_mut(size)
-                .enumerate()
-                .map(|c| chunk(c, size))
-                .reduce(|| (0, false), merge)
+        if zhi < cell_bounds[s + 1] {
+            // One slab (almost always): one bin, no per-cell slab test.
+            let bin = &mut bins[s];
+            cells_of::<O>(l, frame, exact, i, &r, |c| {
+                counts[c] += 1;
+                bin.push([c as u32, i]);
+            });
         } else {
-            chunk((0, &mut ranges[..]), n.max(1))
+            // Cells come in ascending order, so the slab only moves forward.
+            cells_of::<O>(l, frame, exact, i, &r, |c| {
+                counts[c] += 1;
+                while c >= cell_bounds[s + 1] {
+                    s += 1;
+                }
+                bins[s].push([c as u32, i]);
+            });
         }
-    };
-    #[cfg(not(feature = "parallel"))]
-    let r = chunk((0, &mut ranges[..]), n.max(1));
-    let _ = merge;
-    if r.1 {
-        return Err(Error::InvalidScene(format!(
-            "a triangle index is out of range ({npos} vertices)"
-        )));
     }
-    Ok(r.0)
+    (kept, bad)
 }
 
 /// Number of slabs the count and fill passes use.
@@ -359,11 +457,55 @@ fn layout_for(b: &Aabb, n: usize, lambda: f64, fixed: Option<[u32; 3]>) -> Layou
     }
 }
 
-/// One slab of the fill pass: outer range, first reference, its offset slots and ids.
-type FillPart<'a> = (u32, u32, u32, &'a mut [u32], &'a mut [u32]);
+/// One slab of the fill pass.
+struct FillPart<'a> {
+    /// Index of the slab's first cell.
+    base_cell: usize,
+    /// The slab's references `[cell, triangle]`, one list per chunk of pass 1.
+    bins: Vec<&'a [[u32; 2]]>,
+    /// Index in `tri_ids` of the slab's first reference.
+    base_ref: u32,
+    /// The slab's `cell_start` entries (slab-local until the pass ends).
+    starts: &'a mut [u32],
+    /// Next free slot of every cell of the slab (slab-local).
+    cursors: &'a mut [u32],
+    /// The slab's references.
+    ids: &'a mut [u32],
+}
+
+/// Pass 3 for one slab: each reference appended to its cell's list (chunks in order, so lists
+/// ascend), then the slab's offsets made global.
+fn fill_slab(p: FillPart) {
+    let (cursors, ids) = (p.cursors, p.ids);
+    for &[c, i] in p.bins.iter().flat_map(|b| b.iter()) {
+        let s = &mut cursors[c as usize - p.base_cell];
+        ids[*s as usize] = i;
+        *s += 1;
+    }
+    for v in p.starts.iter_mut() {
+        *v += p.base_ref;
+    }
+}
+
+/// Number of triangle chunks of pass 1 (each with its own cell counts).
+fn chunk_count(n: usize) -> usize {
+    #[cfg(feature = "parallel")]
+    {
+        if n >= PAR_MIN_TRIS {
+            return rayon::current_num_threads().max(1);
+        }
+    }
+    let _ = n;
+    1
+}
 
 impl Grid {
-    /// Rebuilds the grid for `frame`, reusing every buffer.
+    /// Rebuilds the grid for `frame`, reusing every buffer. Three passes, each parallel:
+    /// 1. per chunk of triangles: each triangle's cell range, per-chunk cell counts, and its
+    ///    references `[cell, triangle]` binned by fill slab (one slab of outer cells per thread);
+    /// 2. per slab: the counts summed over chunks, prefix-summed (slab-local);
+    /// 3. per slab: its references scattered into its own part of `tri_ids`, then the offsets
+    ///    made global.
     pub(super) fn rebuild(&mut self, frame: &Frame) -> Result<UpdateStats> {
         if frame.len() > u32::MAX as usize - 1 {
             return Err(Error::InvalidScene(format!(
@@ -381,6 +523,12 @@ impl Grid {
             g.tri_count = frame.len();
             g.stats()
         };
+        let bad_index = || {
+            Error::InvalidScene(format!(
+                "a triangle index is out of range ({} vertices)",
+                frame.positions.len()
+            ))
+        };
         if frame.is_empty() || !bounds.is_valid() {
             // Still check the indices: a broken frame is an error, not an empty grid.
             if frame
@@ -389,10 +537,7 @@ impl Grid {
                 .flatten()
                 .any(|&v| v as usize >= frame.positions.len())
             {
-                return Err(Error::InvalidScene(format!(
-                    "a triangle index is out of range ({} vertices)",
-                    frame.positions.len()
-                )));
+                return Err(bad_index());
             }
             return Ok(empty(self));
         }
@@ -404,82 +549,113 @@ impl Grid {
             self.config.lambda as f64,
             self.config.fixed_res,
         );
-        if triangle_ranges(&l, frame, &mut self.ranges)? == 0 {
+        let so = l.stride[l.outer];
+        let fast = FastMap::new(&l);
+        let exact = self.config.exact_overlap;
+        let n = frame.len();
+        let cells = l.cells();
+
+        // Slabs of the fill pass: outer coordinates `slab_bounds[s]..slab_bounds[s + 1]`, cells
+        // `cell_bounds[s]..cell_bounds[s + 1]`.
+        let outer_res = l.res[l.outer];
+        let slabs = slab_count(n, outer_res);
+        let slab_bounds: Vec<u32> = (0..=slabs)
+            .map(|s| (outer_res as usize * s / slabs) as u32)
+            .collect();
+        let cell_bounds: Vec<usize> = slab_bounds.iter().map(|&z| z as usize * so).collect();
+
+        // Pass 1: per-chunk counts and per-(chunk, slab) references.
+        let chunks = chunk_count(n);
+        let size = n.div_ceil(chunks);
+        self.counts.resize_with(chunks, Vec::new);
+        self.bins.resize_with(chunks * slabs, Vec::new);
+        let parts: Vec<_> = frame
+            .triangles
+            .chunks(size)
+            .zip(self.counts.iter_mut())
+            .zip(self.bins.chunks_mut(slabs))
+            .enumerate()
+            .map(|(j, ((t, c), b))| ((j * size, t), c, b))
+            .collect();
+        let cb = &cell_bounds[..];
+        let done = run(parts, |(t, c, b)| {
+            let f = fast.as_ref();
+            match l.outer {
+                0 => bin_triangles::<0>(&l, f, frame, exact, t, c, cb, b),
+                1 => bin_triangles::<1>(&l, f, frame, exact, t, c, cb, b),
+                _ => bin_triangles::<2>(&l, f, frame, exact, t, c, cb, b),
+            }
+        });
+        if done.iter().any(|d| d.1) {
+            return Err(bad_index());
+        }
+        if done.iter().map(|d| d.0).sum::<usize>() == 0 {
             return Ok(empty(self));
         }
-        let cells = l.cells();
-        let outer_res = l.res[l.outer];
-        let outer_stride = l.stride[l.outer];
-        let slabs = slab_count(frame.len(), outer_res);
-        let bounds_of = |s: usize| (outer_res as usize * s / slabs) as u32;
-        let exact = self.config.exact_overlap;
-        let ranges = &self.ranges[..];
+        let chunks = done.len();
 
-        // Count pass: slot c+1 of cell_start counts cell c; then an exclusive prefix per slab.
+        // Pass 2: per slab, the counts summed over chunks, prefix-summed slab-locally into
+        // cell_start and into the fill cursors (chunk 0's counts).
         self.cell_start.resize(cells + 1, 0);
-        self.cell_start[0] = 0;
-        let mut parts: Vec<(u32, u32, &mut [u32])> = Vec::with_capacity(slabs);
-        let mut rest = &mut self.cell_start[1..];
+        let (first, rest) = self.counts.split_at_mut(1);
+        let others: Vec<&[u32]> = rest[..chunks - 1].iter().map(|c| &c[..]).collect();
+        let mut parts: Vec<(usize, &mut [u32], &mut [u32])> = Vec::with_capacity(slabs);
+        let (mut starts, mut cursors) = (&mut self.cell_start[..cells], &mut first[0][..]);
         for s in 0..slabs {
-            let (z0, z1) = (bounds_of(s), bounds_of(s + 1));
-            let (head, tail) = rest.split_at_mut((z1 - z0) as usize * outer_stride);
-            parts.push((z0, z1, head));
-            rest = tail;
+            let len = cell_bounds[s + 1] - cell_bounds[s];
+            let (sh, st) = starts.split_at_mut(len);
+            let (ch, ct) = cursors.split_at_mut(len);
+            parts.push((cell_bounds[s], sh, ch));
+            (starts, cursors) = (st, ct);
         }
-        let totals = run(parts, |(z0, z1, slots)| {
-            slots.fill(0);
-            let base = z0 as usize * outer_stride;
-            // Invalid boxes have empty ranges, so only the 12-byte ranges are read.
-            for (i, r) in ranges.iter().enumerate() {
-                for_each_cell(&l, frame, exact, i as u32, r, (z0, z1), |c| {
-                    slots[c - base] += 1
-                });
-            }
-            let mut sum = 0u32;
-            for v in slots.iter_mut() {
-                let c = *v;
-                *v = sum;
+        let totals = run(parts, |(base, starts, cursors)| {
+            let mut sum = 0u64;
+            for (k, (st, cu)) in starts.iter_mut().zip(cursors.iter_mut()).enumerate() {
+                let mut c = *cu as u64;
+                for o in &others {
+                    c += o[base + k] as u64;
+                }
+                // Local offsets fit in u32 when the total does (checked below before use).
+                *st = sum as u32;
+                *cu = sum as u32;
                 sum += c;
             }
-            sum as usize
+            sum
         });
-        let total: usize = totals.iter().sum();
-        if total > u32::MAX as usize {
+        let total: u64 = totals.iter().sum();
+        if total > u32::MAX as u64 {
             return Err(Error::InvalidScene(format!(
                 "{total} cell references exceed the grid's u32 offsets"
             )));
         }
-        self.tri_ids.resize(total, 0);
+        self.tri_ids.resize(total as usize, 0);
+        self.cell_start[cells] = total as u32;
 
-        // Fill pass: each slab writes its own id range; slots become cell ends, then global.
+        // Pass 3: per slab, its references scattered into its own id range, chunk by chunk
+        // (so every cell's list ascends); offsets made global.
         let mut parts: Vec<FillPart> = Vec::with_capacity(slabs);
-        let mut rest = &mut self.cell_start[1..];
+        let (mut starts, mut cursors) = (&mut self.cell_start[..cells], &mut first[0][..]);
         let mut ids = &mut self.tri_ids[..];
         let mut base_ref = 0u32;
         for (s, &t) in totals.iter().enumerate() {
-            let (z0, z1) = (bounds_of(s), bounds_of(s + 1));
-            let (head, tail) = rest.split_at_mut((z1 - z0) as usize * outer_stride);
-            let (ih, it) = ids.split_at_mut(t);
-            parts.push((z0, z1, base_ref, head, ih));
-            rest = tail;
-            ids = it;
+            let len = cell_bounds[s + 1] - cell_bounds[s];
+            let (sh, st) = starts.split_at_mut(len);
+            let (ch, ct) = cursors.split_at_mut(len);
+            let (ih, it) = ids.split_at_mut(t as usize);
+            parts.push(FillPart {
+                base_cell: cell_bounds[s],
+                bins: (0..chunks).map(|j| &self.bins[j * slabs + s][..]).collect(),
+                base_ref,
+                starts: sh,
+                cursors: ch,
+                ids: ih,
+            });
+            (starts, cursors, ids) = (st, ct, it);
             base_ref += t as u32;
         }
-        run(parts, |(z0, z1, base_ref, slots, ids)| {
-            let base = z0 as usize * outer_stride;
-            for (i, r) in ranges.iter().enumerate() {
-                for_each_cell(&l, frame, exact, i as u32, r, (z0, z1), |c| {
-                    let s = &mut slots[c - base];
-                    ids[*s as usize] = i as u32;
-                    *s += 1;
-                });
-            }
-            for v in slots.iter_mut() {
-                *v += base_ref;
-            }
-        });
+        run(parts, fill_slab);
         self.layout = l;
-        self.tri_count = frame.len();
+        self.tri_count = n;
         Ok(self.stats())
     }
 
@@ -489,5 +665,71 @@ impl Grid {
             nodes: self.layout.cells(),
             refs: self.tri_ids.len(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::procedural::Rng;
+
+    /// The f32 cell mapping contains the f64 one (both widened by `CELL_EPS`) for boxes anywhere
+    /// in the grid, on cell boundaries, far from the origin and at the largest resolution; it is
+    /// refused for cell sizes it cannot handle.
+    #[test]
+    fn fast_cell_ranges_contain_f64_ranges() {
+        let mut rng = Rng::new(7);
+        let cases = [
+            (Vec3A::ZERO, Vec3A::new(1.0, 2.0, 3.0), None),
+            (Vec3A::splat(1e6), Vec3A::new(3.0, 1.0, 2.0), None),
+            (Vec3A::new(-5e4, 2e3, -7.0), Vec3A::splat(0.01), None),
+            // One axis at the largest resolution: the margin's 2⁻²⁴·R term is largest here.
+            (
+                Vec3A::splat(-1.0),
+                Vec3A::new(4096.0, 1.0, 1.0),
+                Some([4096, 1, 1]),
+            ),
+            (
+                Vec3A::splat(3e5),
+                Vec3A::new(1.0, 4096.0, 2.0),
+                Some([3, 4096, 5]),
+            ),
+        ];
+        for (origin, extent, fixed) in cases {
+            let b = Aabb::new(origin, origin + extent);
+            let l = layout_for(&b, 20_000, DEFAULT_LAMBDA as f64, fixed);
+            let m = FastMap::new(&l).expect("ordinary cell sizes take the f32 path");
+            let (mut wider, mut n) = (0usize, 0usize);
+            for k in 0..20_000 {
+                let mut p = || {
+                    let f = Vec3A::new(rng.f32(), rng.f32(), rng.f32());
+                    let mut v = origin + f * extent;
+                    if k % 3 == 0 {
+                        // Snap to a cell boundary plane: the margin decides these.
+                        let g = l.grid_point(v.as_dvec3()).round();
+                        v = (l.origin + g * l.cell).as_vec3a().clamp(b.min, b.max);
+                    }
+                    v
+                };
+                let (a, c) = (p(), p());
+                let (lo, hi) = (a.min(c), a.max(c));
+                let (dl, dh) = cell_range(&l, &Aabb::new(lo, hi));
+                let r = m.range(lo, hi);
+                for ax in 0..3 {
+                    assert!(
+                        r[ax] as u32 <= dl[ax] && r[3 + ax] as u32 >= dh[ax],
+                        "axis {ax}: f32 {r:?} vs f64 {dl:?}..{dh:?} for {lo}..{hi} (res {:?})",
+                        l.res
+                    );
+                    wider +=
+                        (r[ax] as u32 != dl[ax]) as usize + (r[3 + ax] as u32 != dh[ax]) as usize;
+                    n += 2;
+                }
+            }
+            // The extra margin is tiny: it widens a range only for boxes within it of a plane.
+            assert!(wider * 20 < n, "{wider} of {n} bounds widened");
+        }
+        let tiny = Aabb::new(Vec3A::ZERO, Vec3A::splat(1e-35));
+        assert!(FastMap::new(&layout_for(&tiny, 10, 2.0, None)).is_none());
     }
 }

@@ -12,10 +12,11 @@
 //! ascend, whatever the number of build threads. The outermost index axis is the one of largest
 //! resolution, so the build splits it into slabs, one per thread, without atomics.
 //!
-//! **Exactness**: all cell arithmetic (insertion and traversal) is done in f64 in grid coordinates
-//! `g = (p − origin) / cell`, relative to the grid origin, so cell indices stay stable far from the
-//! world origin. A triangle goes into every cell its box touches, widened by [`CELL_EPS`] of a
-//! cell (so boundary triangles land on both sides), and both traversals visit every cell the ray
+//! **Exactness**: cell arithmetic is done in grid coordinates `g = (p − origin) / cell`,
+//! relative to the grid origin, so cell indices stay stable far from the world origin: in f64
+//! for traversal, in f32 lanes for insertion with a margin that provably covers the f32 rounding
+//! (`build::FastMap`; f64 when the scale is extreme). A triangle goes into every cell its box
+//! touches, widened by at least [`CELL_EPS`] of a cell (so boundary triangles land on both sides), and both traversals visit every cell the ray
 //! (or the packet's frustum) touches, widened by the same margin. Hits use the watertight f32
 //! kernel, and a hit ends traversal only when it lies before the exit of the current cell (DDA) or
 //! before the next slice (CGT); so results equal the f64 reference up to the kernel's rounding.
@@ -138,9 +139,10 @@ pub struct Grid {
     cell_start: Vec<u32>,
     /// Triangle ids of all cells, concatenated.
     tri_ids: Vec<u32>,
-    /// Inclusive cell range of every triangle (`lo[3]`, `hi[3]`), computed once per rebuild and
-    /// read by both the count and the fill pass.
-    ranges: Vec<[u16; 6]>,
+    /// Per-chunk cell counts of the build's first pass; chunk 0's become the fill cursors.
+    counts: Vec<Vec<u32>>,
+    /// Per (chunk, fill slab) of the build, the chunk's references `[cell, triangle]` to the slab.
+    bins: Vec<Vec<[u32; 2]>>,
     /// Triangles of the frame the grid was built for.
     tri_count: usize,
 }
@@ -159,7 +161,8 @@ impl Grid {
             layout: Layout::EMPTY,
             cell_start: vec![0],
             tri_ids: Vec::new(),
-            ranges: Vec::new(),
+            counts: Vec::new(),
+            bins: Vec::new(),
             tri_count: 0,
         }
     }
@@ -239,7 +242,8 @@ impl Grid {
     pub fn capacity_bytes(&self) -> usize {
         self.cell_start.capacity() * 4
             + self.tri_ids.capacity() * 4
-            + self.ranges.capacity() * std::mem::size_of::<[u16; 6]>()
+            + self.counts.iter().map(|c| c.capacity() * 4).sum::<usize>()
+            + self.bins.iter().map(|c| c.capacity() * 8).sum::<usize>()
     }
 
     #[inline]
