@@ -6,8 +6,8 @@ use dynray::geom::watertight::{intersect_f32, RayPre};
 use dynray::math::{Aabb, Ray};
 use dynray::scene::procedural::Rng;
 use dynray::simd::{
-    intersect_tri4, intersect_tri4_permuted, scalar, slab4, slab4_signs, F32x4, M32x4, PermutedTri,
-    Ray4, RayPre4, BACKEND,
+    intersect_tri4, intersect_tri4_permuted, intersect_tri4_shared, scalar, slab4, slab4_signs,
+    F32x4, M32x4, PermutedTri, Ray4, RayPre4, SharedTri, BACKEND,
 };
 use glam::Vec3A;
 use rayon::prelude::*;
@@ -135,9 +135,18 @@ fn trunc_i32_rule_at_the_edges() {
     let x = F32x4::new(-0.99, 4095.999, two31, -two31);
     assert_eq!(x.trunc_i32(), [0, 4095, i32::MIN, i32::MIN]);
     let y = F32x4::new(f32::NAN, f32::INFINITY, two31 - 128.0, -(two31 - 128.0));
-    assert_eq!(y.trunc_i32(), [i32::MIN, i32::MIN, 2_147_483_520, -2_147_483_520]);
-    assert_eq!(scalar::F32x4::from_array(y.to_array()).trunc_i32(), y.trunc_i32());
-    assert_eq!(F32x4::from_vec3a(Vec3A::new(1.0, 2.0, 3.0)).to_array(), [1.0, 2.0, 3.0, 0.0]);
+    assert_eq!(
+        y.trunc_i32(),
+        [i32::MIN, i32::MIN, 2_147_483_520, -2_147_483_520]
+    );
+    assert_eq!(
+        scalar::F32x4::from_array(y.to_array()).trunc_i32(),
+        y.trunc_i32()
+    );
+    assert_eq!(
+        F32x4::from_vec3a(Vec3A::new(1.0, 2.0, 3.0)).to_array(),
+        [1.0, 2.0, 3.0, 0.0]
+    );
 }
 
 #[test]
@@ -677,6 +686,52 @@ fn raypre4_from_dirs_matches_rays() {
             intersect_tri4(&pre, tri[0], tri[1], tri[2], F32x4::splat(f32::INFINITY));
         assert_eq!(h.bitmask() >> lanes, 0);
     }
+}
+
+/// A triangle taken relative to one group's origin once ([`SharedTri`]) gives every other
+/// group of the same origin and permutation the bits of [`intersect_tri4_permuted`].
+#[test]
+fn shared_triangle_matches_per_group_test() {
+    let mut r = Rng::new(0x5a7ed);
+    let (mut groups, mut hits) = (0usize, 0usize);
+    for case in 0..20_000 {
+        let o = Vec3A::new(r.range(-5.0, 5.0), r.range(-5.0, 5.0), r.range(-5.0, 5.0));
+        // A coherent bundle (one permutation for all lanes), sometimes with edge-on triangles.
+        let axis = Vec3A::new(r.range(-1.0, 1.0), r.range(-1.0, 1.0), r.range(-1.0, 1.0));
+        let pres: Vec<RayPre4> = (0..4)
+            .map(|g| {
+                let dirs: [Vec3A; 4] = std::array::from_fn(|_| {
+                    axis + Vec3A::new(r.range(-0.2, 0.2), r.range(-0.2, 0.2), r.range(-0.2, 0.2))
+                });
+                RayPre4::from_dirs(o, &dirs, 1 + (case + g) % 4)
+            })
+            .collect();
+        let Some(q) = pres[0].permutation() else {
+            continue;
+        };
+        let c = o + axis * r.range(0.5, 20.0);
+        let v: [Vec3A; 3] = std::array::from_fn(|_| c + r.unit_vec() * r.range(0.01, 3.0));
+        let pt = PermutedTri::new(&v, q);
+        let shared = SharedTri::new(&pres[0], &pt);
+        let t_max = F32x4::splat(if case % 3 == 0 { 10.0 } else { f32::INFINITY });
+        for pre in pres.iter().filter(|p| p.permutation() == Some(q)) {
+            let (h, t, u, w) = intersect_tri4_permuted(pre, &pt, t_max);
+            let (h2, t2, u2, w2) = intersect_tri4_shared(pre, &shared, t_max);
+            assert_eq!(h.bitmask(), h2.bitmask());
+            for i in (0..4).filter(|&i| h.lane(i)) {
+                assert_eq!(
+                    [t, u, w].map(|x| x.lane(i).to_bits()),
+                    [t2, u2, w2].map(|x| x.lane(i).to_bits())
+                );
+            }
+            groups += 1;
+            hits += h.bitmask().count_ones() as usize;
+        }
+    }
+    assert!(
+        groups > 40_000 && hits > 5_000,
+        "{groups} groups, {hits} hits"
+    );
 }
 
 #[test]

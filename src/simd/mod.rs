@@ -70,8 +70,8 @@ pub use sse::{F32x4, M32x4};
 
 pub use frustum::{Frustum, FRUSTUM_EPS};
 pub use ray4::{
-    dirs_soa, intersect_tri4, intersect_tri4_permuted, slab4, slab4_signs, PacketSigns,
-    PermutedTri, Ray4, RayPre4,
+    dirs_soa, intersect_tri4, intersect_tri4_permuted, intersect_tri4_shared, slab4, slab4_signs,
+    PacketSigns, PermutedTri, Ray4, RayPre4, SharedTri,
 };
 pub use wide::{
     intersect_tri_n, intersect_tri_n_isa, slab_n, slab_n_isa, Isa, Ray16, Ray8, RayN, RayPreN,

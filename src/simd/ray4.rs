@@ -541,6 +541,41 @@ pub fn intersect_tri4_permuted(
     tri4_rel(p, [rel(&tri.0[0]), rel(&tri.0[1]), rel(&tri.0[2])], t_max)
 }
 
+/// A triangle permuted to a packet's `(kx, ky, kz)` *and* taken relative to the packet's common
+/// origin once, for [`intersect_tri4_shared`] on every 4-ray group of a packet whose active lanes
+/// all share one origin and one permutation (primary rays of a tile): the nine broadcasts and
+/// subtractions of [`intersect_tri4_permuted`] are then done once per triangle, not per group.
+#[derive(Clone, Copy, Debug)]
+pub struct SharedTri([[F32x4; 3]; 3]);
+
+impl SharedTri {
+    /// `tri` relative to the origin of `p`'s lanes (`p.permutation()` must be `Some`).
+    #[inline(always)]
+    pub fn new(p: &RayPre4, tri: &PermutedTri) -> Self {
+        let rel = |v: &[f32; 3]| {
+            [
+                F32x4::splat(v[0]) - p.org_p[0],
+                F32x4::splat(v[1]) - p.org_p[1],
+                F32x4::splat(v[2]) - p.org_p[2],
+            ]
+        };
+        Self([rel(&tri.0[0]), rel(&tri.0[1]), rel(&tri.0[2])])
+    }
+}
+
+/// [`intersect_tri4_permuted`] on a [`SharedTri`] built from a group whose active lanes have the
+/// same origin and permutation as `p`'s active lanes: the same operations on the same values,
+/// so the same bits in every active lane (inactive lanes never hit).
+#[inline(always)]
+pub fn intersect_tri4_shared(
+    p: &RayPre4,
+    tri: &SharedTri,
+    t_max: F32x4,
+) -> (M32x4, F32x4, F32x4, F32x4) {
+    debug_assert!(p.uniform.is_some());
+    tri4_rel(p, tri.0, t_max)
+}
+
 /// The body of the 4-ray watertight test on vertices already relative to the origins and
 /// permuted to `(kx, ky, kz)` per lane.
 #[inline(always)]

@@ -19,7 +19,10 @@
 //! each *sub-packet* (four consecutive 4-ray groups, same planes from their own slopes), and the
 //! survivors are tested against the sub-packet's live rays four at a time ([`intersect_tri4`],
 //! lane by lane equal to the scalar kernel; with the vertex permutation of the watertight test
-//! done once per triangle when the whole packet shares it, [`intersect_tri4_permuted`]).
+//! done once per triangle when the whole packet shares it, [`intersect_tri4_permuted`], and for
+//! a common origin the vertices taken relative to it once per triangle too,
+//! [`intersect_tri4_shared`]). Live groups and culled sub-packets are bitmasks (a packet has at
+//! most 64 groups), so a triangle's tests visit only the surviving groups.
 //! **Mailboxing**: one stamp per
 //! packet. **Retirement**: a ray that found a hit at `t` needs no slice beyond the one holding
 //! `ζ(t) + m` (`m` = [`CELL_EPS`] plus `10⁻⁵` of the distance, far above the kernel's rounding):
@@ -33,7 +36,8 @@ use crate::accel::TileRays;
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
 use crate::simd::{
-    dirs_soa, intersect_tri4, intersect_tri4_permuted, F32x4, M32x4, PermutedTri, RayPre4,
+    dirs_soa, intersect_tri4, intersect_tri4_permuted, intersect_tri4_shared, F32x4, M32x4,
+    PermutedTri, RayPre4, SharedTri,
 };
 use glam::Vec3A;
 
@@ -105,34 +109,26 @@ impl Group {
         self.len += 1;
     }
 
-    /// A sealed group of `n ≤ 4` rays from the common origin `o` (already checked: finite, and
-    /// `t_max` not NaN) with directions `d[..n]` and output slots `slot[..n]`, set up
-    /// lane-parallel: transposed to SoA, each direction checked (finite, non-zero).
+    /// Makes this a sealed group of `n ≤ 4` rays from the common origin `o` (already checked:
+    /// finite, and `t_max` not NaN) with directions `d[..n]` and output slots `slot[..n]`, set
+    /// up lane-parallel: transposed to SoA, each direction checked (finite, non-zero). Writes
+    /// the fields in place; `pre` is left for [`Group::prepare`], which runs before any test.
     #[inline]
-    fn from_dirs(o: Vec3A, d: [Vec3A; 4], n: usize, slot: [u32; 4], t_max: f32) -> Group {
-        let ([dx, dy, dz], valid) = dirs_soa(&d);
+    fn set_dirs(&mut self, o: Vec3A, d: &[Vec3A; 4], n: usize, slot: [u32; 4], t_max: f32) {
+        let ([dx, dy, dz], valid) = dirs_soa(d);
         let active = valid.bitmask() & ((1u32 << n) - 1);
         let act = M32x4::from_bits(active);
-        Group {
-            // Set up by `prepare` when the packet first meets a triangle.
-            pre: RayPre4::default(),
-            t_max: F32x4::select(act, F32x4::splat(t_max), F32x4::splat(f32::NEG_INFINITY)),
-            o: [[o.x; 4], [o.y; 4], [o.z; 4]],
-            d: [dx.to_array(), dy.to_array(), dz.to_array()],
-            t_min: [0.0; 4],
-            t_end: [t_max; 4],
-            last: [0; 4],
-            retire_at: i32::MAX,
-            live: 0,
-            active,
-            hit: 0,
-            t: [0.0; 4],
-            tri: [0; 4],
-            u: [0.0; 4],
-            v: [0.0; 4],
-            slot,
-            len: n as u8,
-        }
+        self.t_max = F32x4::select(act, F32x4::splat(t_max), F32x4::splat(f32::NEG_INFINITY));
+        self.o = [[o.x; 4], [o.y; 4], [o.z; 4]];
+        self.d = [dx.to_array(), dy.to_array(), dz.to_array()];
+        self.t_min = [0.0; 4];
+        self.t_end = [t_max; 4];
+        self.retire_at = i32::MAX;
+        self.live = 0;
+        self.active = active;
+        self.hit = 0;
+        self.slot = slot;
+        self.len = n as u8;
     }
 
     /// Finishes the set-up once all lanes are pushed.
@@ -188,8 +184,6 @@ pub(crate) struct PacketBuf {
     sub: Vec<[f32; 4]>,
     /// Side planes of each four groups (culling packets of more than four groups).
     sub_planes: Vec<Planes>,
-    /// Indices of the groups with live lanes during a walk.
-    live: Vec<u16>,
 }
 
 impl PacketBuf {
@@ -303,24 +297,24 @@ pub(super) fn trace_tile(
     let mut buf = std::mem::take(&mut s.packet);
     for y0 in (0..h).step_by(p) {
         for x0 in (0..w).step_by(p) {
-            buf.clear();
-            // Row-major over the block, four rays a group.
-            let (mut d, mut slot, mut n) = ([Vec3A::ZERO; 4], [0u32; 4], 0usize);
-            for y in y0..(y0 + p).min(h) {
-                for x in x0..(x0 + p).min(w) {
+            // Row-major over the block, four rays a group; the groups' storage is reused.
+            let (ys, xs) = (y0..(y0 + p).min(h), x0..(x0 + p).min(w));
+            buf.groups
+                .resize_with((ys.len() * xs.len()).div_ceil(4), Group::empty);
+            let (mut d, mut slot, mut n, mut gi) = ([Vec3A::ZERO; 4], [0u32; 4], 0usize, 0usize);
+            for y in ys {
+                for x in xs.clone() {
                     let i = y * w + x;
                     (d[n], slot[n]) = (tile.dirs[i], i as u32);
                     n += 1;
                     if n == 4 {
-                        buf.groups
-                            .push(Group::from_dirs(tile.origin, d, n, slot, tile.t_max));
-                        n = 0;
+                        buf.groups[gi].set_dirs(tile.origin, &d, n, slot, tile.t_max);
+                        (n, gi) = (0, gi + 1);
                     }
                 }
             }
             if n > 0 {
-                buf.groups
-                    .push(Group::from_dirs(tile.origin, d, n, slot, tile.t_max));
+                buf.groups[gi].set_dirs(tile.origin, &d, n, slot, tile.t_max);
             }
             run_packet(grid, frame, Some(tile.origin), &mut buf, s);
             buf.write(frame, out);
@@ -603,20 +597,20 @@ fn run_packet(
     let stamp = s.next_stamp(frame.len());
     let (stride_k, stride_u, stride_v) = (l.stride[k], l.stride[u], l.stride[v]);
     let PacketBuf {
-        groups,
-        live,
-        sub_planes,
-        ..
+        groups, sub_planes, ..
     } = buf;
-    live.clear();
+    // Bit `gi`: group `gi` has live lanes (at most 64 groups: 16×16 rays).
+    debug_assert!(groups.len() <= 64);
+    let mut live = 0u64;
     let mut retire_min = i32::MAX;
     for (gi, g) in groups.iter().enumerate() {
         if g.live != 0 {
-            live.push(gi as u16);
+            live |= 1 << gi;
             retire_min = retire_min.min(g.retire_at);
         }
     }
     let zeta_common = origin.map(|_| zeta_ref);
+    let common = origin.is_some();
     // Set at the first triangle that survives culling: the groups' watertight set-up, and the
     // one axis permutation of the whole packet if it has one (the usual case for coherent rays:
     // each triangle is then permuted once, not once per group).
@@ -625,8 +619,8 @@ fn run_packet(
         // Retire lanes whose last slice has passed (only when some group's has).
         if n > retire_min {
             retire_min = i32::MAX;
-            live.retain(|&gi| {
-                let g = &mut groups[gi as usize];
+            for gi in bits(live) {
+                let g = &mut groups[gi];
                 if n > g.retire_at {
                     let mut tm = g.t_max.to_array();
                     for (i, t) in tm.iter_mut().enumerate() {
@@ -639,9 +633,11 @@ fn run_packet(
                     g.retire_at = min_live(&g.last, g.live);
                 }
                 retire_min = retire_min.min(g.retire_at);
-                g.live != 0
-            });
-            if live.is_empty() {
+                if g.live == 0 {
+                    live &= !(1 << gi);
+                }
+            }
+            if live == 0 {
                 break;
             }
         }
@@ -693,22 +689,20 @@ fn run_packet(
                     // 4-lane loop stayed.
                     let perm = *packet_perm.get_or_insert_with(|| prepare(groups));
                     let pt = perm.map(|q| PermutedTri::new(&t, q));
-                    // Sub-packets whose frustum the triangle misses (bit `i`: groups 4i..4i+4).
-                    let mut sub_culled = 0u64;
-                    for (i, sp) in sub_planes.iter().enumerate() {
-                        if sp.culls(&t) {
-                            sub_culled |= 1 << i;
-                        }
-                    }
-                    for &gi in live.iter() {
-                        if sub_culled >> (gi / 4) & 1 != 0 {
-                            continue;
-                        }
-                        let g = &mut groups[gi as usize];
+                    let mut shared: Option<SharedTri> = None;
+                    // The live groups of the sub-packets whose frustum the triangle meets.
+                    for gi in bits(live & !sub_culled_groups(sub_planes, &t)) {
+                        let g = &mut groups[gi];
                         crate::count!(s, tri_tests += g.live.count_ones());
-                        let (ok, th, tu, tv) = match &pt {
-                            Some(pt) => intersect_tri4_permuted(&g.pre, pt, g.t_max),
-                            None => intersect_tri4(&g.pre, t[0], t[1], t[2], g.t_max),
+                        let (ok, th, tu, tv) = match (&pt, common) {
+                            // One origin and permutation for the packet: the triangle is taken
+                            // relative to the origin once, by the first group that tests it.
+                            (Some(pt), true) => {
+                                let st = shared.get_or_insert_with(|| SharedTri::new(&g.pre, pt));
+                                intersect_tri4_shared(&g.pre, st, g.t_max)
+                            }
+                            (Some(pt), false) => intersect_tri4_permuted(&g.pre, pt, g.t_max),
+                            (None, _) => intersect_tri4(&g.pre, t[0], t[1], t[2], g.t_max),
                         };
                         let m = ok.bitmask() & g.live;
                         if m != 0 {
@@ -720,6 +714,43 @@ fn run_packet(
             }
         }
     }
+}
+
+/// The indices of the set bits of `m`, ascending.
+#[inline(always)]
+fn bits(mut m: u64) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (m != 0).then(|| {
+            let i = m.trailing_zeros() as usize;
+            m &= m - 1;
+            i
+        })
+    })
+}
+
+/// The groups (bit `4i..4i+4` for sub-packet `i`) of the sub-packets whose frustum (`planes[i]`,
+/// all through one origin) triangle `t` misses: `p − o` is broadcast once per vertex, not once
+/// per sub-packet.
+#[inline(always)]
+fn sub_culled_groups(planes: &[Planes], t: &[Vec3A; 3]) -> u64 {
+    let Some(first) = planes.first() else {
+        return 0;
+    };
+    let rel = t.map(|p| {
+        let a = p - first.o;
+        [F32x4::splat(a.x), F32x4::splat(a.y), F32x4::splat(a.z)]
+    });
+    let mut culled = 0u64;
+    for (i, sp) in planes.iter().enumerate() {
+        debug_assert_eq!(sp.o, first.o);
+        let out = |a: &[F32x4; 3]| {
+            (sp.n[0] * a[0] + sp.n[1] * a[1] + sp.n[2] * a[2]).cmplt(F32x4::splat(0.0))
+        };
+        if (out(&rel[0]) & out(&rel[1]) & out(&rel[2])).any() {
+            culled |= 0xF << (4 * i);
+        }
+    }
+    culled
 }
 
 /// Sets up every group ([`Group::prepare`]) and returns the permutation all valid lanes share.
