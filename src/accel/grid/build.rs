@@ -6,12 +6,12 @@
 //! normal and the 9 cross products of box and triangle edges.
 //!
 //! Parallel without atomics, and the same cell lists (ascending triangle ids) for any thread
-//! count: pass 1 splits the triangles into one chunk per thread, each counting its references
-//! per cell in its own array and binning them `[cell, triangle]` by *fill slab* (one slab of
-//! outer-axis cells per thread); pass 2 sums the chunks' counts per slab into slab-local
-//! offsets; pass 3 has each slab scatter its references, chunk by chunk, into its own part of
-//! the id array. Every triangle's vertices are read once per frame and every reference written
-//! twice (its bin, its place). Cell ranges are computed in f32 lanes ([`FastMap`], with a margin
+//! count: pass 1 splits the triangles into one chunk per thread, each appending its references
+//! `[cell, triangle]` to one bin per *fill slab* (one slab of outer-axis cells per thread);
+//! pass 2 has each slab counting-sort its bins, chunk by chunk, into its own part of the id
+//! array and of `cell_start`. Every triangle's vertices are read once per frame, every
+//! reference is written twice (its bin, its place), and no array of the grid's size is needed
+//! beyond `cell_start`. Cell ranges are computed in f32 lanes ([`FastMap`], with a margin
 //! proven to cover the rounding) unless the layout's scale needs the f64 path.
 
 use super::{cell_floor, Grid, Layout, CELL_EPS};
@@ -265,8 +265,8 @@ impl FastMap {
 
 /// Pass 1 over the triangles `tris` (the first one has index `first`): each kept triangle
 /// (degenerate ones — collinear or with a non-finite vertex, [`is_degenerate`] — and ones with a
-/// vertex index out of range are left out) is counted in every cell it overlaps, in `counts`
-/// (zeroed here, `cells` entries), and its references `[cell, triangle]` are appended to
+/// vertex index out of range are left out) has its references `[cell, triangle]`, one per cell
+/// it overlaps, appended to
 /// `bins[s]`, `s` the fill slab holding the cell (cells `cell_bounds[s]..cell_bounds[s + 1]`),
 /// in ascending triangle order. Returns (triangles kept, a bad index seen).
 #[allow(clippy::too_many_arguments)]
@@ -276,15 +276,11 @@ fn bin_triangles<const O: usize>(
     frame: &Frame,
     exact: bool,
     (first, tris): (usize, &[[u32; 3]]),
-    counts: &mut Vec<u32>,
     cell_bounds: &[usize],
     bins: &mut [Vec<[u32; 2]>],
 ) -> (usize, bool) {
     const _: () = assert!(MAX_RES as usize <= u16::MAX as usize + 1);
     const _: () = assert!(MAX_CELLS <= u32::MAX as usize);
-    counts.clear();
-    counts.resize(l.cells(), 0);
-    let counts = &mut counts[..];
     for b in bins.iter_mut() {
         b.clear();
     }
@@ -329,14 +325,10 @@ fn bin_triangles<const O: usize>(
         if zhi < cell_bounds[s + 1] {
             // One slab (almost always): one bin, no per-cell slab test.
             let bin = &mut bins[s];
-            cells_of::<O>(l, frame, exact, i, &r, |c| {
-                counts[c] += 1;
-                bin.push([c as u32, i]);
-            });
+            cells_of::<O>(l, frame, exact, i, &r, |c| bin.push([c as u32, i]));
         } else {
             // Cells come in ascending order, so the slab only moves forward.
             cells_of::<O>(l, frame, exact, i, &r, |c| {
-                counts[c] += 1;
                 while c >= cell_bounds[s + 1] {
                     s += 1;
                 }
@@ -465,29 +457,38 @@ struct FillPart<'a> {
     bins: Vec<&'a [[u32; 2]]>,
     /// Index in `tri_ids` of the slab's first reference.
     base_ref: u32,
-    /// The slab's `cell_start` entries (slab-local until the pass ends).
-    starts: &'a mut [u32],
-    /// Next free slot of every cell of the slab (slab-local).
-    cursors: &'a mut [u32],
+    /// `cell_start[c + 1]` for the slab's cells `c`.
+    ends: &'a mut [u32],
     /// The slab's references.
     ids: &'a mut [u32],
 }
 
-/// Pass 3 for one slab: each reference appended to its cell's list (chunks in order, so lists
-/// ascend), then the slab's offsets made global.
+/// Pass 2 for one slab (counting sort of its references by cell): count per cell into `ends`,
+/// exclusive prefix sum (so `ends[c]` is cell `c`'s slab-local start), scatter each reference
+/// to its cell's next slot (chunks in order, so every list ascends; afterwards `ends[c]` is the
+/// local end of cell `c`), then the offsets made global.
 fn fill_slab(p: FillPart) {
-    let (cursors, ids) = (p.cursors, p.ids);
-    for &[c, i] in p.bins.iter().flat_map(|b| b.iter()) {
-        let s = &mut cursors[c as usize - p.base_cell];
-        ids[*s as usize] = i;
-        *s += 1;
+    let (ends, ids) = (p.ends, p.ids);
+    ends.fill(0);
+    let refs = || p.bins.iter().flat_map(|b| b.iter());
+    for &[c, _] in refs() {
+        ends[c as usize - p.base_cell] += 1;
     }
-    for v in p.starts.iter_mut() {
-        *v += p.base_ref;
+    let mut sum = 0u32;
+    for e in ends.iter_mut() {
+        (*e, sum) = (sum, sum + *e);
+    }
+    for &[c, i] in refs() {
+        let e = &mut ends[c as usize - p.base_cell];
+        ids[*e as usize] = i;
+        *e += 1;
+    }
+    for e in ends.iter_mut() {
+        *e += p.base_ref;
     }
 }
 
-/// Number of triangle chunks of pass 1 (each with its own cell counts).
+/// Number of triangle chunks of pass 1.
 fn chunk_count(n: usize) -> usize {
     #[cfg(feature = "parallel")]
     {
@@ -500,12 +501,10 @@ fn chunk_count(n: usize) -> usize {
 }
 
 impl Grid {
-    /// Rebuilds the grid for `frame`, reusing every buffer. Three passes, each parallel:
-    /// 1. per chunk of triangles: each triangle's cell range, per-chunk cell counts, and its
-    ///    references `[cell, triangle]` binned by fill slab (one slab of outer cells per thread);
-    /// 2. per slab: the counts summed over chunks, prefix-summed (slab-local);
-    /// 3. per slab: its references scattered into its own part of `tri_ids`, then the offsets
-    ///    made global.
+    /// Rebuilds the grid for `frame`, reusing every buffer. Two parallel passes:
+    /// 1. per chunk of triangles: each triangle's cell range and its references
+    ///    `[cell, triangle]`, binned by fill slab (one slab of outer cells per thread);
+    /// 2. per slab: a counting sort of its bins into its part of `tri_ids` and `cell_start`.
     pub(super) fn rebuild(&mut self, frame: &Frame) -> Result<UpdateStats> {
         if frame.len() > u32::MAX as usize - 1 {
             return Err(Error::InvalidScene(format!(
@@ -564,26 +563,24 @@ impl Grid {
             .collect();
         let cell_bounds: Vec<usize> = slab_bounds.iter().map(|&z| z as usize * so).collect();
 
-        // Pass 1: per-chunk counts and per-(chunk, slab) references.
+        // Pass 1: per-(chunk, slab) references.
         let chunks = chunk_count(n);
         let size = n.div_ceil(chunks);
-        self.counts.resize_with(chunks, Vec::new);
         self.bins.resize_with(chunks * slabs, Vec::new);
         let parts: Vec<_> = frame
             .triangles
             .chunks(size)
-            .zip(self.counts.iter_mut())
             .zip(self.bins.chunks_mut(slabs))
             .enumerate()
-            .map(|(j, ((t, c), b))| ((j * size, t), c, b))
+            .map(|(j, (t, b))| ((j * size, t), b))
             .collect();
         let cb = &cell_bounds[..];
-        let done = run(parts, |(t, c, b)| {
+        let done = run(parts, |(t, b)| {
             let f = fast.as_ref();
             match l.outer {
-                0 => bin_triangles::<0>(&l, f, frame, exact, t, c, cb, b),
-                1 => bin_triangles::<1>(&l, f, frame, exact, t, c, cb, b),
-                _ => bin_triangles::<2>(&l, f, frame, exact, t, c, cb, b),
+                0 => bin_triangles::<0>(&l, f, frame, exact, t, cb, b),
+                1 => bin_triangles::<1>(&l, f, frame, exact, t, cb, b),
+                _ => bin_triangles::<2>(&l, f, frame, exact, t, cb, b),
             }
         });
         if done.iter().any(|d| d.1) {
@@ -593,64 +590,36 @@ impl Grid {
             return Ok(empty(self));
         }
         let chunks = done.len();
-
-        // Pass 2: per slab, the counts summed over chunks, prefix-summed slab-locally into
-        // cell_start and into the fill cursors (chunk 0's counts).
-        self.cell_start.resize(cells + 1, 0);
-        let (first, rest) = self.counts.split_at_mut(1);
-        let others: Vec<&[u32]> = rest[..chunks - 1].iter().map(|c| &c[..]).collect();
-        let mut parts: Vec<(usize, &mut [u32], &mut [u32])> = Vec::with_capacity(slabs);
-        let (mut starts, mut cursors) = (&mut self.cell_start[..cells], &mut first[0][..]);
-        for s in 0..slabs {
-            let len = cell_bounds[s + 1] - cell_bounds[s];
-            let (sh, st) = starts.split_at_mut(len);
-            let (ch, ct) = cursors.split_at_mut(len);
-            parts.push((cell_bounds[s], sh, ch));
-            (starts, cursors) = (st, ct);
-        }
-        let totals = run(parts, |(base, starts, cursors)| {
-            let mut sum = 0u64;
-            for (k, (st, cu)) in starts.iter_mut().zip(cursors.iter_mut()).enumerate() {
-                let mut c = *cu as u64;
-                for o in &others {
-                    c += o[base + k] as u64;
-                }
-                // Local offsets fit in u32 when the total does (checked below before use).
-                *st = sum as u32;
-                *cu = sum as u32;
-                sum += c;
-            }
-            sum
-        });
-        let total: u64 = totals.iter().sum();
-        if total > u32::MAX as u64 {
+        let bins = &self.bins[..chunks * slabs];
+        let totals: Vec<usize> = (0..slabs)
+            .map(|s| (0..chunks).map(|j| bins[j * slabs + s].len()).sum())
+            .collect();
+        let total: usize = totals.iter().sum();
+        if total > u32::MAX as usize {
             return Err(Error::InvalidScene(format!(
                 "{total} cell references exceed the grid's u32 offsets"
             )));
         }
-        self.tri_ids.resize(total as usize, 0);
-        self.cell_start[cells] = total as u32;
 
-        // Pass 3: per slab, its references scattered into its own id range, chunk by chunk
-        // (so every cell's list ascends); offsets made global.
+        // Pass 2: per slab, a counting sort of its references into its own part of `tri_ids`.
+        self.tri_ids.resize(total, 0);
+        self.cell_start.resize(cells + 1, 0);
+        self.cell_start[0] = 0;
         let mut parts: Vec<FillPart> = Vec::with_capacity(slabs);
-        let (mut starts, mut cursors) = (&mut self.cell_start[..cells], &mut first[0][..]);
+        let mut ends = &mut self.cell_start[1..];
         let mut ids = &mut self.tri_ids[..];
         let mut base_ref = 0u32;
         for (s, &t) in totals.iter().enumerate() {
-            let len = cell_bounds[s + 1] - cell_bounds[s];
-            let (sh, st) = starts.split_at_mut(len);
-            let (ch, ct) = cursors.split_at_mut(len);
-            let (ih, it) = ids.split_at_mut(t as usize);
+            let (eh, et) = ends.split_at_mut(cell_bounds[s + 1] - cell_bounds[s]);
+            let (ih, it) = ids.split_at_mut(t);
             parts.push(FillPart {
                 base_cell: cell_bounds[s],
-                bins: (0..chunks).map(|j| &self.bins[j * slabs + s][..]).collect(),
+                bins: (0..chunks).map(|j| &bins[j * slabs + s][..]).collect(),
                 base_ref,
-                starts: sh,
-                cursors: ch,
+                ends: eh,
                 ids: ih,
             });
-            (starts, cursors, ids) = (st, ct, it);
+            (ends, ids) = (et, it);
             base_ref += t as u32;
         }
         run(parts, fill_slab);

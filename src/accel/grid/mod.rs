@@ -139,8 +139,6 @@ pub struct Grid {
     cell_start: Vec<u32>,
     /// Triangle ids of all cells, concatenated.
     tri_ids: Vec<u32>,
-    /// Per-chunk cell counts of the build's first pass; chunk 0's become the fill cursors.
-    counts: Vec<Vec<u32>>,
     /// Per (chunk, fill slab) of the build, the chunk's references `[cell, triangle]` to the slab.
     bins: Vec<Vec<[u32; 2]>>,
     /// Triangles of the frame the grid was built for.
@@ -161,7 +159,6 @@ impl Grid {
             layout: Layout::EMPTY,
             cell_start: vec![0],
             tri_ids: Vec::new(),
-            counts: Vec::new(),
             bins: Vec::new(),
             tri_count: 0,
         }
@@ -242,7 +239,6 @@ impl Grid {
     pub fn capacity_bytes(&self) -> usize {
         self.cell_start.capacity() * 4
             + self.tri_ids.capacity() * 4
-            + self.counts.iter().map(|c| c.capacity() * 4).sum::<usize>()
             + self.bins.iter().map(|c| c.capacity() * 8).sum::<usize>()
     }
 
