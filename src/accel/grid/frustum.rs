@@ -686,7 +686,9 @@ fn run_packet(
                     // Tried (session 2): four groups as one 16-lane AVX-512 test
                     // (`intersect_tri_n_isa` on a `RayPreN<16>` assembled from the groups);
                     // wave/twister 100K 1024² trace 74–87 ms either way, side by side, so the
-                    // 4-lane loop stayed.
+                    // 4-lane loop stayed. Tried (session 3): the whole tile loop compiled for
+                    // AVX2 (VEX-encoded 4-lane ops, `#[target_feature]` wrapper): wave/twister
+                    // 100K 1024² one thread 55–75 ms vs 51–68 ms without, side by side; dropped.
                     let perm = *packet_perm.get_or_insert_with(|| prepare(groups));
                     let pt = perm.map(|q| PermutedTri::new(&t, q));
                     let mut shared: Option<SharedTri> = None;
