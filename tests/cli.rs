@@ -161,6 +161,11 @@ fn bad_arguments_fail_clearly_and_write_nothing() {
         "--threads",
         dir.path(),
     );
+    assert_fails(
+        &["render", "--compression", "lzw", "--out", out],
+        "--compression",
+        dir.path(),
+    );
     let single = dir.path().join("one.exr");
     assert_fails(
         &[
@@ -173,6 +178,57 @@ fn bad_arguments_fail_clearly_and_write_nothing() {
         "#",
         dir.path(),
     );
+}
+
+/// Every `--compression` writes a file that reads back to the same samples (all are lossless).
+#[test]
+fn every_compression_reads_back_the_same_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut first: Option<Vec<(String, Vec<f32>)>> = None;
+    for c in ["rle", "zip", "piz", "none"] {
+        let path = dir.path().join(format!("{c}.exr"));
+        let out = dynray(&[
+            "render",
+            "--frames",
+            "2",
+            "--size",
+            "48x40",
+            "--aov",
+            "color,z,normal",
+            "--compression",
+            c,
+            "--out",
+            path.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{c}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let image = exr::prelude::read_all_flat_layers_from_file(&path).expect("read back");
+        let samples: Vec<(String, Vec<f32>)> = image.layer_data[0]
+            .channel_data
+            .list
+            .iter()
+            .map(|ch| {
+                (
+                    ch.name.to_string(),
+                    ch.sample_data.values_as_f32().collect(),
+                )
+            })
+            .collect();
+        assert_eq!(samples.len(), 8, "{c}: channels");
+        match &first {
+            None => first = Some(samples),
+            Some(f) => {
+                for ((na, a), (nb, b)) in f.iter().zip(&samples) {
+                    assert_eq!(na, nb);
+                    let same = a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+                    assert!(same, "{c}: channel {na} differs from rle");
+                }
+            }
+        }
+    }
 }
 
 #[test]

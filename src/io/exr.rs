@@ -15,8 +15,61 @@ fn exr_err(path: &Path, e: impl std::fmt::Display) -> Error {
     }
 }
 
-/// Writes `film` to `path` as a single-part scanline EXR (ZIP compression), atomically.
+/// EXR compression of [`write_exr_with`]. All are lossless.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ExrCompression {
+    /// Run-length encoding in 64×64 tiles: fast, mild compression (the default).
+    #[default]
+    Rle,
+    /// zlib over blocks of 16 scan lines: small files, slowest to write.
+    Zip,
+    /// Wavelet + Huffman in 256×256 tiles: small files for smooth colour, moderate speed.
+    Piz,
+    /// No compression, scan lines: fastest to write, largest files.
+    None,
+}
+
+impl ExrCompression {
+    /// Every variant, with its name as [`ExrCompression::parse`] takes it.
+    pub const ALL: [(&'static str, ExrCompression); 4] = [
+        ("rle", ExrCompression::Rle),
+        ("zip", ExrCompression::Zip),
+        ("piz", ExrCompression::Piz),
+        ("none", ExrCompression::None),
+    ];
+
+    /// The variant named `s` (`rle`, `zip`, `piz`, `none`).
+    pub fn parse(s: &str) -> Result<Self> {
+        Self::ALL
+            .iter()
+            .find(|(n, _)| *n == s)
+            .map(|&(_, c)| c)
+            .ok_or_else(|| {
+                Error::arg(
+                    "compression",
+                    format!("`{s}` is not one of rle, zip, piz, none"),
+                )
+            })
+    }
+
+    fn encoding(self) -> Encoding {
+        match self {
+            ExrCompression::Rle => Encoding::FAST_LOSSLESS,
+            ExrCompression::Zip => Encoding::SMALL_LOSSLESS,
+            ExrCompression::Piz => Encoding::SMALL_FAST_LOSSLESS,
+            ExrCompression::None => Encoding::UNCOMPRESSED,
+        }
+    }
+}
+
+/// Writes `film` to `path` as a single-part EXR with RLE compression in 64×64 tiles,
+/// atomically ([`write_exr_with`] chooses the compression).
 pub fn write_exr(path: &Path, film: &Film) -> Result<()> {
+    write_exr_with(path, film, ExrCompression::default())
+}
+
+/// Writes `film` to `path` as a single-part EXR with `compression`, atomically.
+pub fn write_exr_with(path: &Path, film: &Film, compression: ExrCompression) -> Result<()> {
     let (w, h) = (film.width as usize, film.height as usize);
     let mut channels: Vec<AnyChannel<FlatSamples>> = Vec::new();
     if let Some(c) = &film.color {
@@ -50,7 +103,7 @@ pub fn write_exr(path: &Path, film: &Film) -> Result<()> {
     let layer = Layer::new(
         (w, h),
         LayerAttributes::default(),
-        Encoding::FAST_LOSSLESS,
+        compression.encoding(),
         AnyChannels::sort(channels.into()),
     );
     let image = Image::from_layer(layer);

@@ -4,7 +4,7 @@ use crate::args::{frame_path, parse_frames, parse_shard, parse_size};
 use crate::scene_arg::{self, SceneArgs};
 use anyhow::{bail, Context, Result};
 use dynray::accel::{Accel, AccelKind, AccelVisitor};
-use dynray::io::exr::{write_exr, write_png};
+use dynray::io::exr::{write_exr_with, write_png, ExrCompression};
 use dynray::render::{Aovs, Film, RenderSettings, Renderer, DEFAULT_TILES_PER_THREAD};
 use dynray::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -38,6 +38,10 @@ pub struct RenderArgs {
     /// k in k·n tiles (n = threads).
     #[arg(long, default_value_t = DEFAULT_TILES_PER_THREAD)]
     pub tiles_per_thread: u32,
+    /// EXR compression: rle (fast, the default), zip (smallest, slowest), piz, none (fastest
+    /// to write, largest). All lossless.
+    #[arg(long, default_value = "rle")]
+    pub compression: String,
     /// Also write a PNG preview beside each EXR.
     #[arg(long)]
     pub png: bool,
@@ -68,6 +72,7 @@ struct Job {
     frames: Vec<u32>,
     settings: RenderSettings,
     out: String,
+    compression: ExrCompression,
     png: bool,
     overwrite: bool,
 }
@@ -77,6 +82,12 @@ pub fn run(a: RenderArgs) -> Result<()> {
     let (width, height) = parse_size(&a.size)?;
     let aovs = Aovs::parse(&a.aov).map_err(|e| anyhow::anyhow!("--aov `{}`: {e}", a.aov))?;
     let kind = AccelKind::parse(&a.accel)?;
+    let compression = ExrCompression::parse(&a.compression).map_err(|_| {
+        anyhow::anyhow!(
+            "--compression `{}`: not one of rle, zip, piz, none",
+            a.compression
+        )
+    })?;
     if !(1..=1000).contains(&a.tiles_per_thread) {
         bail!(
             "--tiles-per-thread {}: must be within 1..=1000",
@@ -114,6 +125,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
             aovs,
         },
         out: a.out,
+        compression,
         png: a.png,
         overwrite: a.overwrite,
     };
@@ -154,11 +166,11 @@ impl AccelVisitor for RenderJob<'_> {
         let (give_back, returned) = std::sync::mpsc::channel::<Film>();
         give_back.send(Film::default()).ok();
         give_back.send(Film::default()).ok();
-        let png = job.png;
+        let (png, compression) = (job.png, job.compression);
         std::thread::scope(|scope| -> Result<()> {
             let writer = scope.spawn(move || -> Result<()> {
                 for (path, film) in jobs {
-                    write_exr(&path, &film)?;
+                    write_exr_with(&path, &film, compression)?;
                     if png {
                         write_png(&path.with_extension("png"), &film)?;
                     }
