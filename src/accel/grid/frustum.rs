@@ -689,6 +689,9 @@ fn run_packet(
                     // 4-lane loop stayed. Tried (session 3): the whole tile loop compiled for
                     // AVX2 (VEX-encoded 4-lane ops, `#[target_feature]` wrapper): wave/twister
                     // 100K 1024² one thread 55–75 ms vs 51–68 ms without, side by side; dropped.
+                    // Tried (session 3): groups as 2×2 quads and sub-packets as 4×4 blocks
+                    // instead of row-major runs: wave 100K 1024² lane tests 4.305M vs 4.333M,
+                    // instructions 698M vs 675M (the gather loop); dropped.
                     let perm = *packet_perm.get_or_insert_with(|| prepare(groups));
                     let pt = perm.map(|q| PermutedTri::new(&t, q));
                     let mut shared: Option<SharedTri> = None;
