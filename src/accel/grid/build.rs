@@ -14,7 +14,7 @@
 //! beyond `cell_start`. Cell ranges are computed in f32 lanes ([`FastMap`], with a margin
 //! proven to cover the rounding) unless the layout's scale needs the f64 path.
 
-use super::{cell_floor, Grid, Layout, CELL_EPS};
+use super::{cell_floor, Grid, Layout, OccRect, CELL_EPS, OCC_EMPTY};
 use crate::accel::UpdateStats;
 use crate::error::{Error, Result};
 use crate::geom::is_degenerate;
@@ -453,6 +453,8 @@ fn layout_for(b: &Aabb, n: usize, lambda: f64, fixed: Option<[u32; 3]>) -> Layou
 struct FillPart<'a> {
     /// Index of the slab's first cell.
     base_cell: usize,
+    /// The slab's outer coordinates `z0..z1`.
+    outer: (u32, u32),
     /// The slab's references `[cell, triangle]`, one list per chunk of pass 1.
     bins: Vec<&'a [[u32; 2]]>,
     /// Index in `tri_ids` of the slab's first reference.
@@ -461,22 +463,69 @@ struct FillPart<'a> {
     ends: &'a mut [u32],
     /// The slab's references.
     ids: &'a mut [u32],
+    /// Occupancy rectangles of the outer-axis slices `z0..z1` (the slab's own).
+    occ_outer: &'a mut [OccRect],
+}
+
+/// Widens `r`, the occupancy rectangle of a slice across axis `a`, by the cells `lo..=hi`
+/// (natural axis coordinates).
+#[inline(always)]
+fn widen(r: &mut OccRect, a: usize, lo: &[u16; 3], hi: &[u16; 3]) {
+    let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+    r[0] = r[0].min(lo[u]);
+    r[1] = r[1].max(hi[u]);
+    r[2] = r[2].min(lo[v]);
+    r[3] = r[3].max(hi[v]);
 }
 
 /// Pass 2 for one slab (counting sort of its references by cell): count per cell into `ends`,
-/// exclusive prefix sum (so `ends[c]` is cell `c`'s slab-local start), scatter each reference
-/// to its cell's next slot (chunks in order, so every list ascends; afterwards `ends[c]` is the
-/// local end of cell `c`), then the offsets made global.
-fn fill_slab(p: FillPart) {
+/// exclusive prefix sum (so `ends[c]` is cell `c`'s slab-local start) walking the slab's cells
+/// in index order with their coordinates to record which are non-empty ([`OccRect`]s: its own
+/// outer slices, and the slab's part of the mid- and inner-axis slices, returned), scatter each
+/// reference to its cell's next slot (chunks in order, so every list ascends; afterwards
+/// `ends[c]` is the local end of cell `c`), then the offsets made global.
+fn fill_slab(l: &Layout, p: FillPart) -> (Vec<OccRect>, Vec<OccRect>) {
     let (ends, ids) = (p.ends, p.ids);
     ends.fill(0);
     let refs = || p.bins.iter().flat_map(|b| b.iter());
     for &[c, _] in refs() {
         ends[c as usize - p.base_cell] += 1;
     }
+    let o = l.outer;
+    let (a, b) = others(o);
+    let (m, i) = if l.stride[a] > l.stride[b] {
+        (a, b)
+    } else {
+        (b, a)
+    };
+    let (rm, ri) = (l.res[m] as usize, l.res[i] as usize);
+    let (mut occ_m, mut occ_i) = (vec![OCC_EMPTY; rm], vec![OCC_EMPTY; ri]);
     let mut sum = 0u32;
-    for e in ends.iter_mut() {
-        (*e, sum) = (sum, sum + *e);
+    let mut rows = ends.chunks_exact_mut(ri.max(1));
+    for (z, occ_z) in (p.outer.0..p.outer.1).zip(p.occ_outer.iter_mut()) {
+        for (y, occ_y) in occ_m.iter_mut().enumerate() {
+            let Some(row) = rows.next() else {
+                break;
+            };
+            let mut pt = [0u16; 3];
+            (pt[o], pt[m]) = (z as u16, y as u16);
+            let (mut first, mut last) = (usize::MAX, 0);
+            for (x, (e, occ_x)) in row.iter_mut().zip(occ_i.iter_mut()).enumerate() {
+                let c = *e;
+                if c != 0 {
+                    (first, last) = (first.min(x), x);
+                    pt[i] = x as u16;
+                    widen(occ_x, i, &pt, &pt);
+                }
+                (*e, sum) = (sum, sum + c);
+            }
+            if first != usize::MAX {
+                let (mut lo, mut hi) = (pt, pt);
+                (lo[i], hi[i]) = (first as u16, last as u16);
+                widen(occ_z, o, &lo, &hi);
+                widen(occ_y, m, &lo, &hi);
+            }
+        }
     }
     for &[c, i] in refs() {
         let e = &mut ends[c as usize - p.base_cell];
@@ -486,6 +535,7 @@ fn fill_slab(p: FillPart) {
     for e in ends.iter_mut() {
         *e += p.base_ref;
     }
+    (occ_m, occ_i)
 }
 
 /// Number of triangle chunks of pass 1.
@@ -519,6 +569,7 @@ impl Grid {
             g.cell_start.clear();
             g.cell_start.push(0);
             g.tri_ids.clear();
+            g.occ.iter_mut().for_each(Vec::clear);
             g.tri_count = frame.len();
             g.stats()
         };
@@ -605,24 +656,52 @@ impl Grid {
         self.tri_ids.resize(total, 0);
         self.cell_start.resize(cells + 1, 0);
         self.cell_start[0] = 0;
+        for (a, occ) in self.occ.iter_mut().enumerate() {
+            occ.clear();
+            occ.resize(l.res[a] as usize, OCC_EMPTY);
+        }
         let mut parts: Vec<FillPart> = Vec::with_capacity(slabs);
         let mut ends = &mut self.cell_start[1..];
         let mut ids = &mut self.tri_ids[..];
+        let mut occ_outer = &mut self.occ[l.outer][..];
         let mut base_ref = 0u32;
         for (s, &t) in totals.iter().enumerate() {
             let (eh, et) = ends.split_at_mut(cell_bounds[s + 1] - cell_bounds[s]);
             let (ih, it) = ids.split_at_mut(t);
+            let (z0, z1) = (slab_bounds[s], slab_bounds[s + 1]);
+            let (oh, ot) = occ_outer.split_at_mut((z1 - z0) as usize);
             parts.push(FillPart {
                 base_cell: cell_bounds[s],
+                outer: (z0, z1),
                 bins: (0..chunks).map(|j| &bins[j * slabs + s][..]).collect(),
                 base_ref,
                 ends: eh,
                 ids: ih,
+                occ_outer: oh,
             });
-            (ends, ids) = (et, it);
+            (ends, ids, occ_outer) = (et, it, ot);
             base_ref += t as u32;
         }
-        run(parts, fill_slab);
+        let partial = run(parts, |p| fill_slab(&l, p));
+        // The mid- and inner-axis slices span every slab: the union of the slabs' parts.
+        let (a, b) = others(l.outer);
+        let (m, i) = if l.stride[a] > l.stride[b] {
+            (a, b)
+        } else {
+            (b, a)
+        };
+        for (pm, pi) in partial {
+            for (axis, part) in [(m, pm), (i, pi)] {
+                for (r, q) in self.occ[axis].iter_mut().zip(part) {
+                    *r = [
+                        r[0].min(q[0]),
+                        r[1].max(q[1]),
+                        r[2].min(q[2]),
+                        r[3].max(q[3]),
+                    ];
+                }
+            }
+        }
         self.layout = l;
         self.tri_count = n;
         Ok(self.stats())
@@ -700,5 +779,58 @@ mod tests {
         }
         let tiny = Aabb::new(Vec3A::ZERO, Vec3A::splat(1e-35));
         assert!(FastMap::new(&layout_for(&tiny, 10, 2.0, None)).is_none());
+    }
+}
+
+#[cfg(test)]
+mod occupancy_tests {
+    use crate::accel::grid::{Grid, OCC_EMPTY};
+    use crate::accel::Accel;
+    use crate::scene::procedural::Procedural;
+
+    /// Every slice's occupancy rectangle is exactly the bounding rectangle of its non-empty
+    /// cells (empty slices: [`OCC_EMPTY`]), on one thread and on several.
+    #[test]
+    fn occupancy_is_the_bounding_rectangle_of_non_empty_cells() {
+        for p in [Procedural::Twister, Procedural::Wave, Procedural::Marbles] {
+            let scene = p.build(20_000, 3).expect("scene");
+            let mut frame = scene.frame();
+            scene.evaluate(scene.frame_time(5), &mut frame);
+            for threads in [1, 3] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .expect("pool");
+                let mut g = Grid::default();
+                pool.install(|| g.update(&frame)).expect("build");
+                let res = g.layout.res;
+                let mut want: [Vec<[u16; 4]>; 3] =
+                    std::array::from_fn(|a| vec![OCC_EMPTY; res[a] as usize]);
+                for z in 0..res[2] {
+                    for y in 0..res[1] {
+                        for x in 0..res[0] {
+                            let c = [x, y, z];
+                            if g.cell(c).is_empty() {
+                                continue;
+                            }
+                            for (a, w) in want.iter_mut().enumerate() {
+                                let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+                                let r = &mut w[c[a] as usize];
+                                let (cu, cv) = (c[u] as u16, c[v] as u16);
+                                *r = [r[0].min(cu), r[1].max(cu), r[2].min(cv), r[3].max(cv)];
+                            }
+                        }
+                    }
+                }
+                assert_eq!(g.occ, want, "{p:?} on {threads} threads");
+                // Informative: some slice's non-empty cells do not span the whole slice.
+                let smaller = (0..3).any(|a| {
+                    let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+                    let full = [0, res[u] as u16 - 1, 0, res[v] as u16 - 1];
+                    want[a].iter().any(|r| *r != full)
+                });
+                assert!(smaller, "{p:?}");
+            }
+        }
     }
 }

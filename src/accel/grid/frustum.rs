@@ -10,7 +10,9 @@
 //! `1e-5·(1 + |σ|)`; the packet's `ζ` range is the part of the grid's `K` extent where both
 //! rectangles overlap the grid (each bound is linear in `δ`), so a packet that misses the grid
 //! costs only its set-up. Each slice costs one multiply-add per bound (direct evaluation, so
-//! rounding never accumulates).
+//! rounding never accumulates); the rectangle is then cut to the slice's *occupancy rectangle*
+//! (the bounding rectangle of its non-empty cells, recorded by the rebuild), so slices with
+//! nothing in the packet's reach cost a few comparisons and empty margins are never visited.
 //!
 //! **Frustum culling** (common origin only): the four side planes `a_U ≥ σ_min·b`,
 //! `a_U ≤ σ_max·b` and the same in `V` (`a = p − o`, `b = s_K·a_K`) as plane normals tested
@@ -596,6 +598,7 @@ fn run_packet(
 
     let stamp = s.next_stamp(frame.len());
     let (stride_k, stride_u, stride_v) = (l.stride[k], l.stride[u], l.stride[v]);
+    let occ_k = &grid.occ[k][..];
     let PacketBuf {
         groups, sub_planes, ..
     } = buf;
@@ -658,10 +661,15 @@ fn run_packet(
         if !(uhi >= 0.0 && ulo < ru && vhi >= 0.0 && vlo < rv) {
             continue;
         }
-        let i0 = cell_floor(ulo, ru - 1.0) as usize;
-        let i1 = cell_floor(uhi, ru - 1.0) as usize;
-        let j0 = cell_floor(vlo, rv - 1.0) as usize;
-        let j1 = cell_floor(vhi, rv - 1.0) as usize;
+        // The packet's rectangle, cut to the slice's non-empty cells (none: skip the slice).
+        let occ = occ_k[slab as usize];
+        let i0 = (cell_floor(ulo, ru - 1.0) as usize).max(occ[0] as usize);
+        let i1 = (cell_floor(uhi, ru - 1.0) as usize).min(occ[1] as usize);
+        let j0 = (cell_floor(vlo, rv - 1.0) as usize).max(occ[2] as usize);
+        let j1 = (cell_floor(vhi, rv - 1.0) as usize).min(occ[3] as usize);
+        if i0 > i1 || j0 > j1 {
+            continue;
+        }
         let base = slab as usize * stride_k;
         for j in j0..=j1 {
             for i in i0..=i1 {

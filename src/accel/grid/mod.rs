@@ -38,6 +38,13 @@ use glam::DVec3;
 /// traversal: far above the f64 rounding of the cell arithmetic, far below a cell.
 pub const CELL_EPS: f64 = 1e-4;
 
+/// The rectangle `[u_lo, u_hi, v_lo, v_hi]` (inclusive cell coordinates, `u = (a + 1) % 3`,
+/// `v = (a + 2) % 3`) of the non-empty cells of one slice across axis `a`; [`OCC_EMPTY`] when
+/// the slice has none. CGT packets visit only the part of their rectangle inside it.
+pub(crate) type OccRect = [u16; 4];
+/// The occupancy of a slice without triangles.
+pub(crate) const OCC_EMPTY: OccRect = [u16::MAX, 0, u16::MAX, 0];
+
 /// `clamp(floor(x), 0, top)` for an integer `top ≥ 0` (0 for NaN): clamping first makes the
 /// truncating cast a floor, avoiding the library `floor` call on targets without SSE4.1
 /// (measured with callgrind: `floor` was 20% of the rebuild's instructions).
@@ -139,6 +146,8 @@ pub struct Grid {
     cell_start: Vec<u32>,
     /// Triangle ids of all cells, concatenated.
     tri_ids: Vec<u32>,
+    /// Per axis, per slice across it, the rectangle of its non-empty cells.
+    occ: [Vec<OccRect>; 3],
     /// Per (chunk, fill slab) of the build, the chunk's references `[cell, triangle]` to the slab.
     bins: Vec<Vec<[u32; 2]>>,
     /// Triangles of the frame the grid was built for.
@@ -159,6 +168,7 @@ impl Grid {
             layout: Layout::EMPTY,
             cell_start: vec![0],
             tri_ids: Vec::new(),
+            occ: Default::default(),
             bins: Vec::new(),
             tri_count: 0,
         }
@@ -240,6 +250,7 @@ impl Grid {
         self.cell_start.capacity() * 4
             + self.tri_ids.capacity() * 4
             + self.bins.iter().map(|c| c.capacity() * 8).sum::<usize>()
+            + self.occ.iter().map(|c| c.capacity() * 8).sum::<usize>()
     }
 
     #[inline]
