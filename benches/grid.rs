@@ -205,7 +205,7 @@ fn build_only() {
 fn lambda_sweep() {
     let sizes = env_list("GRID_SIZES", &[16_000, 100_000]);
     let res = env_list("GRID_RES", &[1024])[0] as u32;
-    let lambdas = [1.0f32, 2.0, 3.0, 4.0, 6.0];
+    let lambdas = [1.0f32, 1.5, 2.0, 3.0, 4.0];
     println!("frame ms (rebuild + cgt8 trace, {res}x{res}) against lambda");
     println!(
         "| scene | tris | {} |",
