@@ -672,3 +672,71 @@ fn counters_and_memory_against_per_frame_kd() {
         );
     }
 }
+
+/// The frustum path of tiles (sub-tile beams culling clusters, rest-space beams and entry points
+/// inside the cluster trees) gives the single-ray hits ray by ray: every sampled frame of
+/// twister, marbles, wave and explode, full 16×16 sub-tiles and ragged ones, cameras outside
+/// and inside the scene (origins inside cluster boxes), and in-between times of keyframed
+/// versions (the fat ray widened by `ε(t)`).
+#[test]
+fn frustum_tiles_equal_single_rays() {
+    for (p, n) in SCENES {
+        let base = p.build(n, 2).unwrap();
+        for inside in [false, true] {
+            let mut scene = keyframed(&base, 4);
+            if inside {
+                // Eye near the scene's centre, looking along a diagonal (mixed-sign directions).
+                let mut frame = scene.frame();
+                scene.evaluate(0.0, &mut frame);
+                let b = frame.bounds();
+                let eye = (b.min + b.max) * 0.5 + (b.max - b.min) * Vec3A::new(0.11, 0.23, 0.07);
+                let target = eye + Vec3A::new(1.0, -0.6, 0.8);
+                scene.camera = CameraTrack::Fixed(Camera {
+                    eye,
+                    target,
+                    up: Vec3A::Y,
+                    vfov_deg: 70.0,
+                });
+            }
+            let mut st = SpaceTimeKd::build(&scene, params(0)).unwrap();
+            let mut frame = scene.frame();
+            let keys = st.sampled_times().to_vec();
+            let mut times = keys.clone();
+            times.extend(keys.windows(2).map(|w| w[0] + (w[1] - w[0]) * 0.37));
+            let mut total = Tally::default();
+            let mut hits = 0;
+            for (i, &t) in times.iter().enumerate() {
+                scene.evaluate(t, &mut frame);
+                st.update(&frame).unwrap();
+                let res = 64;
+                let rays = camera_rays(&scene, t, res);
+                let single = trace(&st, &frame, &rays);
+                let tiles = [(64, 64), (48, 16), (23, 37), (16, 16)][i % 4];
+                let tiled = trace_tiles(&st, &scene, &frame, t, res, tiles);
+                for (k, (a, b)) in single.iter().zip(&tiled).enumerate() {
+                    assert_eq!(a, b, "{} t={t} ray {k} tiles {tiles:?}", scene.name);
+                }
+                let (tally, bad) = check_rays(&frame, &rays, &tiled);
+                assert_eq!(
+                    tally.disagreements(),
+                    0,
+                    "{} t={t}: {tally} {:?}",
+                    scene.name,
+                    bad.first()
+                );
+                hits += tiled.iter().filter(|h| h.is_some()).count() as u64;
+                total.merge(&tally);
+            }
+            assert!(
+                hits > total.rays / 20,
+                "{}: {hits} hits, {total}",
+                scene.name
+            );
+            println!(
+                "{} inside={inside}: {} clusters, {total}",
+                scene.name,
+                st.cluster_count()
+            );
+        }
+    }
+}

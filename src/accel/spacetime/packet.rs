@@ -2,11 +2,21 @@
 //! Friedrich, Wald, Seidel, Slusallek, "Ray Tracing Animated Scenes using Motion Decomposition"
 //! (EG 2006, §4) with Wald-style packets (algorithms.md §3.2, §5.4).
 //!
-//! * **Top level per sub-tile**: the tile is cut into `SUB × SUB` sub-tiles; the frustum of a
-//!   sub-tile's rays ([`Frustum::cull_box`], conservative) culls the clusters whose world box no
-//!   ray of the sub-tile can touch, so a packet only slab-tests the survivors. The tile's common
-//!   origin is taken into every cluster's rest space once per tile ([`LocalOrigin`], the same
-//!   f64 arithmetic as the single-ray path, so the same bits).
+//! * **Top level per sub-tile**: the tile is cut into `SUB × SUB` sub-tiles; the interval beam
+//!   of a sub-tile's directions ([`world_beam`]: per axis `[min 1/d, max 1/d]` from the
+//!   componentwise direction bounds, no per-ray division; the plane [`Frustum`] of its rays when
+//!   an axis changes sign) culls the clusters whose world box no ray of the sub-tile can touch,
+//!   so a packet only slab-tests the survivors. The tile's common origin is taken into every
+//!   cluster's rest space once per tile ([`LocalOrigin`], the same f64 arithmetic as the
+//!   single-ray path, so the same bits).
+//! * **Frustum inside each cluster tree** (inverse frustum culling and entry points, Reshetov,
+//!   Soupikov, Hurley, "Multi-level ray tracing algorithm", SIGGRAPH 2005, as the per-frame
+//!   kd-tree's `trace_tile_frustum`): the ray map to rest space is affine with a common origin,
+//!   so the sub-tile's rays are a beam there too, bounded by transforming the direction box
+//!   conservatively ([`rest_beam`]). The beam culls the cluster when it misses the tree's
+//!   `δ`-grown root, else the entry-point search ([`entry_point`]) descends while exactly one
+//!   child's **`δ`-grown** voxel survives (the fat ray's widening, `δ + ε` between samples), and
+//!   the packets start there, each lane with its slab interval in the grown entry voxel.
 //! * **Packets** of 2×2 rays visit the surviving clusters in order of their smallest entry; a
 //!   lane joins a cluster only when its own entry `t0` does not exceed its best hit (the
 //!   single-ray rule `t0 > t_hit ⇒ skip`). In the cluster, each lane carries its interval
@@ -22,13 +32,16 @@
 //!   scalar watertight test — with `t_max` the lane's best hit. Testing a lane that does not need
 //!   the leaf only finds real hits, so the packet-wide mailbox cannot hide a triangle from a lane.
 //!
-//! Every lane therefore meets every triangle whose leaf its own fat ray reaches before its final
-//! hit, as the single-ray traversal does, and keeps the minimum under [`Hit::closer_than`]: the
-//! result equals [`super::traverse::intersect`] ray by ray (a test checks it bit for bit).
+//! Every lane therefore meets every triangle whose leaf holds a point its own fat ray passes
+//! before its final hit — the leaves culled or skipped above the entry point hold none — as the
+//! single-ray traversal does, and keeps the minimum under [`Hit::closer_than`]: the result equals
+//! [`super::traverse::intersect`] ray by ray (tests check it bit for bit).
 
 use super::build::KdTree;
+use super::fit::Affine64;
 use super::traverse::{sort_entries, ClusterFrame, Entry, LocalOrigin};
 use super::SpaceTimeScratch;
+use crate::accel::kdtree::{split_voxel, Beam};
 use crate::accel::TileRays;
 use crate::geom::is_degenerate;
 use crate::geom::watertight::RayPre;
@@ -37,8 +50,20 @@ use crate::scene::Frame;
 use crate::simd::{intersect_tri4, F32x4, Frustum, M32x4, RayPre4};
 use glam::Vec3A;
 
-/// Side of the sub-tiles whose frustum culls the clusters.
-pub const SUB: usize = 8;
+/// Side of the sub-tiles whose beam culls the clusters and finds their entry points.
+/// Measured (callgrind, trace instructions, 512², one frame of twister / marbles / wave 16K):
+/// 8 → 666M / 631M / 4538M, 16 → 656M / 612M / 4514M, 32 → 701M / 634M / 4572M; a 4×4 block
+/// per entry search cost more than it saved (692M / 662M / 4698M).
+pub const SUB: usize = 16;
+
+/// Where a sub-tile's packets start in a cluster's tree: node `node` with its voxel grown by the
+/// fat-ray radius `δ` (the box whose slab gives each lane's starting interval).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SubTileEntry {
+    cluster: u32,
+    node: u32,
+    fat_voxel: Aabb,
+}
 
 /// A cluster in a packet's top-level order.
 #[derive(Clone, Copy, Debug)]
@@ -46,6 +71,8 @@ pub(crate) struct PacketEntry {
     /// Smallest entry over the lanes that hit the cluster's world box.
     t: f32,
     cluster: u32,
+    /// Index of the cluster's [`SubTileEntry`] in the sub-tile's list.
+    slot: u32,
     /// Entry per lane (meaningful where `hit` is set).
     entry: F32x4,
     hit: M32x4,
@@ -108,18 +135,31 @@ pub fn trace_tile(
         let ey = (sy + SUB).min(h);
         for sx in (0..w).step_by(SUB) {
             let ex = (sx + SUB).min(w);
-            s.dirs.clear();
-            for y in sy..ey {
-                s.dirs.extend_from_slice(&tile.dirs[y * w + sx..y * w + ex]);
-            }
-            let fr = Frustum::from_rays(tile.origin, &s.dirs);
+            // World-space cull of the clusters: the interval beam of the sub-tile's directions
+            // (no per-ray work), or the plane frustum of its rays when some axis changes sign.
+            let bounds = dir_bounds(tile, (sx, sy, ex, ey));
+            let beam = bounds.and_then(|(lo, hi)| world_beam(lo, hi, tile.origin, tile.t_max));
+            let fr = if beam.is_none() {
+                s.dirs.clear();
+                for y in sy..ey {
+                    s.dirs.extend_from_slice(&tile.dirs[y * w + sx..y * w + ex]);
+                }
+                Frustum::from_rays(tile.origin, &s.dirs)
+            } else {
+                None
+            };
             s.cands.clear();
             for (c, cf) in frames.iter().enumerate() {
-                let culled = fr.as_ref().is_some_and(|f| f.cull_box(&cf.world));
+                let culled = match (&beam, &fr) {
+                    (Some(b), _) => b.culls(&cf.world),
+                    (None, Some(f)) => f.cull_box(&cf.world),
+                    (None, None) => false,
+                };
                 if !culled && s.origins[c].is_some() {
                     s.cands.push(c as u32);
                 }
             }
+            sub_tile_entries(trees, frames, tile, bounds, s);
             for py in (sy..ey).step_by(2) {
                 for px in (sx..ex).step_by(2) {
                     let lane = |dx: usize, dy: usize| {
@@ -136,6 +176,193 @@ pub fn trace_tile(
             }
         }
     }
+}
+
+/// The sub-tile's clusters and entry points (`s.entries`): for every candidate cluster of the
+/// sub-tile (`s.cands`), the rest-space beam of the sub-tile's rays ([`rest_beam`], from the
+/// direction bounds `bounds`) culls the cluster or finds the deepest node whose subtree holds
+/// every leaf a ray of the sub-tile can reach ([`entry_point`]); without a beam (mixed
+/// rest-space signs, an invalid direction) the packets start at the root.
+fn sub_tile_entries(
+    trees: &[KdTree],
+    frames: &[ClusterFrame],
+    tile: &TileRays,
+    bounds: Option<(Vec3A, Vec3A)>,
+    s: &mut SpaceTimeScratch,
+) {
+    s.entries.clear();
+    for k in 0..s.cands.len() {
+        let c = s.cands[k];
+        let (tree, lo_c) = (&trees[c as usize], s.origins[c as usize]);
+        let Some(lo_c) = lo_c else {
+            continue;
+        };
+        let beam = bounds
+            .and_then(|(lo, hi)| rest_beam(&frames[c as usize].inv, lo, hi, lo_c.o, tile.t_max));
+        let entry = match beam {
+            Some(b) => {
+                let (e, _visited) = entry_point(tree, &b, lo_c.delta);
+                crate::count!(s, steps += _visited);
+                match e {
+                    Some(e) => e,
+                    None => {
+                        crate::count!(s, culled += 1);
+                        continue;
+                    }
+                }
+            }
+            None => (0, lo_c.root),
+        };
+        s.entries.push(SubTileEntry {
+            cluster: c,
+            node: entry.0,
+            fat_voxel: entry.1,
+        });
+    }
+}
+
+/// Componentwise bounds `(lo, hi)` of the directions of the rectangle `[x0, x1) × [y0, y1)` of
+/// `tile`; `None` when a direction is not finite or zero (or `t_max` is NaN).
+fn dir_bounds(
+    tile: &TileRays,
+    (x0, y0, x1, y1): (usize, usize, usize, usize),
+) -> Option<(Vec3A, Vec3A)> {
+    let w = tile.width as usize;
+    let mut lo = Vec3A::INFINITY;
+    let mut hi = Vec3A::NEG_INFINITY;
+    let mut ok = !tile.t_max.is_nan();
+    for y in y0..y1 {
+        for &d in &tile.dirs[y * w + x0..y * w + x1] {
+            ok &= d.is_finite() && d != Vec3A::ZERO;
+            lo = lo.min(d);
+            hi = hi.max(d);
+        }
+    }
+    ok.then_some((lo, hi))
+}
+
+/// The world-space beam of rays from `origin` with directions in the box `[lo, hi]`; `None`
+/// unless every axis has one strict sign. `1/d` is decreasing on each half-line and rounding is
+/// monotonic, so every lane's `fl(1/d)` lies in `[fl(1/hi), fl(1/lo)]` (as
+/// [`Beam`]'s `of_block` in the kd-tree).
+fn world_beam(lo: Vec3A, hi: Vec3A, origin: Vec3A, t_max: f32) -> Option<Beam> {
+    if !origin.is_finite() {
+        return None;
+    }
+    let mut negative = [false; 3];
+    for k in 0..3 {
+        if hi[k] < 0.0 {
+            negative[k] = true;
+        } else if lo[k] <= 0.0 {
+            return None;
+        }
+    }
+    Some(Beam {
+        origin,
+        inv_min: Vec3A::ONE / hi,
+        inv_max: Vec3A::ONE / lo,
+        negative,
+        t_max,
+        planes: None,
+    })
+}
+
+/// The beam, in a cluster's rest space, of rays from the tile origin whose world directions lie
+/// in the box `[lo, hi]`; `o` is the origin in rest space ([`LocalOrigin::o`]). `None` when the
+/// rest-space directions can change sign on some axis (or are too small to bound safely).
+///
+/// **Conservative.** A lane's rest-space direction is `fl32(fl64(L⁻¹·d))`
+/// ([`LocalOrigin::local_dir`]). Component `i` of the exact `L⁻¹·d` lies in the interval sum
+/// `Σ_j m_ij·[lo_j, hi_j]` (d in the box); evaluating it in f64 and the lane's f64 product both
+/// err by less than `1e-12·Σ_j |m_ij|·max(|lo_j|, |hi_j|)` (a few f64 ulps of the terms), so the
+/// padded f64 interval holds the lane's f64 value. Rounding to f32 is monotonic: moving the
+/// ends outward by `2⁻²²` of their size before rounding (a rounding moves a normal number by at
+/// most `2⁻²⁴` of it) gives f32 ends `[a, b]` with `a ≤ d'_i ≤ b`. With `a, b` of one strict sign,
+/// `1/d'` (rounded, monotonic) lies in `[fl(1/b), fl(1/a)]`: the interval [`Beam`] needs, so
+/// [`Beam::culls`] never culls a box one of these rays meets.
+fn rest_beam(inv: &Affine64, lo: Vec3A, hi: Vec3A, o: Vec3A, t_max: f32) -> Option<Beam> {
+    let m = inv.m.transpose(); // rows of L⁻¹
+    let (lo, hi) = (lo.as_dvec3(), hi.as_dvec3());
+    let mut inv_min = Vec3A::ZERO;
+    let mut inv_max = Vec3A::ZERO;
+    let mut negative = [false; 3];
+    for (i, row) in [m.x_axis, m.y_axis, m.z_axis].iter().enumerate() {
+        let (mut a, mut b, mut mag) = (0.0f64, 0.0f64, 0.0f64);
+        for j in 0..3 {
+            let (p, q) = (row[j] * lo[j], row[j] * hi[j]);
+            a += p.min(q);
+            b += p.max(q);
+            mag += p.abs().max(q.abs());
+        }
+        let pad = 1e-12 * mag;
+        let (a, b) = (a - pad, b + pad);
+        const TINY: f64 = 1e-30;
+        const OUT: f64 = 1.0 / 4_194_304.0; // 2⁻²²
+        let (a32, b32) = if a >= TINY {
+            ((a * (1.0 - OUT)) as f32, (b * (1.0 + OUT)) as f32)
+        } else if b <= -TINY {
+            negative[i] = true;
+            ((a * (1.0 + OUT)) as f32, (b * (1.0 - OUT)) as f32)
+        } else {
+            return None;
+        };
+        if !(a32.is_finite() && b32.is_finite()) || a32 == 0.0 || b32 == 0.0 {
+            return None;
+        }
+        (inv_min[i], inv_max[i]) = (1.0 / b32, 1.0 / a32);
+    }
+    Some(Beam {
+        origin: o,
+        inv_min,
+        inv_max,
+        negative,
+        t_max,
+        planes: None,
+    })
+}
+
+/// `b` grown by `d` on every side.
+#[inline]
+fn grow(b: &Aabb, d: f32) -> Aabb {
+    Aabb::new(b.min - d, b.max + d)
+}
+
+/// Entry-point search in a cluster's tree (Reshetov et al. 2005, as [`Beam`]'s kd-tree use):
+/// from the root, descend while exactly one child's voxel grown by the fat-ray radius `delta`
+/// survives [`Beam::culls`] (an empty leaf counts as culled). Returns the node and its grown
+/// voxel (`None`: no ray of the beam comes within `δ` of a non-empty leaf) and the nodes
+/// examined.
+///
+/// The fat-ray traversal enters exactly the nodes whose voxel the ray passes within `δ` of
+/// ([`super::traverse`]), and a hit point lies in a leaf voxel holding its triangle: culling the
+/// `δ`-grown voxels drops no leaf a ray of the beam can hit in, so the returned node's subtree
+/// holds all of them, and each lane starts there with its slab interval in the grown voxel (the
+/// same arithmetic as the grown root box it would otherwise start from).
+fn entry_point(tree: &KdTree, beam: &Beam, delta: f32) -> (Option<(u32, Aabb)>, usize) {
+    let culled = |node: u32, v: &Aabb| {
+        let n = tree.nodes[node as usize];
+        (n.is_leaf() && n.count() == 0) || beam.culls(&grow(v, delta))
+    };
+    if tree.nodes.is_empty() || culled(0, &tree.bounds) {
+        return (None, 1);
+    }
+    let (mut node, mut voxel, mut visited) = (0u32, tree.bounds, 1);
+    loop {
+        let n = tree.nodes[node as usize];
+        if n.is_leaf() {
+            break;
+        }
+        let (vl, vr) = split_voxel(&voxel, n.axis(), n.split());
+        let c = n.child();
+        visited += 2;
+        (node, voxel) = match (!culled(c, &vl), !culled(c + 1, &vr)) {
+            (true, true) => break,
+            (true, false) => (c, vl),
+            (false, true) => (c + 1, vr),
+            (false, false) => return (None, visited),
+        };
+    }
+    (Some((node, grow(&voxel, delta))), visited)
 }
 
 /// The best hit's distance per lane, or the ray's upper bound.
@@ -184,7 +411,8 @@ fn trace_packet(
     s.clear_mailbox();
     // Top level: the sub-tile's clusters, ordered by the packet's smallest entry.
     s.order4.clear();
-    for &c in &s.cands {
+    for (slot, e) in s.entries.iter().enumerate() {
+        let c = e.cluster;
         let (hit, entry, _) =
             slab4_common(&frames[c as usize].world, tile.origin, &inv, t_min, t_max);
         let hit = hit & vmask;
@@ -192,20 +420,23 @@ fn trace_packet(
             s.order4.push(PacketEntry {
                 t: F32x4::select(hit, entry, inf).hmin(),
                 cluster: c,
+                slot: slot as u32,
                 entry,
                 hit,
             });
         }
     }
-    crate::count!(s, steps += s.cands.len() * nvalid);
+    crate::count!(s, steps += s.entries.len() * nvalid);
     sort_entries(&mut s.order4);
     for k in 0..s.order4.len() {
         let PacketEntry {
             cluster,
+            slot,
             entry,
             hit,
             ..
         } = s.order4[k];
+        let start = s.entries[slot as usize];
         let c = cluster as usize;
         let Some(lo) = s.origins[c] else {
             continue;
@@ -225,7 +456,7 @@ fn trace_packet(
         }
         let d = [0, 1, 2].map(|a| F32x4::from_array(local.map(|v| v[a])));
         let linv = d.map(|x| one / x);
-        let (rhit, tn, tf) = slab4_common(&lo.root, lo.o, &linv, t_min, bt);
+        let (rhit, tn, tf) = slab4_common(&start.fat_voxel, lo.o, &linv, t_min, bt);
         let live = rhit & M32x4::from_array(alive);
         if live.none() {
             continue;
@@ -234,6 +465,7 @@ fn trace_packet(
         let lanes = Lanes { d, inv: linv, lead };
         traverse_cluster4(
             &trees[c],
+            start.node,
             &lo,
             &lanes,
             (F32x4::select(live, tn, inf), F32x4::select(live, tf, -inf)),
@@ -260,6 +492,7 @@ struct Lanes {
 #[allow(clippy::too_many_arguments)]
 fn traverse_cluster4(
     tree: &KdTree,
+    start: u32,
     lo: &LocalOrigin,
     lanes: &Lanes,
     root: (F32x4, F32x4),
@@ -280,7 +513,7 @@ fn traverse_cluster4(
     let (inf, ninf) = (F32x4::splat(f32::INFINITY), F32x4::splat(f32::NEG_INFINITY));
     let mut bt = best_t(best, t_max);
     s.stack4.clear();
-    let mut cur = Some((0u32, root.0, root.1));
+    let mut cur = Some((start, root.0, root.1));
     loop {
         let (node, tn, tf) = match cur.take() {
             Some(x) => x,
@@ -387,6 +620,128 @@ fn traverse_cluster4(
 mod tests {
     use super::*;
     use crate::accel::spacetime::traverse::slab_entry;
+
+    fn rand_map(r: &mut impl FnMut() -> f32, i: usize) -> Affine64 {
+        use glam::{DMat3, DVec3};
+        let mut v = || DVec3::new(r() as f64, r() as f64, r() as f64);
+        let m = match i % 4 {
+            0 => DMat3::IDENTITY,
+            1 => DMat3::from_cols(v(), v(), v()),
+            2 => {
+                DMat3::from_diagonal(DVec3::new(-1.0, 2.0, 0.5)) * DMat3::from_rotation_y(i as f64)
+            }
+            _ => DMat3::from_rotation_z(0.3 * i as f64) * DMat3::from_rotation_x(1.7),
+        };
+        Affine64 { m, b: v() }
+    }
+
+    /// Every lane's rest-space direction `fl32(L⁻¹·d)` and its `1/d'` lie in the beam of the
+    /// direction box (strict signs), for rotations, flips, shears and random maps.
+    #[test]
+    fn rest_beam_bounds_every_lane() {
+        let mut rng = crate::scene::procedural::Rng::new(21);
+        let mut r = || rng.range(-1.0, 1.0);
+        let mut some = 0;
+        for i in 0..3000 {
+            let inv = rand_map(&mut r, i);
+            let c = Vec3A::new(r(), r(), r());
+            let e = Vec3A::new(r(), r(), r()).abs() * [0.3, 0.01, 1e-4][i % 3];
+            let (lo, hi) = (c - e, c + e);
+            let Some(beam) = rest_beam(&inv, lo, hi, Vec3A::ZERO, 1.0) else {
+                continue;
+            };
+            some += 1;
+            for k in 0..40 {
+                let f = Vec3A::new(r(), r(), r()) * 0.5 + 0.5;
+                let mut d = lo + (hi - lo) * f;
+                if k < 8 {
+                    d = Vec3A::select(
+                        glam::BVec3A::new(k & 1 != 0, k & 2 != 0, k & 4 != 0),
+                        hi,
+                        lo,
+                    );
+                }
+                let dl = inv.apply_dir(d.as_dvec3()).as_vec3a();
+                let il = Vec3A::ONE / dl;
+                for a in 0..3 {
+                    assert_eq!(il[a].is_sign_negative(), beam.negative[a], "{inv:?} {d}");
+                    assert!(
+                        beam.inv_min[a] <= il[a] && il[a] <= beam.inv_max[a],
+                        "axis {a}: {} not in [{}, {}]",
+                        il[a],
+                        beam.inv_min[a],
+                        beam.inv_max[a]
+                    );
+                }
+            }
+        }
+        assert!(some > 1000, "only {some} beams");
+    }
+
+    /// The entry node's subtree holds every non-empty leaf whose `δ`-grown voxel a ray of the
+    /// beam meets (none when the search culls the tree).
+    #[test]
+    fn entry_point_holds_every_reachable_leaf() {
+        let mut rng = crate::scene::procedural::Rng::new(8);
+        let mut r = || rng.range(0.0, 1.0);
+        let boxes: Vec<Aabb> = (0..1500)
+            .map(|_| {
+                let c = Vec3A::new(r(), r(), r()) * 10.0;
+                let e = Vec3A::new(r(), r(), r()) * 0.2;
+                Aabb::new(c - e, c + e)
+            })
+            .collect();
+        let items: Vec<u32> = (0..boxes.len() as u32).collect();
+        let tree = KdTree::build(&boxes, &items).unwrap();
+        // Leaves with their voxels and ancestors.
+        let mut leaves = Vec::new();
+        let mut stack = vec![(0u32, tree.bounds, vec![0u32])];
+        while let Some((n, v, path)) = stack.pop() {
+            let node = tree.nodes[n as usize];
+            if node.is_leaf() {
+                if node.count() > 0 {
+                    leaves.push((v, path));
+                }
+                continue;
+            }
+            let (vl, vr) = split_voxel(&v, node.axis(), node.split());
+            for (c, vc) in [(node.child(), vl), (node.child() + 1, vr)] {
+                let mut p = path.clone();
+                p.push(c);
+                stack.push((c, vc, p));
+            }
+        }
+        let (mut deep, mut culled) = (0, 0);
+        for i in 0..400 {
+            let o = Vec3A::new(r(), r(), r()) * 16.0 - 3.0;
+            let spread = if i % 4 == 3 { 60.0 } else { 10.0 };
+            let target = Vec3A::new(r(), r(), r()) * spread - (spread - 10.0) * 0.5;
+            let c = target - o;
+            let e = c.abs() * [0.002, 0.02, 0.1][i % 3];
+            let (lo, hi) = (c - e, c + e);
+            let delta = [0.0, 0.02, 0.4][i % 3];
+            let Some(beam) = world_beam(lo, hi, o, f32::INFINITY) else {
+                continue;
+            };
+            let (entry, _) = entry_point(&tree, &beam, delta);
+            match entry {
+                Some((n, _)) => deep += (n != 0) as usize,
+                None => culled += 1,
+            }
+            for k in 0..30 {
+                let f = Vec3A::new(r(), r(), r());
+                let d = lo + (hi - lo) * if k == 0 { Vec3A::ZERO } else { f };
+                let ray = Ray::new(o, d);
+                for (v, path) in &leaves {
+                    if grow(v, delta).intersect_ray(&ray).is_some() {
+                        let (n, _) = entry.expect("a reachable leaf in a culled tree");
+                        assert!(path.contains(&n), "leaf outside the entry's subtree");
+                    }
+                }
+            }
+        }
+        assert!(deep > 50 && culled > 20, "deep {deep}, culled {culled}");
+    }
 
     /// The 4-lane slab test against its scalar twin, lane by lane: same hits, same entry and exit
     /// values (zeros compare equal whatever their sign).
