@@ -31,6 +31,7 @@ fn main() -> dynray::Result<()> {
                     record_cost: true,
                     ..ClusterParams::default()
                 },
+                segment_frames: 0,
             },
         )?;
         let prep = st.prep_stats();
@@ -63,6 +64,7 @@ fn main() -> dynray::Result<()> {
                     record_cost: true,
                     ..ClusterParams::default()
                 },
+                segment_frames: 0,
             };
             let mut st = SpaceTimeKd::build(&scene, params)?;
             st.update(&frame)?;

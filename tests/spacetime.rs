@@ -67,6 +67,7 @@ fn params(sampled: usize) -> SpaceTimeParams {
     SpaceTimeParams {
         sampled_frames: sampled,
         cluster: ClusterParams::default(),
+        segment_frames: 0,
     }
 }
 
@@ -232,6 +233,7 @@ fn rigid_components_are_the_clusters() {
                 max_components,
                 ..ClusterParams::default()
             },
+            segment_frames: 0,
         };
         let st = SpaceTimeKd::build(&scene, p).unwrap();
         let steps = st.prep_stats().history.len();
@@ -738,5 +740,67 @@ fn frustum_tiles_equal_single_rays() {
                 st.cluster_count()
             );
         }
+    }
+}
+
+/// Time segments: every sampled frame of every scene stays exact (single rays and tiles equal
+/// ray by ray), the segments share their boundary samples, and a keyframed scene stays exact
+/// between its keys.
+#[test]
+fn time_segments_are_exact() {
+    for (k, (p, n)) in SCENES.into_iter().enumerate() {
+        let scene = p.build(n / 2, 2).unwrap();
+        let seg = 2 + k % 2;
+        let mut st = SpaceTimeKd::build(
+            &scene,
+            SpaceTimeParams {
+                segment_frames: seg,
+                ..params(8)
+            },
+        )
+        .unwrap();
+        let parts = st.segments();
+        assert_eq!(parts.len(), 7usize.div_ceil(seg), "{}", scene.name);
+        for w in parts.windows(2) {
+            assert_eq!(w[0].sampled_times().last(), w[1].sampled_times().first());
+        }
+        assert!(parts.iter().all(|p| p.sampled_times().len() <= seg + 1));
+        let tally = check_sampled(&scene, &mut st, 40);
+        let mut frame = scene.frame();
+        for &t in st.sampled_times().to_vec().iter().step_by(3) {
+            scene.evaluate(t, &mut frame);
+            st.update(&frame).unwrap();
+            let rays = camera_rays(&scene, t, 40);
+            assert_eq!(
+                trace(&st, &frame, &rays),
+                trace_tiles(&st, &scene, &frame, t, 40, (32, 32)),
+                "{} t={t}",
+                scene.name
+            );
+        }
+        println!("{} segments of {seg}: {tally}", scene.name);
+    }
+    let scene = keyframed(&Procedural::Wave.build(2000, 2).unwrap(), 5);
+    let mut st = SpaceTimeKd::build(
+        &scene,
+        SpaceTimeParams {
+            segment_frames: 1,
+            ..params(0)
+        },
+    )
+    .unwrap();
+    assert!(st.exact_between_samples());
+    assert_eq!(st.segments().len(), 4);
+    let mut frame = scene.frame();
+    for t in [0.0f32, 0.1, 0.37, 0.5, 0.77, 0.99, 1.0] {
+        let (a, b) = scene.time_range;
+        let t = a + (b - a) * t;
+        scene.evaluate(t, &mut frame);
+        st.update(&frame).unwrap();
+        let rays = camera_rays(&scene, t, 40);
+        let hits = trace(&st, &frame, &rays);
+        let (tally, bad) = check_rays(&frame, &rays, &hits);
+        assert_eq!(tally.disagreements(), 0, "t={t}: {tally} {:?}", bad.first());
+        assert_eq!(hits, trace_tiles(&st, &scene, &frame, t, 40, (16, 16)));
     }
 }

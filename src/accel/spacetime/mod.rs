@@ -88,8 +88,14 @@ use traverse::{ClusterFrame, LocalOrigin};
 /// Entries of the per-ray mailbox (recently tested triangles).
 pub const MAILBOX: usize = 16;
 
+/// Default [`SpaceTimeParams::segment_frames`], chosen by measurement (the module docs' segment
+/// table): it cuts wave's and twister's trace time 2–2.5× at 1/4 to 1/6 of the memory of
+/// 49 per-frame trees; shorter segments trace deforming motion faster still but cost more
+/// memory and preprocessing than they save.
+pub const DEFAULT_SEGMENT_FRAMES: usize = 8;
+
 /// Knobs of the space-time kd-tree.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpaceTimeParams {
     /// Frames sampled for the bounds, evenly spread over the scene's time range; `0` samples
     /// the animation's keys when it is linear between them
@@ -98,6 +104,21 @@ pub struct SpaceTimeParams {
     pub sampled_frames: usize,
     /// The clustering.
     pub cluster: ClusterParams,
+    /// Time segments: `S > 0` builds one space-time structure per run of `S` consecutive
+    /// sampled intervals (`S + 1` samples, consecutive segments sharing their boundary sample)
+    /// and a frame uses the segment holding its time; `0` builds one structure for the whole
+    /// animation. Deforming motion (wave) sweeps less per segment; rigid motion gains nothing.
+    pub segment_frames: usize,
+}
+
+impl Default for SpaceTimeParams {
+    fn default() -> Self {
+        Self {
+            sampled_frames: 0,
+            cluster: ClusterParams::default(),
+            segment_frames: DEFAULT_SEGMENT_FRAMES,
+        }
+    }
 }
 
 /// What preprocessing did.
@@ -196,6 +217,11 @@ pub struct SpaceTimeKd {
     /// This frame's cluster state.
     current: Vec<ClusterFrame>,
     prep: PrepStats,
+    /// Time segments ([`SpaceTimeParams::segment_frames`]), each a whole structure over its
+    /// samples; empty when this structure is not segmented.
+    segments: Vec<SpaceTimeKd>,
+    /// The segment of the current frame.
+    active: usize,
 }
 
 impl SpaceTimeKd {
@@ -232,9 +258,53 @@ impl SpaceTimeKd {
                 frame.positions.clone()
             })
             .collect();
-        let mut st = Self::from_samples(&scene.triangles, &times, &samples, &params.cluster)?;
+        let seg = params.segment_frames;
+        let mut st = if seg > 0 && times.len() > seg + 1 {
+            let t0 = Instant::now();
+            let mut segments = Vec::new();
+            let mut a = 0;
+            while a + 1 < times.len() {
+                let b = (a + seg).min(times.len() - 1);
+                let mut part = Self::from_samples(
+                    &scene.triangles,
+                    &times[a..=b],
+                    &samples[a..=b],
+                    &params.cluster,
+                )?;
+                part.linear = keys.is_some();
+                segments.push(part);
+                a = b;
+            }
+            let mut prep = PrepStats::default();
+            for p in &segments {
+                prep.decompose_s += p.prep.decompose_s;
+                prep.translation_fallbacks += p.prep.translation_fallbacks;
+            }
+            prep.build_s = t0.elapsed().as_secs_f64() - prep.decompose_s;
+            Self {
+                times,
+                triangle_count: scene.triangles.len(),
+                segments,
+                prep,
+                ..Self::default()
+            }
+        } else {
+            Self::from_samples(&scene.triangles, &times, &samples, &params.cluster)?
+        };
         st.linear = keys.is_some();
         Ok(st)
+    }
+
+    /// The time segments (empty when the structure is not segmented,
+    /// [`SpaceTimeParams::segment_frames`]).
+    pub fn segments(&self) -> &[SpaceTimeKd] {
+        &self.segments
+    }
+
+    /// The structure that traces the current frame: the active segment, or `self`.
+    #[inline]
+    fn part(&self) -> &SpaceTimeKd {
+        self.segments.get(self.active).unwrap_or(self)
     }
 
     /// Preprocesses explicit samples: `samples[f]` holds every vertex at `times[f]` (strictly
@@ -320,12 +390,14 @@ impl SpaceTimeKd {
                 history: dec.history,
                 translation_fallbacks: dec.translation_fallbacks,
             },
+            segments: Vec::new(),
+            active: 0,
         })
     }
 
-    /// Number of clusters.
+    /// Number of clusters (summed over the time segments).
     pub fn cluster_count(&self) -> usize {
-        self.trees.len()
+        self.trees.len() + self.segments.iter().map(|p| p.trees.len()).sum::<usize>()
     }
 
     /// Cluster of every triangle.
@@ -353,9 +425,10 @@ impl SpaceTimeKd {
         &self.prep
     }
 
-    /// Bytes held (trees, transforms, per-frame state).
+    /// Bytes held (trees, transforms, per-frame state; all time segments).
     pub fn memory_bytes(&self) -> usize {
-        self.trees.iter().map(KdTree::memory_bytes).sum::<usize>()
+        self.segments.iter().map(Self::memory_bytes).sum::<usize>()
+            + self.trees.iter().map(KdTree::memory_bytes).sum::<usize>()
             + self.transforms.iter().map(|v| v.capacity()).sum::<usize>()
                 * std::mem::size_of::<Affine64>()
                 * 2
@@ -464,6 +537,18 @@ impl Accel for SpaceTimeKd {
         if !t.is_finite() {
             return Err(Error::arg("frame", "frame time is not finite"));
         }
+        if !self.segments.is_empty() {
+            // The last segment starting at or before `t` (a shared boundary sample belongs to
+            // the later segment, where it is a sampled time too; earlier times clamp to 0).
+            let i = self
+                .segments
+                .partition_point(|p| p.times[0] <= t)
+                .saturating_sub(1);
+            self.active = i;
+            let mut stats = self.segments[i].update(frame)?;
+            stats.memory_bytes = self.memory_bytes();
+            return Ok(stats);
+        }
         let mut current = std::mem::take(&mut self.current);
         current.clear();
         current.extend((0..self.trees.len()).map(|c| self.cluster_frame(c, t)));
@@ -476,11 +561,13 @@ impl Accel for SpaceTimeKd {
     }
 
     fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut SpaceTimeScratch) -> Option<Hit> {
-        traverse::intersect(&self.trees, &self.current, frame, ray, s, false)
+        let p = self.part();
+        traverse::intersect(&p.trees, &p.current, frame, ray, s, false)
     }
 
     fn occluded(&self, frame: &Frame, ray: &Ray, s: &mut SpaceTimeScratch) -> bool {
-        traverse::intersect(&self.trees, &self.current, frame, ray, s, true).is_some()
+        let p = self.part();
+        traverse::intersect(&p.trees, &p.current, frame, ray, s, true).is_some()
     }
 
     fn trace_tile(
@@ -490,7 +577,8 @@ impl Accel for SpaceTimeKd {
         out: &mut [Option<Hit>],
         s: &mut SpaceTimeScratch,
     ) {
-        packet::trace_tile(&self.trees, &self.current, frame, tile, out, s)
+        let p = self.part();
+        packet::trace_tile(&p.trees, &p.current, frame, tile, out, s)
     }
 }
 
