@@ -1,9 +1,12 @@
-//! Space-time kd-tree against the same box kd-tree rebuilt per frame: preprocessing, per-frame
-//! update, and single-threaded trace of 128² camera rays, ray by ray (`trace/…`) and as 32²
-//! tiles of 4-ray packets (`trace_tiles/…`). Fixtures are checked against the f64 reference on a
-//! subset of rays before anything is timed (tiles: against the single-ray hits).
+//! Space-time kd-tree against the same box kd-tree rebuilt per frame and against the project's
+//! per-frame SAH kd-tree (`kdtree-frustum`): preprocessing, per-frame update (rebuild),
+//! and single-threaded trace of 128² camera rays, ray by ray (`trace/…`) and as 32² tiles
+//! (`trace_tiles/…`: the space-time tree's sub-tile beams, entry points and 4-ray packets; the
+//! kd-tree's frustum traversal and 16-ray packets). Fixtures are checked against the f64
+//! reference on a subset of rays before anything is timed (tiles: against the single-ray hits).
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use dynray::accel::kdtree::{KdMode, KdTreeAccel};
 use dynray::accel::spacetime::{PerFrameBoxKd, SpaceTimeKd, SpaceTimeParams};
 use dynray::accel::{Accel, Scratch, TileRays};
 use dynray::math::{Hit, Ray};
@@ -90,14 +93,17 @@ fn bench(c: &mut Criterion) {
 
         let mut st = SpaceTimeKd::build(&scene, params).expect("build");
         let mut base = PerFrameBoxKd::default();
+        let mut kd = KdTreeAccel::new(KdMode::Frustum);
         let mut frame = scene.frame();
         let t = scene.frame_time(scene.frame_count() / 2);
         scene.evaluate(t, &mut frame);
         st.update(&frame).expect("update");
         base.update(&frame).expect("update");
+        kd.update(&frame).expect("update");
         let rs = rays(&scene, t);
         validate(&st, &frame, &rs);
         validate(&base, &frame, &rs);
+        validate(&kd, &frame, &rs);
 
         let mut g = c.benchmark_group("update");
         g.sample_size(20).measurement_time(Duration::from_secs(3));
@@ -106,6 +112,9 @@ fn bench(c: &mut Criterion) {
         });
         g.bench_function(format!("boxkd_rebuild/{name}"), |b| {
             b.iter(|| base.update(black_box(&frame)).expect("update"))
+        });
+        g.bench_function(format!("kdtree_rebuild/{name}"), |b| {
+            b.iter(|| kd.update(black_box(&frame)).expect("update"))
         });
         g.finish();
 
@@ -132,6 +141,16 @@ fn bench(c: &mut Criterion) {
             trace_tiles(&st, &frame, &tl, &mut Default::default()),
             single
         );
+        let (tally, _) = check_rays(
+            &frame,
+            &tl.1
+                .iter()
+                .flatten()
+                .map(|&d| Ray::new(tl.0, d))
+                .collect::<Vec<_>>(),
+            &trace_tiles(&kd, &frame, &tl, &mut Default::default()),
+        );
+        assert_eq!(tally.disagreements(), 0, "kdtree-frustum tiles: {tally}");
         let mut g = c.benchmark_group("trace_tiles");
         g.sample_size(10).measurement_time(Duration::from_secs(4));
         let mut s = Default::default();
@@ -141,6 +160,10 @@ fn bench(c: &mut Criterion) {
         let mut s = Default::default();
         g.bench_function(format!("boxkd/{name}_{RES}"), |b| {
             b.iter(|| trace_tiles(&base, &frame, black_box(&tl), &mut s))
+        });
+        let mut s = Default::default();
+        g.bench_function(format!("kdtree_frustum/{name}_{RES}"), |b| {
+            b.iter(|| trace_tiles(&kd, &frame, black_box(&tl), &mut s))
         });
         g.finish();
     }

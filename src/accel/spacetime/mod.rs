@@ -44,6 +44,30 @@
 //! linear between samples (the procedural scenes) a triangle can still leave its box between
 //! samples: there the number of sampled frames is the knob
 //! ([`SpaceTimeParams::sampled_frames`]) and the tests measure the disagreements it leaves.
+//!
+//! **Time segments** ([`SpaceTimeParams::segment_frames`] `= S`): one structure (decomposition
+//! and trees) per run of `S` sampled intervals, consecutive segments sharing their boundary
+//! sample; a frame at time `t` uses the last segment starting at or before `t`, whose samples
+//! bracket `t`, so every statement above holds per segment (exact at every sampled time, and
+//! between keys of linear keyframes). A deforming surface sweeps a short time range only:
+//! `cargo run --release --example st_segments -- SCENE 16000 1024 0,1,2,4,8,16 6` (2 threads,
+//! frames 0, 6, …, 48, shared machine, one run; trace ms mean per frame; S = 0: one structure):
+//!
+//! | S | wave: prep s / MB / trace ms | twister | marbles |
+//! |---:|---|---|---|
+//! | 0 | 1.56 / 1.4 / 372 | 1.77 / 1.5 / 102 | 0.09 / 3.3 / 49 |
+//! | 1 | 17.3 / 117 / 61 | | |
+//! | 2 | 12.7 / 55 / 106 | 10.1 / 34 / 95 | 1.26 / 46 / 51 |
+//! | 4 | 9.0 / 24 / 122 | | |
+//! | 8 | 7.8 / 9.7 / 150 | 5.8 / 8.1 / 48 | 0.33 / 12.6 / 51 |
+//! | 16 | 4.8 / 3.8 / 275 | | |
+//!
+//! The default `S = 8` ([`DEFAULT_SEGMENT_FRAMES`]) takes 2–2.5× off wave's and twister's trace
+//! for 6–7× the memory (still 1/4–1/6 of 49 per-frame trees) and 3–5× the preprocessing; rigid
+//! marbles gains nothing. Shorter segments keep cutting wave's trace (S = 1: 6×) but the memory
+//! then exceeds the per-frame trees' and the preprocessing grows by the decomposition of every
+//! segment (about 0.35 s each at 16K). No "auto" rule: predicting the trace time per segment
+//! length needs the decomposition and trees themselves, i.e. the preprocessing it would save.
 
 //!
 //! **Measured** (1024², 2 threads, frames 0..2, `--features stats`, shared 2-core machine, one
@@ -400,22 +424,23 @@ impl SpaceTimeKd {
         self.trees.len() + self.segments.iter().map(|p| p.trees.len()).sum::<usize>()
     }
 
-    /// Cluster of every triangle.
+    /// Cluster of every triangle (empty when segmented: see [`segments`](Self::segments)).
     pub fn cluster_of(&self) -> &[u32] {
         &self.cluster_of
     }
 
-    /// The clusters' transforms at sampled frame `f` (rest pose to frame).
+    /// The clusters' transforms at sampled frame `f` (rest pose to frame; none when segmented:
+    /// see [`segments`](Self::segments)).
     pub fn transforms_at(&self, f: usize) -> impl Iterator<Item = &Affine64> {
         self.transforms.iter().filter_map(move |v| v.get(f))
     }
 
-    /// The sampled times.
+    /// The sampled times (of all segments).
     pub fn sampled_times(&self) -> &[f32] {
         &self.times
     }
 
-    /// The per-cluster kd-trees.
+    /// The per-cluster kd-trees (empty when segmented: see [`segments`](Self::segments)).
     pub fn trees(&self) -> &[KdTree] {
         &self.trees
     }
