@@ -3,7 +3,7 @@
 //! (EG 2006, §4) with Wald-style packets (algorithms.md §3.2, §5.4).
 //!
 //! * **Top level per sub-tile**: the tile is cut into `SUB × SUB` sub-tiles; the interval beam
-//!   of a sub-tile's directions ([`world_beam`]: per axis `[min 1/d, max 1/d]` from the
+//!   of a sub-tile's directions (`world_beam`: per axis `[min 1/d, max 1/d]` from the
 //!   componentwise direction bounds, no per-ray division; the plane [`Frustum`] of its rays when
 //!   an axis changes sign) culls the clusters whose world box no ray of the sub-tile can touch,
 //!   so a packet only slab-tests the survivors. The tile's common origin is taken into every
@@ -13,8 +13,8 @@
 //!   Soupikov, Hurley, "Multi-level ray tracing algorithm", SIGGRAPH 2005, as the per-frame
 //!   kd-tree's `trace_tile_frustum`): the ray map to rest space is affine with a common origin,
 //!   so the sub-tile's rays are a beam there too, bounded by transforming the direction box
-//!   conservatively ([`rest_beam`]). The beam culls the cluster when it misses the tree's
-//!   `δ`-grown root, else the entry-point search ([`entry_point`]) descends while exactly one
+//!   conservatively (`rest_beam`). The beam culls the cluster when it misses the tree's
+//!   `δ`-grown root, else the entry-point search (`entry_point`) descends while exactly one
 //!   child's **`δ`-grown** voxel survives (the fat ray's widening, `δ + ε` between samples), and
 //!   the packets start there, each lane with its slab interval in the grown entry voxel.
 //! * **Packets** of 2×2 rays visit the surviving clusters in order of their smallest entry; a
