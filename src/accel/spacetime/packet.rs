@@ -51,9 +51,12 @@ use crate::simd::{intersect_tri4, F32x4, Frustum, M32x4, RayPre4};
 use glam::Vec3A;
 
 /// Side of the sub-tiles whose beam culls the clusters and finds their entry points.
-/// Measured (callgrind, trace instructions, 512², one frame of twister / marbles / wave 16K):
-/// 8 → 666M / 631M / 4538M, 16 → 656M / 612M / 4514M, 32 → 701M / 634M / 4572M; a 4×4 block
-/// per entry search cost more than it saved (692M / 662M / 4698M).
+/// Measured (callgrind, `trace_tile` instructions, `dynray bench SCENE --size 512x512 --frames
+/// 0..1 --threads 1`, twister / marbles / wave 16K, one structure for the animation): session 2's
+/// 8×8 plane-frustum cull, packets from the roots: 758M / 713M / 4749M; interval-beam cull only
+/// (8×8): 678M / 629M / 4706M; with entry points per sub-tile of 8: 666M / 631M / 4538M, 16:
+/// 656M / 612M / 4514M, 32: 701M / 634M / 4572M; entry points per 4×4 block inside 8×8
+/// sub-tiles cost more than they saved (692M / 662M / 4698M).
 pub const SUB: usize = 16;
 
 /// Where a sub-tile's packets start in a cluster's tree: node `node` with its voxel grown by the
