@@ -67,6 +67,7 @@ fn params(sampled: usize) -> SpaceTimeParams {
     SpaceTimeParams {
         sampled_frames: sampled,
         cluster: ClusterParams::default(),
+        segment_frames: 0,
     }
 }
 
@@ -232,6 +233,7 @@ fn rigid_components_are_the_clusters() {
                 max_components,
                 ..ClusterParams::default()
             },
+            segment_frames: 0,
         };
         let st = SpaceTimeKd::build(&scene, p).unwrap();
         let steps = st.prep_stats().history.len();
@@ -670,5 +672,135 @@ fn counters_and_memory_against_per_frame_kd() {
             nf,
             base_mem as f64 / 1e6,
         );
+    }
+}
+
+/// The frustum path of tiles (sub-tile beams culling clusters, rest-space beams and entry points
+/// inside the cluster trees) gives the single-ray hits ray by ray: every sampled frame of
+/// twister, marbles, wave and explode, full 16×16 sub-tiles and ragged ones, cameras outside
+/// and inside the scene (origins inside cluster boxes), and in-between times of keyframed
+/// versions (the fat ray widened by `ε(t)`).
+#[test]
+fn frustum_tiles_equal_single_rays() {
+    for (p, n) in SCENES {
+        let base = p.build(n, 2).unwrap();
+        for inside in [false, true] {
+            let mut scene = keyframed(&base, 4);
+            if inside {
+                // Eye near the scene's centre, looking along a diagonal (mixed-sign directions).
+                let mut frame = scene.frame();
+                scene.evaluate(0.0, &mut frame);
+                let b = frame.bounds();
+                let eye = (b.min + b.max) * 0.5 + (b.max - b.min) * Vec3A::new(0.11, 0.23, 0.07);
+                let target = eye + Vec3A::new(1.0, -0.6, 0.8);
+                scene.camera = CameraTrack::Fixed(Camera {
+                    eye,
+                    target,
+                    up: Vec3A::Y,
+                    vfov_deg: 70.0,
+                });
+            }
+            let mut st = SpaceTimeKd::build(&scene, params(0)).unwrap();
+            let mut frame = scene.frame();
+            let keys = st.sampled_times().to_vec();
+            let mut times = keys.clone();
+            times.extend(keys.windows(2).map(|w| w[0] + (w[1] - w[0]) * 0.37));
+            let mut total = Tally::default();
+            let mut hits = 0;
+            for (i, &t) in times.iter().enumerate() {
+                scene.evaluate(t, &mut frame);
+                st.update(&frame).unwrap();
+                let res = 64;
+                let rays = camera_rays(&scene, t, res);
+                let single = trace(&st, &frame, &rays);
+                let tiles = [(64, 64), (48, 16), (23, 37), (16, 16)][i % 4];
+                let tiled = trace_tiles(&st, &scene, &frame, t, res, tiles);
+                for (k, (a, b)) in single.iter().zip(&tiled).enumerate() {
+                    assert_eq!(a, b, "{} t={t} ray {k} tiles {tiles:?}", scene.name);
+                }
+                let (tally, bad) = check_rays(&frame, &rays, &tiled);
+                assert_eq!(
+                    tally.disagreements(),
+                    0,
+                    "{} t={t}: {tally} {:?}",
+                    scene.name,
+                    bad.first()
+                );
+                hits += tiled.iter().filter(|h| h.is_some()).count() as u64;
+                total.merge(&tally);
+            }
+            assert!(
+                hits > total.rays / 20,
+                "{}: {hits} hits, {total}",
+                scene.name
+            );
+            println!(
+                "{} inside={inside}: {} clusters, {total}",
+                scene.name,
+                st.cluster_count()
+            );
+        }
+    }
+}
+
+/// Time segments: every sampled frame of every scene stays exact (single rays and tiles equal
+/// ray by ray), the segments share their boundary samples, and a keyframed scene stays exact
+/// between its keys.
+#[test]
+fn time_segments_are_exact() {
+    for (k, (p, n)) in SCENES.into_iter().enumerate() {
+        let scene = p.build(n / 2, 2).unwrap();
+        let seg = 2 + k % 2;
+        let mut st = SpaceTimeKd::build(
+            &scene,
+            SpaceTimeParams {
+                segment_frames: seg,
+                ..params(8)
+            },
+        )
+        .unwrap();
+        let parts = st.segments();
+        assert_eq!(parts.len(), 7usize.div_ceil(seg), "{}", scene.name);
+        for w in parts.windows(2) {
+            assert_eq!(w[0].sampled_times().last(), w[1].sampled_times().first());
+        }
+        assert!(parts.iter().all(|p| p.sampled_times().len() <= seg + 1));
+        let tally = check_sampled(&scene, &mut st, 40);
+        let mut frame = scene.frame();
+        for &t in st.sampled_times().to_vec().iter().step_by(3) {
+            scene.evaluate(t, &mut frame);
+            st.update(&frame).unwrap();
+            let rays = camera_rays(&scene, t, 40);
+            assert_eq!(
+                trace(&st, &frame, &rays),
+                trace_tiles(&st, &scene, &frame, t, 40, (32, 32)),
+                "{} t={t}",
+                scene.name
+            );
+        }
+        println!("{} segments of {seg}: {tally}", scene.name);
+    }
+    let scene = keyframed(&Procedural::Wave.build(2000, 2).unwrap(), 5);
+    let mut st = SpaceTimeKd::build(
+        &scene,
+        SpaceTimeParams {
+            segment_frames: 1,
+            ..params(0)
+        },
+    )
+    .unwrap();
+    assert!(st.exact_between_samples());
+    assert_eq!(st.segments().len(), 4);
+    let mut frame = scene.frame();
+    for t in [0.0f32, 0.1, 0.37, 0.5, 0.77, 0.99, 1.0] {
+        let (a, b) = scene.time_range;
+        let t = a + (b - a) * t;
+        scene.evaluate(t, &mut frame);
+        st.update(&frame).unwrap();
+        let rays = camera_rays(&scene, t, 40);
+        let hits = trace(&st, &frame, &rays);
+        let (tally, bad) = check_rays(&frame, &rays, &hits);
+        assert_eq!(tally.disagreements(), 0, "t={t}: {tally} {:?}", bad.first());
+        assert_eq!(hits, trace_tiles(&st, &scene, &frame, t, 40, (16, 16)));
     }
 }

@@ -44,27 +44,67 @@
 //! linear between samples (the procedural scenes) a triangle can still leave its box between
 //! samples: there the number of sampled frames is the knob
 //! ([`SpaceTimeParams::sampled_frames`]) and the tests measure the disagreements it leaves.
+//!
+//! **Time segments** ([`SpaceTimeParams::segment_frames`] `= S`): one structure (decomposition
+//! and trees) per run of `S` sampled intervals, consecutive segments sharing their boundary
+//! sample; a frame at time `t` uses the last segment starting at or before `t`, whose samples
+//! bracket `t`, so every statement above holds per segment (exact at every sampled time, and
+//! between keys of linear keyframes). A deforming surface sweeps a short time range only:
+//! `cargo run --release --example st_segments -- SCENE 16000 1024 0,1,2,4,8,16 6` (2 threads,
+//! frames 0, 6, …, 48, shared machine, one run; trace ms mean per frame; S = 0: one structure):
+//!
+//! | S | wave: prep s / MB / trace ms | twister | marbles |
+//! |---:|---|---|---|
+//! | 0 | 1.56 / 1.4 / 372 | 1.77 / 1.5 / 102 | 0.09 / 3.3 / 49 |
+//! | 1 | 17.3 / 117 / 61 | | |
+//! | 2 | 12.7 / 55 / 106 | 10.1 / 34 / 95 | 1.26 / 46 / 51 |
+//! | 4 | 9.0 / 24 / 122 | | |
+//! | 8 | 7.8 / 9.7 / 150 | 5.8 / 8.1 / 48 | 0.33 / 12.6 / 51 |
+//! | 16 | 4.8 / 3.8 / 275 | | |
+//!
+//! The default `S = 8` ([`DEFAULT_SEGMENT_FRAMES`]) takes 2–2.5× off wave's and twister's trace
+//! for 6–7× the memory (still 1/4–1/6 of 49 per-frame trees) and 3–5× the preprocessing; rigid
+//! marbles gains nothing. Shorter segments keep cutting wave's trace (S = 1: 6×) but the memory
+//! then exceeds the per-frame trees' and the preprocessing grows by the decomposition of every
+//! segment (about 0.35 s each at 16K). No "auto" rule: predicting the trace time per segment
+//! length needs the decomposition and trees themselves, i.e. the preprocessing it would save.
 
 //!
 //! **Measured** (1024², 2 threads, frames 0..2, `--features stats`, shared 2-core machine, one
-//! run per scene: `dynray bench SCENE --triangles N --size 1024x1024 --frames 0..2 --threads 2
-//! --check-rays 1024 --structures spacetime,kdtree,grid-cgt`; all exact). Against the kd-tree
-//! rebuilt per frame: steps/ray, tests/ray, trace ms as space-time / kd-tree; memory as one
-//! space-time structure / 49 per-frame trees (the scenes have 49 frames, all sampled):
+//! run per scene, default parameters (segments of 8): `dynray bench SCENE --triangles N --size
+//! 1024x1024 --frames 0..2 --threads 2 --check-rays 1024 --structures
+//! spacetime,kdtree,kdtree-frustum,grid-cgt`; all rows exact). Against the kd-tree rebuilt per
+//! frame: steps/ray, tests/ray and trace ms as space-time / kd-tree single rays /
+//! `kdtree-frustum` (whose steps count per 16-ray packet, so they do not compare); frame ms of
+//! space-time / `kdtree-frustum` / `grid-cgt`; memory as the space-time structure / 49 per-frame
+//! box kd-trees (16K, `examples/st_segments.rs`):
 //!
-//! | scene | steps | tests | trace ms | update ms | memory MB | frame ms (grid-cgt) |
-//! |---|---|---|---|---|---|---|
-//! | twister 16K | 14.8 / 19.7 | 4.3 / 1.5 | 122 / 168 | 0.03 / 107 | 1.5 / 50 | 122 (48) |
-//! | marbles 16K | 11.0 / 16.3 | 3.3 / 3.4 | 120 / 174 | 0.02 / 115 | 3.3 / 75 | 120 (52) |
-//! | wave 16K | 127 / 13.8 | 74 / 1.4 | 624 / 136 | 0.03 / 22 | 1.4 / 37 | 624 (45) |
-//! | twister 100K | 17.7 / 21.7 | 10.1 / 1.6 | 246 / 197 | 0.02 / 653 | 7.8 / 568 | 246 (70) |
-//! | marbles 100K | 11.7 / 23.8 | 4.0 / 3.0 | 91 / 129 | 0.12 / 392 | 21 / 521 | 91 (41) |
-//! | wave 100K | 231 / 16.9 | 235 / 1.4 | 1393 / 172 | 0.03 / 151 | 6.6 / 255 | 1393 (71) |
+//! | scene | steps | tests | trace ms | frame ms | prep s | memory MB |
+//! |---|---|---|---|---|---:|---|
+//! | twister 16K | 12.2 / 18.0 / – | 3.5 / 4.0 / 4.0 | 47.7 / 87.8 / 36.4 | 47.7 / 57.6 / 21.9 | 4.3 | 8.1 / 50 |
+//! | marbles 16K | 10.2 / 15.9 / – | 3.3 / 3.8 / 3.8 | 48.8 / 91.5 / 39.3 | 48.8 / 73.9 / 24.0 | 0.35 | 12.6 / 75 |
+//! | wave 16K | 28.0 / 13.8 / – | 11.1 / 1.4 / 1.4 | 85.3 / 67.9 / 32.9 | 85.4 / 44.1 / 22.3 | 4.2 | 9.7 / 37 |
+//! | twister 100K | 15.2 / 20.0 / – | 5.2 / 4.4 / 4.4 | 176 / 212 / 78.6 | 176 / 306 / 62.0 | 39.8 | |
+//! | marbles 100K | 11.3 / 23.2 / – | 4.0 / 3.7 / 3.7 | 130 / 392 / 111 | 130 / 426 / 100 | 5.0 | |
+//! | wave 100K | 43.4 / 16.8 / – | 30.8 / 1.4 / 1.4 | 282 / 165 / 88.5 | 282 / 204 / 68.4 | 55.9 | |
 //!
-//! Space-time steps count a packet's top-level box tests and node visits per active lane, and
-//! its tests every valid lane a leaf triangle is tested against. Articulated and rigid motion
-//! (twister, marbles) trace at 0.7–1.25× the per-frame kd-tree's time with no rebuild; the
-//! deforming sheet (wave) does not decompose into few affine parts (its boxes sweep the waves).
+//! Session 2 (one structure for the animation, 8×8 frustum cull of clusters, packets from the
+//! roots; same command without `kdtree-frustum`): steps 14.8 / 11.0 / 127 and tests 4.3 / 3.3 /
+//! 74 at 16K, trace 122 / 120 / 624 ms (loaded machine; wave 100K 1393 ms). The frustum inside
+//! the cluster trees and the cheaper sub-tile cull cut trace instructions by 13.5 % (twister),
+//! 14 % (marbles), 5 % (wave) (callgrind, 512², one frame, [`packet`] docs); the segments cut
+//! wave's tests/ray 6.7× and twister's 1.2×. Space-time traces faster than the per-frame
+//! kd-tree's single rays on rigid and articulated motion, at 1.2–1.3× its frustum traversal's
+//! trace time (16K, marbles 100K) to 2.2× (twister 100K), 2.6–3.2× on wave, and beats its
+//! frame time (rebuild included) everywhere but on wave.
+//!
+//! **Against the grid's per-frame rebuild** it wins at large N and low resolution, where the
+//! rebuild is a large part of the grid's frame and the grid's cells hold many triangles
+//! (`--triangles 1000000 --size 256x256 --structures spacetime,grid-cgt,kdtree`, frame ms):
+//! twister 36.0 vs grid-cgt 96.1 (47.1 rebuild + 49.0 trace) vs kdtree 2177; marbles 79.8 vs
+//! 285 vs 4414; wave 99.5 vs 88.7 vs 856 (the grid still wins on the deforming sheet). The
+//! price is the preprocessing: 413 s (twister), 81 s (marbles), 439 s (wave) at 1M. At 16K–100K
+//! and 1024² the grid's frame is 2–4× faster.
 
 pub mod build;
 pub mod cluster;
@@ -88,8 +128,14 @@ use traverse::{ClusterFrame, LocalOrigin};
 /// Entries of the per-ray mailbox (recently tested triangles).
 pub const MAILBOX: usize = 16;
 
+/// Default [`SpaceTimeParams::segment_frames`], chosen by measurement (the module docs' segment
+/// table): it cuts wave's and twister's trace time 2–2.5× at 1/4 to 1/6 of the memory of
+/// 49 per-frame trees; shorter segments trace deforming motion faster still but cost more
+/// memory and preprocessing than they save.
+pub const DEFAULT_SEGMENT_FRAMES: usize = 8;
+
 /// Knobs of the space-time kd-tree.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpaceTimeParams {
     /// Frames sampled for the bounds, evenly spread over the scene's time range; `0` samples
     /// the animation's keys when it is linear between them
@@ -98,6 +144,21 @@ pub struct SpaceTimeParams {
     pub sampled_frames: usize,
     /// The clustering.
     pub cluster: ClusterParams,
+    /// Time segments: `S > 0` builds one space-time structure per run of `S` consecutive
+    /// sampled intervals (`S + 1` samples, consecutive segments sharing their boundary sample)
+    /// and a frame uses the segment holding its time; `0` builds one structure for the whole
+    /// animation. Deforming motion (wave) sweeps less per segment; rigid motion gains nothing.
+    pub segment_frames: usize,
+}
+
+impl Default for SpaceTimeParams {
+    fn default() -> Self {
+        Self {
+            sampled_frames: 0,
+            cluster: ClusterParams::default(),
+            segment_frames: DEFAULT_SEGMENT_FRAMES,
+        }
+    }
 }
 
 /// What preprocessing did.
@@ -123,6 +184,7 @@ pub struct SpaceTimeScratch {
     pub(crate) order4: Vec<packet::PacketEntry>,
     pub(crate) origins: Vec<Option<LocalOrigin>>,
     pub(crate) cands: Vec<u32>,
+    pub(crate) entries: Vec<packet::SubTileEntry>,
     pub(crate) dirs: Vec<Vec3A>,
     pub(crate) mailbox: [u32; MAILBOX],
     pub(crate) mail_next: usize,
@@ -138,6 +200,7 @@ impl Default for SpaceTimeScratch {
             order4: Vec::new(),
             origins: Vec::new(),
             cands: Vec::new(),
+            entries: Vec::new(),
             dirs: Vec::new(),
             mailbox: [u32::MAX; MAILBOX],
             mail_next: 0,
@@ -194,6 +257,11 @@ pub struct SpaceTimeKd {
     /// This frame's cluster state.
     current: Vec<ClusterFrame>,
     prep: PrepStats,
+    /// Time segments ([`SpaceTimeParams::segment_frames`]), each a whole structure over its
+    /// samples; empty when this structure is not segmented.
+    segments: Vec<SpaceTimeKd>,
+    /// The segment of the current frame.
+    active: usize,
 }
 
 impl SpaceTimeKd {
@@ -230,9 +298,53 @@ impl SpaceTimeKd {
                 frame.positions.clone()
             })
             .collect();
-        let mut st = Self::from_samples(&scene.triangles, &times, &samples, &params.cluster)?;
+        let seg = params.segment_frames;
+        let mut st = if seg > 0 && times.len() > seg + 1 {
+            let t0 = Instant::now();
+            let mut segments = Vec::new();
+            let mut a = 0;
+            while a + 1 < times.len() {
+                let b = (a + seg).min(times.len() - 1);
+                let mut part = Self::from_samples(
+                    &scene.triangles,
+                    &times[a..=b],
+                    &samples[a..=b],
+                    &params.cluster,
+                )?;
+                part.linear = keys.is_some();
+                segments.push(part);
+                a = b;
+            }
+            let mut prep = PrepStats::default();
+            for p in &segments {
+                prep.decompose_s += p.prep.decompose_s;
+                prep.translation_fallbacks += p.prep.translation_fallbacks;
+            }
+            prep.build_s = t0.elapsed().as_secs_f64() - prep.decompose_s;
+            Self {
+                times,
+                triangle_count: scene.triangles.len(),
+                segments,
+                prep,
+                ..Self::default()
+            }
+        } else {
+            Self::from_samples(&scene.triangles, &times, &samples, &params.cluster)?
+        };
         st.linear = keys.is_some();
         Ok(st)
+    }
+
+    /// The time segments (empty when the structure is not segmented,
+    /// [`SpaceTimeParams::segment_frames`]).
+    pub fn segments(&self) -> &[SpaceTimeKd] {
+        &self.segments
+    }
+
+    /// The structure that traces the current frame: the active segment, or `self`.
+    #[inline]
+    fn part(&self) -> &SpaceTimeKd {
+        self.segments.get(self.active).unwrap_or(self)
     }
 
     /// Preprocesses explicit samples: `samples[f]` holds every vertex at `times[f]` (strictly
@@ -318,30 +430,33 @@ impl SpaceTimeKd {
                 history: dec.history,
                 translation_fallbacks: dec.translation_fallbacks,
             },
+            segments: Vec::new(),
+            active: 0,
         })
     }
 
-    /// Number of clusters.
+    /// Number of clusters (summed over the time segments).
     pub fn cluster_count(&self) -> usize {
-        self.trees.len()
+        self.trees.len() + self.segments.iter().map(|p| p.trees.len()).sum::<usize>()
     }
 
-    /// Cluster of every triangle.
+    /// Cluster of every triangle (empty when segmented: see [`segments`](Self::segments)).
     pub fn cluster_of(&self) -> &[u32] {
         &self.cluster_of
     }
 
-    /// The clusters' transforms at sampled frame `f` (rest pose to frame).
+    /// The clusters' transforms at sampled frame `f` (rest pose to frame; none when segmented:
+    /// see [`segments`](Self::segments)).
     pub fn transforms_at(&self, f: usize) -> impl Iterator<Item = &Affine64> {
         self.transforms.iter().filter_map(move |v| v.get(f))
     }
 
-    /// The sampled times.
+    /// The sampled times (of all segments).
     pub fn sampled_times(&self) -> &[f32] {
         &self.times
     }
 
-    /// The per-cluster kd-trees.
+    /// The per-cluster kd-trees (empty when segmented: see [`segments`](Self::segments)).
     pub fn trees(&self) -> &[KdTree] {
         &self.trees
     }
@@ -351,9 +466,10 @@ impl SpaceTimeKd {
         &self.prep
     }
 
-    /// Bytes held (trees, transforms, per-frame state).
+    /// Bytes held (trees, transforms, per-frame state; all time segments).
     pub fn memory_bytes(&self) -> usize {
-        self.trees.iter().map(KdTree::memory_bytes).sum::<usize>()
+        self.segments.iter().map(Self::memory_bytes).sum::<usize>()
+            + self.trees.iter().map(KdTree::memory_bytes).sum::<usize>()
             + self.transforms.iter().map(|v| v.capacity()).sum::<usize>()
                 * std::mem::size_of::<Affine64>()
                 * 2
@@ -462,6 +578,18 @@ impl Accel for SpaceTimeKd {
         if !t.is_finite() {
             return Err(Error::arg("frame", "frame time is not finite"));
         }
+        if !self.segments.is_empty() {
+            // The last segment starting at or before `t` (a shared boundary sample belongs to
+            // the later segment, where it is a sampled time too; earlier times clamp to 0).
+            let i = self
+                .segments
+                .partition_point(|p| p.times[0] <= t)
+                .saturating_sub(1);
+            self.active = i;
+            let mut stats = self.segments[i].update(frame)?;
+            stats.memory_bytes = self.memory_bytes();
+            return Ok(stats);
+        }
         let mut current = std::mem::take(&mut self.current);
         current.clear();
         current.extend((0..self.trees.len()).map(|c| self.cluster_frame(c, t)));
@@ -474,11 +602,13 @@ impl Accel for SpaceTimeKd {
     }
 
     fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut SpaceTimeScratch) -> Option<Hit> {
-        traverse::intersect(&self.trees, &self.current, frame, ray, s, false)
+        let p = self.part();
+        traverse::intersect(&p.trees, &p.current, frame, ray, s, false)
     }
 
     fn occluded(&self, frame: &Frame, ray: &Ray, s: &mut SpaceTimeScratch) -> bool {
-        traverse::intersect(&self.trees, &self.current, frame, ray, s, true).is_some()
+        let p = self.part();
+        traverse::intersect(&p.trees, &p.current, frame, ray, s, true).is_some()
     }
 
     fn trace_tile(
@@ -488,7 +618,8 @@ impl Accel for SpaceTimeKd {
         out: &mut [Option<Hit>],
         s: &mut SpaceTimeScratch,
     ) {
-        packet::trace_tile(&self.trees, &self.current, frame, tile, out, s)
+        let p = self.part();
+        packet::trace_tile(&p.trees, &p.current, frame, tile, out, s)
     }
 }
 
