@@ -114,6 +114,35 @@ fn agrees_with_reference_at_every_sampled_frame() {
     }
 }
 
+/// At time `t`: the `res²` camera rays traced as tiles of `tiles` equal the single rays hit for
+/// hit and agree with the reference; returns the tally and the number of hits.
+fn tiles_match_rays(
+    st: &mut SpaceTimeKd,
+    scene: &Scene,
+    frame: &mut Frame,
+    t: f32,
+    res: u32,
+    tiles: (u32, u32),
+) -> (Tally, u64) {
+    scene.evaluate(t, frame);
+    st.update(frame).unwrap();
+    let rays = camera_rays(scene, t, res);
+    let single = trace(st, frame, &rays);
+    let tiled = trace_tiles(st, scene, frame, t, res, tiles);
+    for (k, (a, b)) in single.iter().zip(&tiled).enumerate() {
+        assert_eq!(a, b, "{} t={t} ray {k} tiles {tiles:?}", scene.name);
+    }
+    let (tally, bad) = check_rays(frame, &rays, &tiled);
+    assert_eq!(
+        tally.disagreements(),
+        0,
+        "{} t={t}: {tally} {:?}",
+        scene.name,
+        bad.first()
+    );
+    (tally, tiled.iter().filter(|h| h.is_some()).count() as u64)
+}
+
 /// Tiles (4-ray packets, sub-tile cluster culling) give the single-ray hits bit for bit, so they
 /// agree with the reference too; ragged tile sizes exercise partial packets and sub-tiles.
 #[test]
@@ -124,24 +153,8 @@ fn tiles_and_packets_equal_single_rays() {
         let mut frame = scene.frame();
         let mut total = Tally::default();
         for (i, &t) in st.sampled_times().to_vec().iter().enumerate().step_by(2) {
-            scene.evaluate(t, &mut frame);
-            st.update(&frame).unwrap();
-            let res = 72;
-            let rays = camera_rays(&scene, t, res);
-            let single = trace(&st, &frame, &rays);
             let tiles = [(32, 32), (13, 7), (1, 5), (72, 72)][i % 4];
-            let tiled = trace_tiles(&st, &scene, &frame, t, res, tiles);
-            for (k, (a, b)) in single.iter().zip(&tiled).enumerate() {
-                assert_eq!(a, b, "{} t={t} ray {k} tiles {tiles:?}", scene.name);
-            }
-            let (tally, bad) = check_rays(&frame, &rays, &tiled);
-            assert_eq!(
-                tally.disagreements(),
-                0,
-                "{} t={t}: {tally} {:?}",
-                scene.name,
-                bad.first()
-            );
+            let (tally, _) = tiles_match_rays(&mut st, &scene, &mut frame, t, 72, tiles);
             total.merge(&tally);
         }
         println!("{} tiles: {total}", scene.name);
@@ -708,25 +721,9 @@ fn frustum_tiles_equal_single_rays() {
             let mut total = Tally::default();
             let mut hits = 0;
             for (i, &t) in times.iter().enumerate() {
-                scene.evaluate(t, &mut frame);
-                st.update(&frame).unwrap();
-                let res = 64;
-                let rays = camera_rays(&scene, t, res);
-                let single = trace(&st, &frame, &rays);
                 let tiles = [(64, 64), (48, 16), (23, 37), (16, 16)][i % 4];
-                let tiled = trace_tiles(&st, &scene, &frame, t, res, tiles);
-                for (k, (a, b)) in single.iter().zip(&tiled).enumerate() {
-                    assert_eq!(a, b, "{} t={t} ray {k} tiles {tiles:?}", scene.name);
-                }
-                let (tally, bad) = check_rays(&frame, &rays, &tiled);
-                assert_eq!(
-                    tally.disagreements(),
-                    0,
-                    "{} t={t}: {tally} {:?}",
-                    scene.name,
-                    bad.first()
-                );
-                hits += tiled.iter().filter(|h| h.is_some()).count() as u64;
+                let (tally, h) = tiles_match_rays(&mut st, &scene, &mut frame, t, 64, tiles);
+                hits += h;
                 total.merge(&tally);
             }
             assert!(

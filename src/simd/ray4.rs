@@ -531,14 +531,7 @@ pub fn intersect_tri4_permuted(
     t_max: F32x4,
 ) -> (M32x4, F32x4, F32x4, F32x4) {
     debug_assert!(p.uniform.is_some());
-    let rel = |v: &[f32; 3]| {
-        [
-            F32x4::splat(v[0]) - p.org_p[0],
-            F32x4::splat(v[1]) - p.org_p[1],
-            F32x4::splat(v[2]) - p.org_p[2],
-        ]
-    };
-    tri4_rel(p, [rel(&tri.0[0]), rel(&tri.0[1]), rel(&tri.0[2])], t_max)
+    tri4_rel(p, SharedTri::new(p, tri).0, t_max)
 }
 
 /// A triangle permuted to a packet's `(kx, ky, kz)` *and* taken relative to the packet's common
