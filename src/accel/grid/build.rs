@@ -124,7 +124,7 @@ pub(super) fn cell_range(l: &Layout, b: &Aabb) -> ([u32; 3], [u32; 3]) {
 
 /// The two axes other than `o`, lower first.
 #[inline(always)]
-const fn others(o: usize) -> (usize, usize) {
+pub(super) const fn others(o: usize) -> (usize, usize) {
     match o {
         0 => (1, 2),
         1 => (0, 2),
@@ -162,17 +162,11 @@ fn box_cells<const O: usize>(stride: &[usize; 3], r: &[u16; 6], mut f: impl FnMu
 /// ([`tri_box_overlap`], in f64), in ascending order (the exact-overlap build).
 fn exact_cells(l: &Layout, frame: &Frame, i: u32, r: &[u16; 6], mut f: impl FnMut(usize)) {
     let o = l.outer;
-    let (a, b) = others(o);
     let (zlo, zhi) = (r[o] as u32, r[3 + o] as u32);
     let [p, q, w] = frame.tri(i);
     let (p, q, w) = (p.as_dvec3(), q.as_dvec3(), w.as_dvec3());
     let half = l.cell * (0.5 + CELL_EPS);
-    // `b`'s stride is below `o`'s; iterate the smaller-stride of `a`, `b` innermost.
-    let (mid, inner) = if l.stride[a] <= l.stride[b] {
-        (b, a)
-    } else {
-        (a, b)
-    };
+    let (mid, inner) = l.mid_inner();
     for z in zlo..=zhi {
         for y in r[mid] as u32..=r[3 + mid] as u32 {
             for x in r[inner] as u32..=r[3 + inner] as u32 {
@@ -492,12 +486,7 @@ fn fill_slab(l: &Layout, p: FillPart) -> (Vec<OccRect>, Vec<OccRect>) {
         ends[c as usize - p.base_cell] += 1;
     }
     let o = l.outer;
-    let (a, b) = others(o);
-    let (m, i) = if l.stride[a] > l.stride[b] {
-        (a, b)
-    } else {
-        (b, a)
-    };
+    let (m, i) = l.mid_inner();
     let (rm, ri) = (l.res[m] as usize, l.res[i] as usize);
     let (mut occ_m, mut occ_i) = (vec![OCC_EMPTY; rm], vec![OCC_EMPTY; ri]);
     let mut sum = 0u32;
@@ -684,12 +673,7 @@ impl Grid {
         }
         let partial = run(parts, |p| fill_slab(&l, p));
         // The mid- and inner-axis slices span every slab: the union of the slabs' parts.
-        let (a, b) = others(l.outer);
-        let (m, i) = if l.stride[a] > l.stride[b] {
-            (a, b)
-        } else {
-            (b, a)
-        };
+        let (m, i) = l.mid_inner();
         for (pm, pi) in partial {
             for (axis, part) in [(m, pm), (i, pi)] {
                 for (r, q) in self.occ[axis].iter_mut().zip(part) {

@@ -130,6 +130,18 @@ impl Layout {
             + c[2] as usize * self.stride[2]
     }
 
+    /// The two axes other than [`Layout::outer`] as `(mid, inner)`: larger stride first (the
+    /// inner axis has stride 1).
+    #[inline]
+    pub fn mid_inner(&self) -> (usize, usize) {
+        let (a, b) = build::others(self.outer);
+        if self.stride[a] > self.stride[b] {
+            (a, b)
+        } else {
+            (b, a)
+        }
+    }
+
     /// Grid coordinates of a world point.
     #[inline]
     pub fn grid_point(&self, p: DVec3) -> DVec3 {

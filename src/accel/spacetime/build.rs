@@ -89,27 +89,32 @@ impl KdTree {
     }
 }
 
+/// `n` boxes from `rng` with centres uniform in `[0, 10)³` and half-extents uniform in
+/// `[0, half)³` (test scenes for the cluster trees).
+#[cfg(test)]
+pub(super) fn random_boxes(
+    rng: &mut crate::scene::procedural::Rng,
+    n: usize,
+    half: f32,
+) -> Vec<Aabb> {
+    use glam::Vec3A;
+    let mut r = || rng.f32();
+    (0..n)
+        .map(|_| {
+            let c = Vec3A::new(r(), r(), r()) * 10.0;
+            let e = Vec3A::new(r(), r(), r()) * half;
+            Aabb::new(c - e, c + e)
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glam::Vec3A;
 
     #[test]
     fn every_box_is_in_every_leaf_it_overlaps() {
-        let mut s = 7u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 40) as f32 / (1u64 << 24) as f32
-        };
-        let boxes: Vec<Aabb> = (0..2000)
-            .map(|_| {
-                let c = Vec3A::new(r(), r(), r()) * 10.0;
-                let e = Vec3A::new(r(), r(), r()) * 0.3;
-                Aabb::new(c - e, c + e)
-            })
-            .collect();
+        let boxes = random_boxes(&mut crate::scene::procedural::Rng::new(7), 2000, 0.3);
         let items: Vec<u32> = (0..boxes.len() as u32).collect();
         let t = KdTree::build(&boxes, &items).unwrap();
         assert!(t.nodes.len() > 100);

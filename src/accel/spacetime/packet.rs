@@ -686,14 +686,8 @@ mod tests {
     #[test]
     fn entry_point_holds_every_reachable_leaf() {
         let mut rng = crate::scene::procedural::Rng::new(8);
+        let boxes = super::super::build::random_boxes(&mut rng, 1500, 0.2);
         let mut r = || rng.range(0.0, 1.0);
-        let boxes: Vec<Aabb> = (0..1500)
-            .map(|_| {
-                let c = Vec3A::new(r(), r(), r()) * 10.0;
-                let e = Vec3A::new(r(), r(), r()) * 0.2;
-                Aabb::new(c - e, c + e)
-            })
-            .collect();
         let items: Vec<u32> = (0..boxes.len() as u32).collect();
         let tree = KdTree::build(&boxes, &items).unwrap();
         // Leaves with their voxels and ancestors.
