@@ -8,7 +8,8 @@
 //! `GRID_REPORT=1 cargo bench --bench grid [--features stats]` instead prints one table (best of
 //! a few runs, all variants in the same run, so ratios are comparable on a noisy machine), with
 //! per-ray counters when the `stats` feature is on. `GRID_SIZES=10000,100000` and
-//! `GRID_RES=1024` choose the fixtures. `GRID_REPORT=lambda` prints frame time against λ.
+//! `GRID_RES=1024` choose the fixtures. `GRID_REPORT=lambda` prints frame time against λ,
+//! `GRID_REPORT=rebuild` only the rebuild table.
 
 use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
 use dynray::accel::{Accel, Counters, Grid, GridConfig, Traversal};
@@ -87,6 +88,14 @@ fn best_of(runs: usize, mut f: impl FnMut()) -> f64 {
 }
 
 fn report() {
+    build_table();
+    trace_table();
+}
+
+/// The rebuild table of [`report`] (`GRID_REPORT=rebuild` prints only it): rebuilds on
+/// one thread and on the global pool (best of 20: a rebuild takes a few ms, and the best shows
+/// what the machine does when the other core is not taken), and the exact-overlap build.
+fn build_table() {
     let sizes = env_list("GRID_SIZES", &[10_000, 100_000]);
     let res = env_list("GRID_RES", &[1024])[0] as u32;
     let one = rayon::ThreadPoolBuilder::new()
@@ -102,8 +111,8 @@ fn report() {
             let (_, frame, _) = fixture(p, n);
             let mut g = Grid::default();
             let st = g.update(&frame).expect("build");
-            let t1 = one.install(|| best_of(5, || drop(g.update(&frame))));
-            let t2 = best_of(5, || drop(g.update(&frame)));
+            let t1 = one.install(|| best_of(20, || drop(g.update(&frame))));
+            let t2 = best_of(20, || drop(g.update(&frame)));
             let mut ge = with(Traversal::Dda, |c| c.exact_overlap = true);
             let se = ge.update(&frame).expect("build");
             let te = best_of(3, || drop(ge.update(&frame)));
@@ -122,6 +131,12 @@ fn report() {
             );
         }
     }
+}
+
+/// The trace table of [`report`]: Mrays/s and per-ray counters of every traversal variant.
+fn trace_table() {
+    let sizes = env_list("GRID_SIZES", &[10_000, 100_000]);
+    let res = env_list("GRID_RES", &[1024])[0] as u32;
     println!();
     println!("| scene | tris | variant | Mrays/s | vs dda | frame ms (build+trace) | tri tests/ray | cells/ray | mailbox hits/ray | culled/ray | fallbacks |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
@@ -193,7 +208,11 @@ fn build_only() {
         for n in env_list("GRID_SIZES", &[10_000, 100_000]) {
             let (_, frame, _) = fixture(p, n);
             let mut g = Grid::default();
-            for _ in 0..4 {
+            for _ in 0..std::env::var("BUILDS")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(4)
+            {
                 g.update(&frame).expect("build");
             }
             println!("{} {} built", p.name(), frame.len());
@@ -310,6 +329,7 @@ fn main() {
     match std::env::var("GRID_REPORT").as_deref() {
         Ok("lambda") => return lambda_sweep(),
         Ok("build") => return build_only(),
+        Ok("rebuild") => return build_table(),
         Ok(_) => return report(),
         Err(_) => {}
     }

@@ -220,6 +220,32 @@ struct FastMap {
     margin: F32x4,
 }
 
+/// A triangle box's inclusive cell range (`lo[3]` then `hi[3]`), widened by [`CELL_EPS`]:
+/// [`FastMap`] in f32 lanes, or [`F64Map`]; a type parameter of pass 1 so its loop has no
+/// per-triangle test of which.
+trait CellMap {
+    /// The range of the box `lo..hi` (finite).
+    fn range(&self, lo: Vec3A, hi: Vec3A) -> [u16; 6];
+}
+
+/// [`cell_range`] in f64: any layout.
+struct F64Map<'a>(&'a Layout);
+
+impl CellMap for F64Map<'_> {
+    #[inline]
+    fn range(&self, lo: Vec3A, hi: Vec3A) -> [u16; 6] {
+        let (a, b) = cell_range(self.0, &Aabb::new(lo, hi));
+        [a[0], a[1], a[2], b[0], b[1], b[2]].map(|c| c as u16)
+    }
+}
+
+impl CellMap for FastMap {
+    #[inline]
+    fn range(&self, lo: Vec3A, hi: Vec3A) -> [u16; 6] {
+        FastMap::range(self, lo, hi)
+    }
+}
+
 impl FastMap {
     fn new(l: &Layout) -> Option<Self> {
         let ok = (0..3).all(|a| (2f64.powi(-100)..=2f64.powi(100)).contains(&l.cell[a]));
@@ -257,27 +283,103 @@ impl FastMap {
     }
 }
 
+/// One bin of pass 1: `refs[..len]` are its references `triangle << 32 | cell` (one 8-byte
+/// store each, see [`Bin::push`]; the cell counted from its fill slab's first, so pass 2
+/// indexes its part of the offsets directly); the rest is room
+/// kept across frames, so a frame writes each reference once without a capacity test per push
+/// and nothing is zero-filled again.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Bin {
+    refs: Vec<u64>,
+    len: usize,
+}
+
+impl Bin {
+    /// The references written this frame.
+    pub(super) fn refs(&self) -> &[u64] {
+        &self.refs[..self.len]
+    }
+
+    pub(super) fn capacity_bytes(&self) -> usize {
+        self.refs.capacity() * std::mem::size_of::<u64>()
+    }
+
+    /// Makes room for `n` more references.
+    #[inline(always)]
+    fn reserve(&mut self, n: usize) {
+        if self.len + n > self.refs.len() {
+            self.grow(n);
+        }
+    }
+
+    #[cold]
+    fn grow(&mut self, n: usize) {
+        let size = (self.len + n).max(2 * self.refs.len()).max(1024);
+        self.refs.resize(size, 0);
+    }
+
+    /// Appends the reference of triangle `tri` to cell `cell`.
+    #[inline(always)]
+    fn push(&mut self, cell: u32, tri: u32) {
+        self.reserve(1);
+        self.refs[self.len] = (tri as u64) << 32 | cell as u64;
+        self.len += 1;
+    }
+
+    /// Appends the cells of a range at most two cells wide along every axis without a branch:
+    /// `c0` its first cell, `w` its width minus one along the inner, mid and outer axes (0 or
+    /// 1), `stride` their strides. Corner `(ja, jb, jz)` is cell `c0 + ja·w₀·s₀ + jb·w₁·s₁ +
+    /// jz·w₂·s₂`, written at position `ja·w₀ + jb·w₁·(1+w₀) + jz·w₂·(1+w₀)(1+w₁)`: a corner
+    /// beyond a one-wide axis repeats an earlier one and lands on its slot with the same value,
+    /// so all eight are written and the `(1+w₀)(1+w₁)(1+w₂)` distinct cells come out in
+    /// ascending order.
+    #[inline(always)]
+    fn push_small(&mut self, c0: u32, w: [u32; 3], stride: [u32; 3], tri: u32) {
+        self.reserve(8);
+        let Some(out) = self.refs[self.len..].first_chunk_mut::<8>() else {
+            return;
+        };
+        let d = [w[0] * stride[0], w[1] * stride[1], w[2] * stride[2]].map(u64::from);
+        let base = (tri as u64) << 32 | c0 as u64;
+        let p = [w[0], w[1] * (1 + w[0]), w[2] * (1 + w[0]) * (1 + w[1])];
+        for j in 0..8usize {
+            let (ja, jb, jz) = (j as u32 & 1, (j as u32 >> 1) & 1, j as u32 >> 2);
+            let pos = (ja * p[0] + jb * p[1] + jz * p[2]) as usize;
+            let (ja, jb, jz) = (ja as u64, jb as u64, jz as u64);
+            // No carry into the triangle half: cells are below 2^32.
+            out[pos & 7] = base + ja * d[0] + jb * d[1] + jz * d[2];
+        }
+        self.len += ((1 + w[0]) * (1 + w[1]) * (1 + w[2])) as usize;
+    }
+}
+
 /// Pass 1 over the triangles `tris` (the first one has index `first`): each kept triangle
 /// (degenerate ones — collinear or with a non-finite vertex, [`is_degenerate`] — and ones with a
 /// vertex index out of range are left out) has its references `[cell, triangle]`, one per cell
 /// it overlaps, appended to
-/// `bins[s]`, `s` the fill slab holding the cell (cells `cell_bounds[s]..cell_bounds[s + 1]`),
-/// in ascending triangle order. Returns (triangles kept, a bad index seen).
+/// `bins[s]`, `s` the fill slab holding the cell (cells `cell_bounds[s]..cell_bounds[s + 1]`;
+/// `plane_slab[z]` is the slab of outer plane `z`), in ascending triangle order. Returns (triangles kept, a bad index seen).
 #[allow(clippy::too_many_arguments)]
-fn bin_triangles<const O: usize>(
+fn bin_triangles<const O: usize, M: CellMap>(
     l: &Layout,
-    fast: Option<&FastMap>,
+    map: &M,
     frame: &Frame,
     exact: bool,
     (first, tris): (usize, &[[u32; 3]]),
-    cell_bounds: &[usize],
-    bins: &mut [Vec<[u32; 2]>],
+    (cell_bounds, plane_slab): (&[usize], &[u32]),
+    shared_bins: &mut [Bin],
 ) -> (usize, bool) {
     const _: () = assert!(MAX_RES as usize <= u16::MAX as usize + 1);
     const _: () = assert!(MAX_CELLS <= u32::MAX as usize);
-    for b in bins.iter_mut() {
-        b.clear();
+    // Work on the bins moved out of the shared slice: their headers sit next to other chunks'
+    // bins, and every push writing `len` there bounced that cache line between the threads.
+    let mut local: Vec<Bin> = shared_bins.iter_mut().map(std::mem::take).collect();
+    for b in local.iter_mut() {
+        b.len = 0;
     }
+    let (a, b) = others(O);
+    let (sa, sb) = (l.stride[a] as u32, l.stride[b] as u32);
+    let bins = &mut local[..];
     let so = l.stride[O];
     let (mut kept, mut bad) = (0usize, false);
     let pos = &frame.positions;
@@ -295,50 +397,62 @@ fn bin_triangles<const O: usize>(
         }
         kept += 1;
         let (lo, hi) = (p.min(q).min(w), p.max(q).max(w));
-        let r = match fast {
-            Some(m) => m.range(lo, hi),
-            None => {
-                let (lo, hi) = cell_range(l, &Aabb::new(lo, hi));
-                [
-                    lo[0] as u16,
-                    lo[1] as u16,
-                    lo[2] as u16,
-                    hi[0] as u16,
-                    hi[1] as u16,
-                    hi[2] as u16,
-                ]
-            }
-        };
+        let r = map.range(lo, hi);
         let i = (first + j) as u32;
-        // The slabs of the range's first and last outer planes (slabs are few: a short walk).
-        let (zlo, zhi) = (r[O] as usize * so, r[3 + O] as usize * so);
-        let mut s = 0;
-        while zlo >= cell_bounds[s + 1] {
-            s += 1;
-        }
-        if zhi < cell_bounds[s + 1] {
-            // One slab (almost always): one bin, no per-cell slab test.
-            let bin = &mut bins[s];
-            cells_of::<O>(l, frame, exact, i, &r, |c| bin.push([c as u32, i]));
+        // The slabs of the range's first and last outer planes.
+        let (Some(&s_lo), Some(&s_hi)) = (
+            plane_slab.get(r[O] as usize),
+            plane_slab.get(r[3 + O] as usize),
+        ) else {
+            continue;
+        };
+        let (s_lo, s_hi) = (s_lo as usize, s_hi as usize);
+        let w = [r[3 + a] - r[a], r[3 + b] - r[b], r[3 + O] - r[O]];
+        if !exact && (w[0] | w[1] | w[2]) <= 1 {
+            // At most 2×2×2 cells (most triangles at λ ≈ 2), one slab or two planes in two.
+            let c0 = r[a] as usize * sa as usize + r[b] as usize * sb as usize + r[O] as usize * so;
+            let st = [sa, sb, so as u32];
+            if s_lo == s_hi {
+                let c = c0 - cell_bounds[s_lo];
+                bins[s_lo].push_small(c as u32, w.map(u32::from), st, i);
+            } else {
+                let w = [w[0] as u32, w[1] as u32, 0];
+                let (c, d) = (c0 - cell_bounds[s_lo], c0 + so - cell_bounds[s_hi]);
+                bins[s_lo].push_small(c as u32, w, st, i);
+                bins[s_hi].push_small(d as u32, w, st, i);
+            }
+        } else if s_lo == s_hi {
+            let (bin, base) = (&mut bins[s_lo], cell_bounds[s_lo]);
+            cells_of::<O>(l, frame, exact, i, &r, |c| bin.push((c - base) as u32, i));
         } else {
             // Cells come in ascending order, so the slab only moves forward.
+            let mut s = s_lo;
             cells_of::<O>(l, frame, exact, i, &r, |c| {
                 while c >= cell_bounds[s + 1] {
                     s += 1;
                 }
-                bins[s].push([c as u32, i]);
+                bins[s].push((c - cell_bounds[s]) as u32, i);
             });
         }
     }
+    for (shared, own) in shared_bins.iter_mut().zip(local) {
+        *shared = own;
+    }
     (kept, bad)
 }
+
+/// Tasks per thread in each parallel pass: more than one, so a thread that gets less of its
+/// core (a shared machine, a busy sibling) hands the rest of its share to the others.
+#[cfg(feature = "parallel")]
+const TASKS_PER_THREAD: usize = 4;
 
 /// Number of slabs the count and fill passes use.
 fn slab_count(n: usize, outer_res: u32) -> usize {
     #[cfg(feature = "parallel")]
     {
         if n >= PAR_MIN_TRIS {
-            return rayon::current_num_threads().clamp(1, outer_res.max(1) as usize);
+            let tasks = rayon::current_num_threads() * TASKS_PER_THREAD;
+            return tasks.clamp(1, outer_res.max(1) as usize);
         }
     }
     let _ = (n, outer_res);
@@ -445,12 +559,11 @@ fn layout_for(b: &Aabb, n: usize, lambda: f64, fixed: Option<[u32; 3]>) -> Layou
 
 /// One slab of the fill pass.
 struct FillPart<'a> {
-    /// Index of the slab's first cell.
-    base_cell: usize,
     /// The slab's outer coordinates `z0..z1`.
     outer: (u32, u32),
-    /// The slab's references `[cell, triangle]`, one list per chunk of pass 1.
-    bins: Vec<&'a [[u32; 2]]>,
+    /// The slab's references (`triangle << 32 | cell`, the cell counted from the slab's first),
+    /// one list per chunk of pass 1.
+    bins: Vec<&'a [u64]>,
     /// Index in `tri_ids` of the slab's first reference.
     base_ref: u32,
     /// `cell_start[c + 1]` for the slab's cells `c`.
@@ -481,9 +594,10 @@ fn widen(r: &mut OccRect, a: usize, lo: &[u16; 3], hi: &[u16; 3]) {
 fn fill_slab(l: &Layout, p: FillPart) -> (Vec<OccRect>, Vec<OccRect>) {
     let (ends, ids) = (p.ends, p.ids);
     ends.fill(0);
-    let refs = || p.bins.iter().flat_map(|b| b.iter());
-    for &[c, _] in refs() {
-        ends[c as usize - p.base_cell] += 1;
+    for &b in &p.bins {
+        for &r in b {
+            ends[r as u32 as usize] += 1;
+        }
     }
     let o = l.outer;
     let (m, i) = l.mid_inner();
@@ -516,10 +630,12 @@ fn fill_slab(l: &Layout, p: FillPart) -> (Vec<OccRect>, Vec<OccRect>) {
             }
         }
     }
-    for &[c, i] in refs() {
-        let e = &mut ends[c as usize - p.base_cell];
-        ids[*e as usize] = i;
-        *e += 1;
+    for &b in &p.bins {
+        for &r in b {
+            let e = &mut ends[r as u32 as usize];
+            ids[*e as usize] = (r >> 32) as u32;
+            *e += 1;
+        }
     }
     for e in ends.iter_mut() {
         *e += p.base_ref;
@@ -532,7 +648,7 @@ fn chunk_count(n: usize) -> usize {
     #[cfg(feature = "parallel")]
     {
         if n >= PAR_MIN_TRIS {
-            return rayon::current_num_threads().max(1);
+            return (rayon::current_num_threads() * TASKS_PER_THREAD).max(1);
         }
     }
     let _ = n;
@@ -602,11 +718,14 @@ impl Grid {
             .map(|s| (outer_res as usize * s / slabs) as u32)
             .collect();
         let cell_bounds: Vec<usize> = slab_bounds.iter().map(|&z| z as usize * so).collect();
+        let plane_slab: Vec<u32> = (0..slabs)
+            .flat_map(|s| (slab_bounds[s]..slab_bounds[s + 1]).map(move |_| s as u32))
+            .collect();
 
         // Pass 1: per-(chunk, slab) references.
         let chunks = chunk_count(n);
         let size = n.div_ceil(chunks);
-        self.bins.resize_with(chunks * slabs, Vec::new);
+        self.bins.resize_with(chunks * slabs, Bin::default);
         let parts: Vec<_> = frame
             .triangles
             .chunks(size)
@@ -614,13 +733,16 @@ impl Grid {
             .enumerate()
             .map(|(j, (t, b))| ((j * size, t), b))
             .collect();
-        let cb = &cell_bounds[..];
+        let cb = (&cell_bounds[..], &plane_slab[..]);
         let done = run(parts, |(t, b)| {
-            let f = fast.as_ref();
-            match l.outer {
-                0 => bin_triangles::<0>(&l, f, frame, exact, t, cb, b),
-                1 => bin_triangles::<1>(&l, f, frame, exact, t, cb, b),
-                _ => bin_triangles::<2>(&l, f, frame, exact, t, cb, b),
+            let slow = F64Map(&l);
+            match (l.outer, &fast) {
+                (0, Some(f)) => bin_triangles::<0, _>(&l, f, frame, exact, t, cb, b),
+                (1, Some(f)) => bin_triangles::<1, _>(&l, f, frame, exact, t, cb, b),
+                (_, Some(f)) => bin_triangles::<2, _>(&l, f, frame, exact, t, cb, b),
+                (0, None) => bin_triangles::<0, _>(&l, &slow, frame, exact, t, cb, b),
+                (1, None) => bin_triangles::<1, _>(&l, &slow, frame, exact, t, cb, b),
+                (_, None) => bin_triangles::<2, _>(&l, &slow, frame, exact, t, cb, b),
             }
         });
         if done.iter().any(|d| d.1) {
@@ -632,7 +754,7 @@ impl Grid {
         let chunks = done.len();
         let bins = &self.bins[..chunks * slabs];
         let totals: Vec<usize> = (0..slabs)
-            .map(|s| (0..chunks).map(|j| bins[j * slabs + s].len()).sum())
+            .map(|s| (0..chunks).map(|j| bins[j * slabs + s].len).sum())
             .collect();
         let total: usize = totals.iter().sum();
         if total > u32::MAX as usize {
@@ -660,9 +782,8 @@ impl Grid {
             let (z0, z1) = (slab_bounds[s], slab_bounds[s + 1]);
             let (oh, ot) = occ_outer.split_at_mut((z1 - z0) as usize);
             parts.push(FillPart {
-                base_cell: cell_bounds[s],
                 outer: (z0, z1),
-                bins: (0..chunks).map(|j| &bins[j * slabs + s][..]).collect(),
+                bins: (0..chunks).map(|j| bins[j * slabs + s].refs()).collect(),
                 base_ref,
                 ends: eh,
                 ids: ih,
@@ -763,6 +884,37 @@ mod tests {
         }
         let tiny = Aabb::new(Vec3A::ZERO, Vec3A::splat(1e-35));
         assert!(FastMap::new(&layout_for(&tiny, 10, 2.0, None)).is_none());
+    }
+
+    /// The branchless 2×2×2 path writes exactly the cells of the general loop, in the same
+    /// order, for every width pattern and outer axis, and nothing past them.
+    #[test]
+    fn small_ranges_push_the_cells_of_the_general_loop() {
+        fn check<const O: usize>(stride: [usize; 3]) {
+            let (a, b) = others(O);
+            for w in 0..8u16 {
+                let mut r = [1u16, 2, 3, 1, 2, 3];
+                r[3 + a] += w & 1;
+                r[3 + b] += (w >> 1) & 1;
+                r[3 + O] += w >> 2;
+                let mut want = Vec::new();
+                box_cells::<O>(&stride, &r, |c| want.push(7u64 << 32 | c as u64));
+                let mut bin = Bin::default();
+                bin.push(u32::MAX, 0);
+                let c0 = (r[a] as usize * stride[a]
+                    + r[b] as usize * stride[b]
+                    + r[O] as usize * stride[O]) as u32;
+                let wd = [r[3 + a] - r[a], r[3 + b] - r[b], r[3 + O] - r[O]];
+                let st = [stride[a], stride[b], stride[O]].map(|s| s as u32);
+                bin.push_small(c0, wd.map(u32::from), st, 7);
+                assert_eq!(bin.refs()[0], u32::MAX as u64);
+                assert_eq!(&bin.refs()[1..], &want[..], "outer {O}, widths {wd:?}");
+            }
+        }
+        // Strides of 5×6×7 grids with each axis outer.
+        check::<0>([42, 1, 6]);
+        check::<1>([1, 35, 5]);
+        check::<2>([1, 5, 30]);
     }
 }
 

@@ -161,7 +161,7 @@ pub struct Grid {
     /// Per axis, per slice across it, the rectangle of its non-empty cells.
     occ: [Vec<OccRect>; 3],
     /// Per (chunk, fill slab) of the build, the chunk's references `[cell, triangle]` to the slab.
-    bins: Vec<Vec<[u32; 2]>>,
+    bins: Vec<build::Bin>,
     /// Triangles of the frame the grid was built for.
     tri_count: usize,
 }
@@ -261,7 +261,11 @@ impl Grid {
     pub fn capacity_bytes(&self) -> usize {
         self.cell_start.capacity() * 4
             + self.tri_ids.capacity() * 4
-            + self.bins.iter().map(|c| c.capacity() * 8).sum::<usize>()
+            + self
+                .bins
+                .iter()
+                .map(build::Bin::capacity_bytes)
+                .sum::<usize>()
             + self.occ.iter().map(|c| c.capacity() * 8).sum::<usize>()
     }
 
