@@ -48,6 +48,10 @@ impl RenderSettings {
     }
 }
 
+/// One thread's state. Aligned to 128 bytes (two cache lines, the pair that x86 prefetches
+/// together) so no two threads' slots share a line: the scratch's stamp and vector lengths are
+/// written for every packet and pixel.
+#[repr(align(128))]
 struct Slot<S> {
     scratch: S,
     dirs: Vec<Vec3A>,
