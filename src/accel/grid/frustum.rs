@@ -17,9 +17,12 @@
 //! **Frustum culling** (common origin only): the four side planes `a_U ≥ σ_min·b`,
 //! `a_U ≤ σ_max·b` and the same in `V` (`a = p − o`, `b = s_K·a_K`) as plane normals tested
 //! lane-parallel, one lane per plane; a triangle is culled when its three vertices are out of the
-//! same plane. Packets of more than four groups then cull the triangle against the frustum of
-//! each *sub-packet* (four consecutive 4-ray groups, same planes from their own slopes), and the
-//! survivors are tested against the sub-packet's live rays four at a time ([`intersect_tri4`],
+//! same plane. A surviving triangle whose vertices all lie in front of the origin is then culled
+//! per *group* by slope rectangles: its vertices' slopes `a_U/b, a_V/b` bound its central
+//! projection, and only the groups whose (widened) slope rectangle meets that bound are tested
+//! (the same test as the side planes, as a quotient; four groups per SIMD comparison). Others
+//! are culled against the side planes of each *sub-packet* (four consecutive 4-ray groups).
+//! Survivors are tested against the group's live rays four at a time ([`intersect_tri4`],
 //! lane by lane equal to the scalar kernel; with the vertex permutation of the watertight test
 //! done once per triangle when the whole packet shares it, [`intersect_tri4_permuted`], and for
 //! a common origin the vertices taken relative to it once per triangle too,
@@ -186,6 +189,66 @@ pub(crate) struct PacketBuf {
     sub: Vec<[f32; 4]>,
     /// Side planes of each four groups (culling packets of more than four groups).
     sub_planes: Vec<Planes>,
+    /// Widened world slopes of each group, four groups a [`SlopeRects`].
+    rects: Vec<SlopeRects>,
+}
+
+/// The widened world-slope rectangles `σu ∈ [lo_u, hi_u]`, `σv ∈ [lo_v, hi_v]` of four groups,
+/// one lane per group (an empty group: an empty rectangle).
+#[derive(Clone, Copy, Debug)]
+struct SlopeRects {
+    lo_u: F32x4,
+    hi_u: F32x4,
+    lo_v: F32x4,
+    hi_v: F32x4,
+}
+
+impl SlopeRects {
+    /// The lanes whose rectangle meets the closed rectangle `r` (`[lo_u, hi_u, lo_v, hi_v]`).
+    #[inline(always)]
+    fn meet(&self, r: &[f32; 4]) -> u32 {
+        let ok = self.hi_u.cmpge(F32x4::splat(r[0]))
+            & self.lo_u.cmple(F32x4::splat(r[1]))
+            & self.hi_v.cmpge(F32x4::splat(r[2]))
+            & self.lo_v.cmple(F32x4::splat(r[3]));
+        ok.bitmask()
+    }
+}
+
+/// The rectangle `[min τu, max τu, min τv, max τv]` of the slopes `τ = a_U / b, a_V / b`
+/// (`a = p − o`, `b = s_K·a_K`) of the triangle's vertices, when all three lie in front of the
+/// origin along the walk (`b > 0`; otherwise `None`). The central projection then maps the
+/// triangle into this rectangle, and a ray of slope `σ` outside it cannot hit the triangle:
+/// for vertices in front, "all three outside the side plane `a_U ≥ σ_min·b`" is `max τu <
+/// σ_min`, so the rectangle test is the plane test of [`Planes`] computed as a quotient (a few
+/// ulps either way, far inside the slopes' `1e-5` widening; `τ` is `a·fl(1/b)`).
+#[inline(always)]
+fn tri_slopes(
+    t: &[Vec3A; 3],
+    o: Vec3A,
+    (k, u, v): (usize, usize, usize),
+    sk: f32,
+) -> Option<[f32; 4]> {
+    let a = t.map(|p| p - o);
+    let b = a.map(|a| sk * a[k]);
+    if !(b[0] > 0.0 && b[1] > 0.0 && b[2] > 0.0) {
+        return None;
+    }
+    // One division for the three vertices (lane 3 repeats vertex 2).
+    let inv = F32x4::splat(1.0) / F32x4::from_array([b[0], b[1], b[2], b[2]]);
+    let tu = F32x4::from_array([a[0][u], a[1][u], a[2][u], a[2][u]]) * inv;
+    let tv = F32x4::from_array([a[0][v], a[1][v], a[2][v], a[2][v]]) * inv;
+    Some([tu.hmin(), tu.hmax(), tv.hmin(), tv.hmax()])
+}
+
+/// The groups (bit `gi`) whose slope rectangle meets the triangle's `ts` ([`tri_slopes`]).
+#[inline(always)]
+fn groups_meeting(rects: &[SlopeRects], ts: &[f32; 4]) -> u64 {
+    let mut m = 0u64;
+    for (c, r) in rects.iter().enumerate() {
+        m |= (r.meet(ts) as u64) << (4 * c);
+    }
+    m
 }
 
 impl PacketBuf {
@@ -465,26 +528,42 @@ fn run_packet(
     // World slopes d_U/|d_K|, d_V/|d_K| bounded over the valid lanes, lane-parallel, per
     // sub-packet of four groups (its own frustum, see below) and over the packet.
     buf.sub.clear();
+    buf.rects.clear();
     for four in buf.groups.chunks(4) {
-        let (mut lo_u, mut hi_u) = (F32x4::splat(f32::INFINITY), F32x4::splat(f32::NEG_INFINITY));
-        let (mut lo_v, mut hi_v) = (F32x4::splat(f32::INFINITY), F32x4::splat(f32::NEG_INFINITY));
-        for g in four.iter().filter(|g| g.active != 0) {
+        let mut r = [[
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ]; 4];
+        for (g, r) in four.iter().zip(r.iter_mut()).filter(|(g, _)| g.active != 0) {
             crate::count!(s, rays += g.active.count_ones());
             let act = M32x4::from_bits(g.active);
             let inv = F32x4::splat(1.0) / F32x4::from_array(g.d[k]).abs();
             let wu = F32x4::from_array(g.d[u]) * inv;
             let wv = F32x4::from_array(g.d[v]) * inv;
-            lo_u = F32x4::select(act, wu.min(lo_u), lo_u);
-            hi_u = F32x4::select(act, wu.max(hi_u), hi_u);
-            lo_v = F32x4::select(act, wv.min(lo_v), lo_v);
-            hi_v = F32x4::select(act, wv.max(hi_v), hi_v);
+            let (pinf, ninf) = (F32x4::splat(f32::INFINITY), F32x4::splat(f32::NEG_INFINITY));
+            *r = [
+                widen_lo(F32x4::select(act, wu, pinf).hmin()),
+                widen_hi(F32x4::select(act, wu, ninf).hmax()),
+                widen_lo(F32x4::select(act, wv, pinf).hmin()),
+                widen_hi(F32x4::select(act, wv, ninf).hmax()),
+            ];
         }
+        let lane = |j: usize| F32x4::from_array([r[0][j], r[1][j], r[2][j], r[3][j]]);
+        let rects = SlopeRects {
+            lo_u: lane(0),
+            hi_u: lane(1),
+            lo_v: lane(2),
+            hi_v: lane(3),
+        };
         buf.sub.push([
-            widen_lo(lo_u.hmin()),
-            widen_hi(hi_u.hmax()),
-            widen_lo(lo_v.hmin()),
-            widen_hi(hi_v.hmax()),
+            rects.lo_u.hmin(),
+            rects.hi_u.hmax(),
+            rects.lo_v.hmin(),
+            rects.hi_v.hmax(),
         ]);
+        buf.rects.push(rects);
     }
     let ws = buf.sub.iter().fold(
         [
@@ -600,7 +679,10 @@ fn run_packet(
     let (stride_k, stride_u, stride_v) = (l.stride[k], l.stride[u], l.stride[v]);
     let occ_k = &grid.occ[k][..];
     let PacketBuf {
-        groups, sub_planes, ..
+        groups,
+        sub_planes,
+        rects,
+        ..
     } = buf;
     // Bit `gi`: group `gi` has live lanes (at most 64 groups: 16×16 rays).
     debug_assert!(groups.len() <= 64);
@@ -689,8 +771,24 @@ fn run_packet(
                             continue;
                         }
                     }
+                    // The live groups whose frustum the triangle meets: per group by slope
+                    // rectangles when its vertices lie in front of the origin, else per
+                    // sub-packet by planes.
+                    let meet = match (
+                        &planes,
+                        planes.and_then(|p| tri_slopes(&t, p.o, (k, u, v), skf)),
+                    ) {
+                        (None, _) => u64::MAX,
+                        (Some(_), Some(ts)) => groups_meeting(rects, &ts),
+                        (Some(_), None) => !sub_culled_groups(sub_planes, &t),
+                    };
+                    if live & meet == 0 {
+                        crate::count!(s, culled += 1);
+                        continue;
+                    }
                     // Tried (session 1): a per-group frustum cull before this test; twister 100K
-                    // 1024² CGT 8×8 stayed at 152–167 ms trace (was 166), so it was dropped.
+                    // 1024² CGT 8×8 stayed at 152–167 ms trace (was 166), so it was dropped
+                    // (session 4 does it by slope rectangles, far cheaper than planes).
                     // Tried (session 2): four groups as one 16-lane AVX-512 test
                     // (`intersect_tri_n_isa` on a `RayPreN<16>` assembled from the groups);
                     // wave/twister 100K 1024² trace 74–87 ms either way, side by side, so the
@@ -703,8 +801,7 @@ fn run_packet(
                     let perm = *packet_perm.get_or_insert_with(|| prepare(groups));
                     let pt = perm.map(|q| PermutedTri::new(&t, q));
                     let mut shared: Option<SharedTri> = None;
-                    // The live groups of the sub-packets whose frustum the triangle meets.
-                    for gi in bits(live & !sub_culled_groups(sub_planes, &t)) {
+                    for gi in bits(live & meet) {
                         let g = &mut groups[gi];
                         crate::count!(s, tri_tests += g.live.count_ones());
                         let (ok, th, tu, tv) = match (&pt, common) {
@@ -823,4 +920,88 @@ fn record_hits(
     }
     g.t_max = F32x4::from_array(tm);
     g.retire_at = min_live(&g.last, g.live);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::procedural::Rng;
+
+    /// A triangle's slope rectangle holds the slope (in f64) of every sampled point of it,
+    /// vertices and edges included, for every walk axis and sign, at several scales and far from
+    /// the origin; it is refused exactly when a vertex is not in front of the origin.
+    #[test]
+    fn triangle_slope_rectangle_holds_its_projection() {
+        let mut rng = Rng::new(7);
+        let mut held = 0;
+        for n in 0..4000 {
+            let scale = [1e-3f32, 1.0, 1e3][n % 3];
+            let shift = if n % 5 == 0 { 1e5 } else { 0.0 };
+            let p = |rng: &mut Rng| {
+                Vec3A::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                ) * scale
+                    + Vec3A::splat(shift)
+            };
+            let (o, t) = (p(&mut rng), [p(&mut rng), p(&mut rng), p(&mut rng)]);
+            let k = n % 3;
+            let sk = if n % 2 == 0 { 1.0f32 } else { -1.0 };
+            let (u, v) = ((k + 1) % 3, (k + 2) % 3);
+            let front = t.iter().all(|q| sk * (q[k] - o[k]) > 0.0);
+            let Some(r) = tri_slopes(&t, o, (k, u, v), sk) else {
+                assert!(!front, "refused a triangle in front");
+                continue;
+            };
+            assert!(front, "accepted a triangle not in front");
+            held += 1;
+            let (od, td) = (o.as_dvec3(), t.map(|q| q.as_dvec3()));
+            for s in 0..=20 {
+                for w in 0..=20 - s {
+                    let (bs, bw) = (s as f64 / 20.0, w as f64 / 20.0);
+                    let q = td[0] * (1.0 - bs - bw) + td[1] * bs + td[2] * bw - od;
+                    let b = sk as f64 * q[k];
+                    let (su, sv) = (q[u] / b, q[v] / b);
+                    let tol = |x: f64| 1e-6 * (1.0 + x.abs());
+                    assert!(r[0] as f64 - tol(su) <= su && su <= r[1] as f64 + tol(su));
+                    assert!(r[2] as f64 - tol(sv) <= sv && sv <= r[3] as f64 + tol(sv));
+                }
+            }
+        }
+        assert!(held > 200, "{held}");
+    }
+
+    /// A group's rectangle meets a triangle's exactly when the closed intervals overlap on both
+    /// axes, lane by lane, touching included; empty lanes meet nothing.
+    #[test]
+    fn slope_rectangles_meet_lane_by_lane() {
+        let e = [
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ];
+        let lanes = [
+            [0.0, 1.0, 0.0, 1.0],
+            [1.0, 2.0, 0.0, 1.0],
+            [2.5, 3.0, 0.0, 1.0],
+            e,
+        ];
+        let lane = |j: usize| F32x4::from_array(lanes.map(|r| r[j]));
+        let rects = SlopeRects {
+            lo_u: lane(0),
+            hi_u: lane(1),
+            lo_v: lane(2),
+            hi_v: lane(3),
+        };
+        // Touches lane 1 at u = 2, overlaps lane 0, misses lane 2 (u) and the empty lane.
+        assert_eq!(rects.meet(&[0.5, 2.0, 0.5, 0.7]), 0b0011);
+        // Misses every lane in v.
+        assert_eq!(rects.meet(&[0.0, 3.0, 1.5, 2.0]), 0);
+        assert_eq!(
+            groups_meeting(&[rects, rects], &[2.6, 2.7, 1.0, 1.0]),
+            0b0100_0100
+        );
+    }
 }
