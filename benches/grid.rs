@@ -2,7 +2,7 @@
 //!
 //! `cargo bench --bench grid` — criterion groups `build/grid/<scene>_<N>` (also `grid_1t` on a
 //! one-thread pool and `grid_exact` with exact triangle–box overlap), `trace/grid_dda/<scene>_<N>`,
-//! `trace/grid_cgt<P>/<scene>_<N>` (1024² primary rays) and `frame/grid_cgt8/<scene>_<N>`
+//! `trace/grid_cgt<P>/<scene>_<N>` (1024² primary rays) and `frame/grid_cgt16/<scene>_<N>`
 //! (rebuild + trace). Every fixture is checked against the f64 reference on sampled rays first.
 //!
 //! `GRID_REPORT=1 cargo bench --bench grid [--features stats]` instead prints one table (best of
@@ -145,12 +145,12 @@ fn trace_table() {
         variants.push((format!("cgt{p}"), Grid::cgt(p).expect("cgt")));
     }
     variants.push((
-        "cgt8 no cull".into(),
-        with(Traversal::Cgt { packet: 8 }, |c| c.frustum_cull = false),
+        "cgt16 no cull".into(),
+        with(Traversal::Cgt { packet: 16 }, |c| c.frustum_cull = false),
     ));
     variants.push((
-        "cgt8 no cull, no mailbox".into(),
-        with(Traversal::Cgt { packet: 8 }, |c| {
+        "cgt16 no cull, no mailbox".into(),
+        with(Traversal::Cgt { packet: 16 }, |c| {
             c.frustum_cull = false;
             c.mailbox = false
         }),
@@ -220,12 +220,12 @@ fn build_only() {
     }
 }
 
-/// `GRID_REPORT=lambda`: frame time (rebuild + CGT 8×8 trace) against λ.
+/// `GRID_REPORT=lambda`: frame time (rebuild + CGT 16×16 trace) against λ.
 fn lambda_sweep() {
     let sizes = env_list("GRID_SIZES", &[16_000, 100_000]);
     let res = env_list("GRID_RES", &[1024])[0] as u32;
     let lambdas = [1.0f32, 1.5, 2.0, 3.0, 4.0];
-    println!("frame ms (rebuild + cgt8 trace, {res}x{res}) against lambda");
+    println!("frame ms (rebuild + cgt16 trace, {res}x{res}) against lambda");
     println!(
         "| scene | tris | {} |",
         lambdas.map(|l| format!("λ={l}")).join(" | ")
@@ -236,7 +236,7 @@ fn lambda_sweep() {
             let (_, frame, cam) = fixture(p, n);
             let mut row = Vec::new();
             for &lambda in &lambdas {
-                let mut g = with(Traversal::Cgt { packet: 8 }, |c| c.lambda = lambda);
+                let mut g = with(Traversal::Cgt { packet: 16 }, |c| c.lambda = lambda);
                 g.update(&frame).expect("build");
                 let mut r = Renderer::<Grid>::new();
                 let t = best_of(3, || {
@@ -310,9 +310,9 @@ fn bench_trace(c: &mut Criterion) {
         for n in env_list("GRID_SIZES", &[10_000, 100_000]) {
             let (_, frame, cam) = fixture(p, n);
             let id = format!("{}_{}", p.name(), n);
-            let mut grid = Grid::cgt(8).expect("cgt");
+            let mut grid = Grid::cgt(16).expect("cgt");
             let mut r = Renderer::<Grid>::new();
-            g.bench_function(BenchmarkId::new("grid_cgt8", &id), |b| {
+            g.bench_function(BenchmarkId::new("grid_cgt16", &id), |b| {
                 b.iter(|| {
                     grid.update(&frame).expect("build");
                     r.trace(&grid, &frame, &cam, &settings(res)).expect("trace")

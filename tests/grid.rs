@@ -646,10 +646,13 @@ fn resolution_formula_and_kinds() {
     assert!(r.iter().map(|&x| x as usize).product::<usize>() <= dynray::accel::grid::MAX_CELLS);
 
     assert_eq!(AccelKind::parse("grid").unwrap(), AccelKind::Grid);
-    assert_eq!(AccelKind::parse("grid-cgt").unwrap(), AccelKind::GridCgt(8));
     assert_eq!(
-        AccelKind::parse("grid-cgt16").unwrap(),
+        AccelKind::parse("grid-cgt").unwrap(),
         AccelKind::GridCgt(16)
+    );
+    assert_eq!(
+        AccelKind::parse("grid-cgt8").unwrap(),
+        AccelKind::GridCgt(8)
     );
     assert!(Grid::cgt(3).is_err());
     let mut g = Grid::dda();

@@ -22,7 +22,8 @@ pub enum AccelKind {
     BruteMt,
     /// Per-frame uniform grid, 3D-DDA per ray.
     Grid,
-    /// Per-frame uniform grid, coherent grid traversal of `n × n` packets (2, 4, 8, 16).
+    /// Per-frame uniform grid, coherent grid traversal of `n × n` packets (2, 4, 8, 16; the
+    /// name `grid-cgt` is 16, the default).
     GridCgt(u32),
     /// SAH kd-tree rebuilt per frame, single rays.
     KdTree,
@@ -60,10 +61,10 @@ impl AccelKind {
         AccelKind::Brute,
         AccelKind::BruteMt,
         AccelKind::Grid,
-        AccelKind::GridCgt(8),
+        AccelKind::GridCgt(16),
         AccelKind::GridCgt(2),
         AccelKind::GridCgt(4),
-        AccelKind::GridCgt(16),
+        AccelKind::GridCgt(8),
         AccelKind::KdTree,
         AccelKind::KdTreePacket,
         AccelKind::KdTreeFrustum,
@@ -90,7 +91,7 @@ impl AccelKind {
             AccelKind::Grid => "grid",
             AccelKind::GridCgt(2) => "grid-cgt2",
             AccelKind::GridCgt(4) => "grid-cgt4",
-            AccelKind::GridCgt(16) => "grid-cgt16",
+            AccelKind::GridCgt(8) => "grid-cgt8",
             AccelKind::GridCgt(_) => "grid-cgt",
             AccelKind::KdTree => "kdtree",
             AccelKind::KdTreePacket => "kdtree-packet",
