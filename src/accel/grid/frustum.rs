@@ -191,6 +191,8 @@ pub(crate) struct PacketBuf {
     sub_planes: Vec<Planes>,
     /// Widened world slopes of each group, four groups a [`SlopeRects`].
     rects: Vec<SlopeRects>,
+    /// The same of each four groups (the union of theirs), sixteen groups a [`SlopeRects`].
+    sub_rects: Vec<SlopeRects>,
 }
 
 /// The widened world-slope rectangles `σu ∈ [lo_u, hi_u]`, `σv ∈ [lo_v, hi_v]` of four groups,
@@ -204,14 +206,32 @@ struct SlopeRects {
 }
 
 impl SlopeRects {
-    /// The lanes whose rectangle meets the closed rectangle `r` (`[lo_u, hi_u, lo_v, hi_v]`).
+    /// The lanes whose rectangle meets the closed rectangle `r` (`[lo_u, hi_u, lo_v, hi_v]`,
+    /// each broadcast).
     #[inline(always)]
-    fn meet(&self, r: &[f32; 4]) -> u32 {
-        let ok = self.hi_u.cmpge(F32x4::splat(r[0]))
-            & self.lo_u.cmple(F32x4::splat(r[1]))
-            & self.hi_v.cmpge(F32x4::splat(r[2]))
-            & self.lo_v.cmple(F32x4::splat(r[3]));
+    fn meet(&self, r: &[F32x4; 4]) -> u32 {
+        let ok = self.hi_u.cmpge(r[0])
+            & self.lo_u.cmple(r[1])
+            & self.hi_v.cmpge(r[2])
+            & self.lo_v.cmple(r[3]);
         ok.bitmask()
+    }
+
+    /// Lane `j` holds `r[j]` (missing lanes: empty rectangles).
+    fn from_rects(r: &[[f32; 4]]) -> Self {
+        let e = [
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ];
+        let lane = |i: usize| F32x4::from_array(std::array::from_fn(|j| r.get(j).unwrap_or(&e)[i]));
+        Self {
+            lo_u: lane(0),
+            hi_u: lane(1),
+            lo_v: lane(2),
+            hi_v: lane(3),
+        }
     }
 }
 
@@ -241,12 +261,19 @@ fn tri_slopes(
     Some([tu.hmin(), tu.hmax(), tv.hmin(), tv.hmax()])
 }
 
-/// The groups (bit `gi`) whose slope rectangle meets the triangle's `ts` ([`tri_slopes`]).
+/// The groups (bit `gi`) whose slope rectangle meets the triangle's `ts` ([`tri_slopes`]):
+/// first the rectangles of each four groups (`sub_rects`), then the groups of those that meet.
 #[inline(always)]
-fn groups_meeting(rects: &[SlopeRects], ts: &[f32; 4]) -> u64 {
+fn groups_meeting(sub_rects: &[SlopeRects], rects: &[SlopeRects], ts: &[f32; 4]) -> u64 {
+    let ts = ts.map(F32x4::splat);
     let mut m = 0u64;
-    for (c, r) in rects.iter().enumerate() {
-        m |= (r.meet(ts) as u64) << (4 * c);
+    for (q, sr) in sub_rects.iter().enumerate() {
+        for j in bits(sr.meet(&ts) as u64) {
+            let c = 4 * q + j;
+            if let Some(r) = rects.get(c) {
+                m |= (r.meet(&ts) as u64) << (4 * c);
+            }
+        }
     }
     m
 }
@@ -550,13 +577,7 @@ fn run_packet(
                 widen_hi(F32x4::select(act, wv, ninf).hmax()),
             ];
         }
-        let lane = |j: usize| F32x4::from_array([r[0][j], r[1][j], r[2][j], r[3][j]]);
-        let rects = SlopeRects {
-            lo_u: lane(0),
-            hi_u: lane(1),
-            lo_v: lane(2),
-            hi_v: lane(3),
-        };
+        let rects = SlopeRects::from_rects(&r);
         buf.sub.push([
             rects.lo_u.hmin(),
             rects.hi_u.hmax(),
@@ -564,6 +585,10 @@ fn run_packet(
             rects.hi_v.hmax(),
         ]);
         buf.rects.push(rects);
+    }
+    buf.sub_rects.clear();
+    for sixteen in buf.sub.chunks(4) {
+        buf.sub_rects.push(SlopeRects::from_rects(sixteen));
     }
     let ws = buf.sub.iter().fold(
         [
@@ -682,6 +707,7 @@ fn run_packet(
         groups,
         sub_planes,
         rects,
+        sub_rects,
         ..
     } = buf;
     // Bit `gi`: group `gi` has live lanes (at most 64 groups: 16×16 rays).
@@ -779,7 +805,7 @@ fn run_packet(
                         planes.and_then(|p| tri_slopes(&t, p.o, (k, u, v), skf)),
                     ) {
                         (None, _) => u64::MAX,
-                        (Some(_), Some(ts)) => groups_meeting(rects, &ts),
+                        (Some(_), Some(ts)) => groups_meeting(sub_rects, rects, &ts),
                         (Some(_), None) => !sub_culled_groups(sub_planes, &t),
                     };
                     if live & meet == 0 {
@@ -973,35 +999,57 @@ mod tests {
     }
 
     /// A group's rectangle meets a triangle's exactly when the closed intervals overlap on both
-    /// axes, lane by lane, touching included; empty lanes meet nothing.
+    /// axes, lane by lane, touching included; empty lanes meet nothing; the two-level search
+    /// finds the groups a flat search finds.
     #[test]
     fn slope_rectangles_meet_lane_by_lane() {
-        let e = [
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-        ];
         let lanes = [
             [0.0, 1.0, 0.0, 1.0],
             [1.0, 2.0, 0.0, 1.0],
             [2.5, 3.0, 0.0, 1.0],
-            e,
         ];
-        let lane = |j: usize| F32x4::from_array(lanes.map(|r| r[j]));
-        let rects = SlopeRects {
-            lo_u: lane(0),
-            hi_u: lane(1),
-            lo_v: lane(2),
-            hi_v: lane(3),
-        };
+        let rects = SlopeRects::from_rects(&lanes);
+        let b = |r: [f32; 4]| r.map(F32x4::splat);
         // Touches lane 1 at u = 2, overlaps lane 0, misses lane 2 (u) and the empty lane.
-        assert_eq!(rects.meet(&[0.5, 2.0, 0.5, 0.7]), 0b0011);
+        assert_eq!(rects.meet(&b([0.5, 2.0, 0.5, 0.7])), 0b0011);
         // Misses every lane in v.
-        assert_eq!(rects.meet(&[0.0, 3.0, 1.5, 2.0]), 0);
-        assert_eq!(
-            groups_meeting(&[rects, rects], &[2.6, 2.7, 1.0, 1.0]),
-            0b0100_0100
-        );
+        assert_eq!(rects.meet(&b([0.0, 3.0, 1.5, 2.0])), 0);
+
+        let mut rng = Rng::new(3);
+        for _ in 0..2000 {
+            let groups = 1 + rng.below(64) as usize;
+            let mut r = |w: f32| {
+                let (u, v) = (rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+                [u, u + w * rng.f32(), v, v + w * rng.f32()]
+            };
+            let g: Vec<[f32; 4]> = (0..groups).map(|_| r(0.3)).collect();
+            let ts = r(0.5);
+            let rects: Vec<SlopeRects> = g.chunks(4).map(SlopeRects::from_rects).collect();
+            let union = |c: &[[f32; 4]]| {
+                c.iter().fold(
+                    [
+                        f32::INFINITY,
+                        f32::NEG_INFINITY,
+                        f32::INFINITY,
+                        f32::NEG_INFINITY,
+                    ],
+                    |a, r| {
+                        [
+                            a[0].min(r[0]),
+                            a[1].max(r[1]),
+                            a[2].min(r[2]),
+                            a[3].max(r[3]),
+                        ]
+                    },
+                )
+            };
+            let subs: Vec<[f32; 4]> = g.chunks(4).map(union).collect();
+            let sub_rects: Vec<SlopeRects> = subs.chunks(4).map(SlopeRects::from_rects).collect();
+            let want = g.iter().enumerate().fold(0u64, |m, (i, r)| {
+                let meets = r[1] >= ts[0] && r[0] <= ts[1] && r[3] >= ts[2] && r[2] <= ts[3];
+                m | (meets as u64) << i
+            });
+            assert_eq!(groups_meeting(&sub_rects, &rects, &ts), want);
+        }
     }
 }
