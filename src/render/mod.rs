@@ -119,9 +119,7 @@ impl<A: Accel> Renderer<A> {
                 let (x0, y0, w, h) = layout.tile_rect(ti);
                 slot.dirs.clear();
                 for y in y0..y0 + h {
-                    for x in x0..x0 + w {
-                        slot.dirs.push(basis.dir(x, y));
-                    }
+                    slot.dirs.extend((x0..x0 + w).map(|x| basis.dir(x, y)));
                 }
                 let tile = TileRays {
                     origin: basis.eye,

@@ -394,6 +394,23 @@ pub(super) fn trace_tile(
             buf.groups
                 .resize_with((ys.len() * xs.len()).div_ceil(4), Group::empty);
             let (mut d, mut slot, mut n, mut gi) = ([Vec3A::ZERO; 4], [0u32; 4], 0usize, 0usize);
+            if xs.len() % 4 == 0 {
+                // Rows of whole groups (the usual block): four directions at a time, straight
+                // from the row; the same groups as the lane-by-lane loop below.
+                for y in ys {
+                    let row = y * w + xs.start..y * w + xs.end;
+                    for (c, four) in tile.dirs[row.clone()].chunks_exact(4).enumerate() {
+                        let i = (row.start + 4 * c) as u32;
+                        if let (Ok(d), Some(g)) = (four.try_into(), buf.groups.get_mut(gi)) {
+                            g.set_dirs(tile.origin, d, 4, [i, i + 1, i + 2, i + 3], tile.t_max);
+                        }
+                        gi += 1;
+                    }
+                }
+                run_packet(grid, frame, Some(tile.origin), &mut buf, s);
+                buf.write(frame, out);
+                continue;
+            }
             for y in ys {
                 for x in xs.clone() {
                     let i = y * w + x;
