@@ -840,7 +840,12 @@ fn run_packet(
                     // 100K 1024² one thread 55–75 ms vs 51–68 ms without, side by side; dropped.
                     // Tried (session 3): groups as 2×2 quads and sub-packets as 4×4 blocks
                     // instead of row-major runs: wave 100K 1024² lane tests 4.305M vs 4.333M,
-                    // instructions 698M vs 675M (the gather loop); dropped.
+                    // instructions 698M vs 675M (the gather loop); dropped. Tried (session 4):
+                    // shrinking the packet's frustum to the live groups' slopes as they retire
+                    // (each change, or each halving): wave 100K 1024² one thread 528M / 525M
+                    // instructions vs 522M without, twister 16K 309M / 308M vs 305M; dropped.
+                    // Tried (session 4): `record_hits` lane-parallel (selects for t, u, v):
+                    // wave 100K 566M vs 548M (hits come one lane at a time); dropped.
                     let perm = *packet_perm.get_or_insert_with(|| prepare(groups));
                     let pt = perm.map(|q| PermutedTri::new(&t, q));
                     let mut shared: Option<SharedTri> = None;
