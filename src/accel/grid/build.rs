@@ -6,13 +6,17 @@
 //! normal and the 9 cross products of box and triangle edges.
 //!
 //! Parallel without atomics, and the same cell lists (ascending triangle ids) for any thread
-//! count: pass 1 splits the triangles into one chunk per thread, each appending its references
-//! `[cell, triangle]` to one bin per *fill slab* (one slab of outer-axis cells per thread);
-//! pass 2 has each slab counting-sort its bins, chunk by chunk, into its own part of the id
-//! array and of `cell_start`. Every triangle's vertices are read once per frame, every
-//! reference is written twice (its bin, its place), and no array of the grid's size is needed
-//! beyond `cell_start`. Cell ranges are computed in f32 lanes ([`FastMap`], with a margin
-//! proven to cover the rounding) unless the layout's scale needs the f64 path.
+//! count: pass 1 splits the triangles into chunks (a few per thread, so a thread that gets
+//! less of its core hands work to the others), each appending its references `(cell,
+//! triangle)` to one bin per *fill slab* (slabs of outer-axis cells, as many as chunks); pass 2
+//! has each slab counting-sort its bins, chunk by chunk, into its own part of the id array and
+//! of `cell_start`. Every triangle's vertices are read once per frame, every reference is
+//! written twice (its bin, its place), and no array of the grid's size is needed beyond
+//! `cell_start`. A chunk works on its bins moved out of the shared list (their headers share
+//! cache lines with other chunks'), and a range of at most 2×2×2 cells (nearly every triangle
+//! at λ ≈ 2) is written without a branch ([`Bin::push_small`]). Cell ranges are computed in f32
+//! lanes ([`FastMap`], with a margin proven to cover the rounding) unless the layout's scale
+//! needs the f64 path.
 
 use super::{cell_floor, Grid, Layout, OccRect, CELL_EPS, OCC_EMPTY};
 use crate::accel::UpdateStats;
