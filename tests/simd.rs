@@ -118,7 +118,14 @@ fn lane_ops_match_scalar_twin() {
                     && mm.none() == ms.none()
                     && mm.to_array() == m
                     && (0..4).all(|i| mm.lane(i) == m[i])
-                    && M32x4::splat(m[0]).to_array() == [m[0]; 4];
+                    && M32x4::splat(m[0]).to_array() == [m[0]; 4]
+                    && {
+                        // Any u32: the low four bits, high bits ignored.
+                        let bits = r.next_u64() as u32;
+                        M32x4::from_bits(bits).to_array()
+                            == scalar::M32x4::from_bits(bits).to_array()
+                            && M32x4::from_bits(bits).bitmask() == bits & 0xF
+                    };
                 if !(ok && mok) {
                     bad += 1;
                 }

@@ -240,7 +240,12 @@ impl M32x4 {
     /// Lanes from the low four bits of `bits` (bit `i` = lane `i`; the inverse of `bitmask`).
     #[inline(always)]
     pub fn from_bits(bits: u32) -> Self {
-        Self::from_array([bits & 1 != 0, bits & 2 != 0, bits & 4 != 0, bits & 8 != 0])
+        // Broadcast, keep bit `i` in lane `i`, compare: three instructions, no lane inserts.
+        sse!({
+            let lane_bit = _mm_setr_epi32(1, 2, 4, 8);
+            let b = _mm_and_si128(_mm_set1_epi32(bits as i32), lane_bit);
+            Self(_mm_castsi128_ps(_mm_cmpeq_epi32(b, lane_bit)))
+        })
     }
     /// Lanes as booleans.
     #[inline(always)]
