@@ -57,6 +57,16 @@ impl Frame {
         self.triangles.is_empty()
     }
 
+    /// The mesh of triangle `tri` and the triangle ids `lo..hi` that mesh holds (binary search
+    /// over mesh starts), for callers that look up many nearby triangles.
+    pub fn mesh_span(&self, tri: u32) -> (u32, std::ops::Range<u32>) {
+        let m = &self.mesh_of;
+        let i = m.partition_point(|r| r.first_tri <= tri).saturating_sub(1);
+        let lo = m.get(i).map_or(0, |r| r.first_tri);
+        let hi = m.get(i + 1).map_or(u32::MAX, |r| r.first_tri);
+        (m.get(i).map_or(0, |r| r.mesh), lo..hi)
+    }
+
     /// The mesh that triangle `tri` belongs to (binary search over mesh starts).
     #[inline]
     pub fn mesh_of(&self, tri: u32) -> u32 {
@@ -84,5 +94,34 @@ impl Frame {
         (0..self.len() as u32)
             .filter_map(|i| self.tri_bounds(i))
             .fold(Aabb::EMPTY, Aabb::union)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `mesh_span` names the mesh `mesh_of` does, and its span holds the triangle and every
+    /// other triangle of that mesh, for several meshes, a single one and none.
+    #[test]
+    fn mesh_span_agrees_with_mesh_of() {
+        let mut f = Frame::from_triangles(Vec::new(), vec![[0, 0, 0]; 20]);
+        let starts = [(0, 4), (3, 9), (8, 2), (15, 7)];
+        f.mesh_of = starts
+            .map(|(first_tri, mesh)| MeshRange { first_tri, mesh })
+            .to_vec()
+            .into();
+        for tri in 0..20u32 {
+            let (mesh, span) = f.mesh_span(tri);
+            assert_eq!(mesh, f.mesh_of(tri), "tri {tri}");
+            assert!(span.contains(&tri), "tri {tri}: {span:?}");
+            let mut inside = span.clone().take_while(|&t| t < 20);
+            assert!(inside.all(|t| f.mesh_of(t) == mesh), "tri {tri}: {span:?}");
+        }
+        let one = Frame::from_triangles(Vec::new(), vec![[0, 0, 0]; 3]);
+        assert_eq!(one.mesh_span(2), (0, 0..u32::MAX));
+        let mut none = one.clone();
+        none.mesh_of = Vec::new().into();
+        assert_eq!(none.mesh_span(1).0, none.mesh_of(1));
     }
 }

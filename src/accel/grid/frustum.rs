@@ -301,11 +301,15 @@ impl PacketBuf {
 
     /// Writes every filled lane's result to `out`.
     fn write(&self, frame: &Frame, out: &mut [Option<Hit>]) {
+        // Neighbouring hits are mostly on one mesh: the last mesh's span is kept.
+        let (mut mesh, mut span) = (0, 0..0);
         for g in &self.groups {
             for i in 0..g.len as usize {
-                out[g.slot[i] as usize] = g.result(i).map(|h| Hit {
-                    mesh: frame.mesh_of(h.tri),
-                    ..h
+                out[g.slot[i] as usize] = g.result(i).map(|h| {
+                    if !span.contains(&h.tri) {
+                        (mesh, span) = frame.mesh_span(h.tri);
+                    }
+                    Hit { mesh, ..h }
                 });
             }
         }
