@@ -849,7 +849,13 @@ fn run_packet(
                     // (each change, or each halving): wave 100K 1024² one thread 528M / 525M
                     // instructions vs 522M without, twister 16K 309M / 308M vs 305M; dropped.
                     // Tried (session 4): `record_hits` lane-parallel (selects for t, u, v):
-                    // wave 100K 566M vs 548M (hits come one lane at a time); dropped.
+                    // wave 100K 566M vs 548M (hits come one lane at a time); dropped. Tried
+                    // (session 4): the slope rectangle instead of this packet plane test for
+                    // triangles in front: wave / twister / marbles 100K 620M / 601M / 710M vs
+                    // 606M / 577M / 688M; dropped. Tried (session 4): `dominant_axis` with
+                    // lane-parallel sign masks, and the group slope set-up as four-way
+                    // horizontal folds (SoA): twister 16K 307M and 300M vs 305M and 298M;
+                    // dropped.
                     let perm = *packet_perm.get_or_insert_with(|| prepare(groups));
                     let pt = perm.map(|q| PermutedTri::new(&t, q));
                     let mut shared: Option<SharedTri> = None;
