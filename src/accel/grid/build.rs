@@ -12,11 +12,10 @@
 //! has each slab counting-sort its bins, chunk by chunk, into its own part of the id array and
 //! of `cell_start`. Every triangle's vertices are read once per frame, every reference is
 //! written twice (its bin, its place), and no array of the grid's size is needed beyond
-//! `cell_start`. A chunk works on its bins moved out of the shared list (their headers share
-//! cache lines with other chunks'), and a range of at most 2×2×2 cells (nearly every triangle
-//! at λ ≈ 2) is written without a branch ([`Bin::push_small`]). Cell ranges are computed in f32
-//! lanes ([`FastMap`], with a margin proven to cover the rounding) unless the layout's scale
-//! needs the f64 path.
+//! `cell_start`. Bins are cache-line aligned (no two chunks write one line), and a range of at
+//! most 2×2×2 cells (nearly every triangle at λ ≈ 2) is written without a branch
+//! ([`Bin::push_small`]). Cell ranges are computed in f32 lanes ([`FastMap`], with a margin
+//! proven to cover the rounding) unless the layout's scale needs the f64 path.
 
 use super::{cell_floor, Grid, Layout, OccRect, CELL_EPS, OCC_EMPTY};
 use crate::accel::UpdateStats;
@@ -294,7 +293,12 @@ impl FastMap {
 /// indexes its part of the offsets directly); the rest is room
 /// kept across frames, so a frame writes each reference once without a capacity test per push
 /// and nothing is zero-filled again.
+///
+/// Aligned to 128 bytes (the pair of cache lines x86 prefetches together): the bins of different
+/// chunks sit side by side, and each push writes `len`; unaligned, those writes bounced a shared
+/// line between the threads (2-thread pass 1 was slower than 1-thread).
 #[derive(Clone, Debug, Default)]
+#[repr(align(128))]
 pub(super) struct Bin {
     refs: Vec<u64>,
     len: usize,
@@ -364,7 +368,8 @@ impl Bin {
 /// vertex index out of range are left out) has its references `[cell, triangle]`, one per cell
 /// it overlaps, appended to
 /// `bins[s]`, `s` the fill slab holding the cell (cells `cell_bounds[s]..cell_bounds[s + 1]`;
-/// `plane_slab[z]` is the slab of outer plane `z`), in ascending triangle order. Returns (triangles kept, a bad index seen).
+/// `plane_slab[z]` is the slab of outer plane `z`), in ascending triangle order. Returns
+/// (triangles kept, a bad index seen).
 #[allow(clippy::too_many_arguments)]
 fn bin_triangles<const O: usize, M: CellMap>(
     l: &Layout,
@@ -373,19 +378,15 @@ fn bin_triangles<const O: usize, M: CellMap>(
     exact: bool,
     (first, tris): (usize, &[[u32; 3]]),
     (cell_bounds, plane_slab): (&[usize], &[u32]),
-    shared_bins: &mut [Bin],
+    bins: &mut [Bin],
 ) -> (usize, bool) {
     const _: () = assert!(MAX_RES as usize <= u16::MAX as usize + 1);
     const _: () = assert!(MAX_CELLS <= u32::MAX as usize);
-    // Work on the bins moved out of the shared slice: their headers sit next to other chunks'
-    // bins, and every push writing `len` there bounced that cache line between the threads.
-    let mut local: Vec<Bin> = shared_bins.iter_mut().map(std::mem::take).collect();
-    for b in local.iter_mut() {
+    for b in bins.iter_mut() {
         b.len = 0;
     }
     let (a, b) = others(O);
     let (sa, sb) = (l.stride[a] as u32, l.stride[b] as u32);
-    let bins = &mut local[..];
     let so = l.stride[O];
     let (mut kept, mut bad) = (0usize, false);
     let pos = &frame.positions;
@@ -440,9 +441,6 @@ fn bin_triangles<const O: usize, M: CellMap>(
                 bins[s].push((c - cell_bounds[s]) as u32, i);
             });
         }
-    }
-    for (shared, own) in shared_bins.iter_mut().zip(local) {
-        *shared = own;
     }
     (kept, bad)
 }
