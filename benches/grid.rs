@@ -201,7 +201,7 @@ fn trace_table() {
     }
 }
 
-/// `GRID_REPORT=build`: four rebuilds of each fixture and nothing else (for
+/// `GRID_REPORT=build`: four rebuilds (`BUILDS=N` for N) of each fixture and nothing else (for
 /// `valgrind --tool=callgrind --toggle-collect='*rebuild*'` instruction counts).
 fn build_only() {
     for p in SCENES {

@@ -11,6 +11,17 @@ fn dynray(args: &[&str]) -> std::process::Output {
         .expect("run dynray")
 }
 
+/// Runs `dynray` and asserts it succeeded, showing `what` and its stderr otherwise.
+fn dynray_ok(args: &[&str], what: &str) -> std::process::Output {
+    let out = dynray(args);
+    assert!(
+        out.status.success(),
+        "{what}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 fn files(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
         .map(|r| {
@@ -27,22 +38,20 @@ fn files(dir: &Path) -> Vec<String> {
 fn renders_three_complete_frames_of_the_default_scene() {
     let dir = tempfile::tempdir().unwrap();
     let pattern = dir.path().join("f_####.exr");
-    let out = dynray(&[
+    dynray_ok(
+        &[
+            "render",
+            "--frames",
+            "0..3",
+            "--size",
+            "40x24",
+            "--aov",
+            "all",
+            "--png",
+            "--out",
+            pattern.to_str().unwrap(),
+        ],
         "render",
-        "--frames",
-        "0..3",
-        "--size",
-        "40x24",
-        "--aov",
-        "all",
-        "--png",
-        "--out",
-        pattern.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     assert_eq!(
         files(dir.path()),
@@ -187,23 +196,21 @@ fn every_compression_reads_back_the_same_samples() {
     let mut first: Option<Vec<(String, Vec<f32>)>> = None;
     for c in ["rle", "zip", "piz", "none"] {
         let path = dir.path().join(format!("{c}.exr"));
-        let out = dynray(&[
-            "render",
-            "--frames",
-            "2",
-            "--size",
-            "48x40",
-            "--aov",
-            "color,z,normal",
-            "--compression",
+        dynray_ok(
+            &[
+                "render",
+                "--frames",
+                "2",
+                "--size",
+                "48x40",
+                "--aov",
+                "color,z,normal",
+                "--compression",
+                c,
+                "--out",
+                path.to_str().unwrap(),
+            ],
             c,
-            "--out",
-            path.to_str().unwrap(),
-        ]);
-        assert!(
-            out.status.success(),
-            "{c}: {}",
-            String::from_utf8_lossy(&out.stderr)
         );
         let image = exr::prelude::read_all_flat_layers_from_file(&path).expect("read back");
         let samples: Vec<(String, Vec<f32>)> = image.layer_data[0]
@@ -237,24 +244,22 @@ fn shards_split_the_frames() {
     let pattern = dir.path().join("f_##.exr");
     for k in 0..2 {
         let shard = format!("{k}/2");
-        let out = dynray(&[
-            "render",
-            "wave",
-            "--triangles",
-            "500",
-            "--frames",
-            "0..5",
-            "--size",
-            "16x16",
-            "--shard",
+        dynray_ok(
+            &[
+                "render",
+                "wave",
+                "--triangles",
+                "500",
+                "--frames",
+                "0..5",
+                "--size",
+                "16x16",
+                "--shard",
+                &shard,
+                "--out",
+                pattern.to_str().unwrap(),
+            ],
             &shard,
-            "--out",
-            pattern.to_str().unwrap(),
-        ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
         );
     }
     assert_eq!(

@@ -61,7 +61,7 @@ impl Frame {
     /// over mesh starts), for callers that look up many nearby triangles.
     pub fn mesh_span(&self, tri: u32) -> (u32, std::ops::Range<u32>) {
         let m = &self.mesh_of;
-        let i = m.partition_point(|r| r.first_tri <= tri).saturating_sub(1);
+        let i = self.mesh_index(tri);
         let lo = m.get(i).map_or(0, |r| r.first_tri);
         let hi = m.get(i + 1).map_or(u32::MAX, |r| r.first_tri);
         (m.get(i).map_or(0, |r| r.mesh), lo..hi)
@@ -74,8 +74,15 @@ impl Frame {
         if m.len() <= 1 {
             return m.first().map_or(0, |r| r.mesh);
         }
-        let i = m.partition_point(|r| r.first_tri <= tri);
-        m[i.saturating_sub(1)].mesh
+        m[self.mesh_index(tri)].mesh
+    }
+
+    /// The entry of `mesh_of` whose range holds triangle `tri` (0 when none starts before it).
+    #[inline]
+    fn mesh_index(&self, tri: u32) -> usize {
+        self.mesh_of
+            .partition_point(|r| r.first_tri <= tri)
+            .saturating_sub(1)
     }
 
     /// The box of triangle `i`, or `None` when a vertex is not finite.

@@ -402,7 +402,6 @@ fn bin_triangles<const O: usize, M: CellMap>(
         if is_degenerate(p, q, w) {
             continue;
         }
-        kept += 1;
         let (lo, hi) = (p.min(q).min(w), p.max(q).max(w));
         let r = map.range(lo, hi);
         let i = (first + j) as u32;
@@ -411,8 +410,10 @@ fn bin_triangles<const O: usize, M: CellMap>(
             plane_slab.get(r[O] as usize),
             plane_slab.get(r[3 + O] as usize),
         ) else {
+            // Unreachable: ranges are clamped to the grid, whose planes all have a slab.
             continue;
         };
+        kept += 1;
         let (s_lo, s_hi) = (s_lo as usize, s_hi as usize);
         let w = [r[3 + a] - r[a], r[3 + b] - r[b], r[3 + O] - r[O]];
         if !exact && (w[0] | w[1] | w[2]) <= 1 {

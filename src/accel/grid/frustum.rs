@@ -45,6 +45,7 @@ use crate::simd::{
     PermutedTri, RayPre4, SharedTri,
 };
 use glam::Vec3A;
+use std::ops::Range;
 
 /// Four rays of a packet in SoA form, with their closest hits so far.
 #[derive(Clone, Copy, Debug)]
@@ -235,6 +236,25 @@ impl SlopeRects {
     }
 }
 
+/// The smallest slope rectangle `[lo_u, hi_u, lo_v, hi_v]` holding every one of `rs` (empty,
+/// `[+∞, −∞, +∞, −∞]`, for none).
+fn rect_union(rs: &[[f32; 4]]) -> [f32; 4] {
+    let empty = [
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+    ];
+    rs.iter().fold(empty, |a, b| {
+        [
+            a[0].min(b[0]),
+            a[1].max(b[1]),
+            a[2].min(b[2]),
+            a[3].max(b[3]),
+        ]
+    })
+}
+
 /// The rectangle `[min τu, max τu, min τv, max τv]` of the slopes `τ = a_U / b, a_V / b`
 /// (`a = p − o`, `b = s_K·a_K`) of the triangle's vertices, when all three lie in front of the
 /// origin along the walk (`b > 0`; otherwise `None`). The central projection then maps the
@@ -397,38 +417,7 @@ pub(super) fn trace_tile(
             let (ys, xs) = (y0..(y0 + p).min(h), x0..(x0 + p).min(w));
             buf.groups
                 .resize_with((ys.len() * xs.len()).div_ceil(4), Group::empty);
-            let (mut d, mut slot, mut n, mut gi) = ([Vec3A::ZERO; 4], [0u32; 4], 0usize, 0usize);
-            if xs.len() % 4 == 0 {
-                // Rows of whole groups (the usual block): four directions at a time, straight
-                // from the row; the same groups as the lane-by-lane loop below.
-                for y in ys {
-                    let row = y * w + xs.start..y * w + xs.end;
-                    for (c, four) in tile.dirs[row.clone()].chunks_exact(4).enumerate() {
-                        let i = (row.start + 4 * c) as u32;
-                        if let (Ok(d), Some(g)) = (four.try_into(), buf.groups.get_mut(gi)) {
-                            g.set_dirs(tile.origin, d, 4, [i, i + 1, i + 2, i + 3], tile.t_max);
-                        }
-                        gi += 1;
-                    }
-                }
-                run_packet(grid, frame, Some(tile.origin), &mut buf, s);
-                buf.write(frame, out);
-                continue;
-            }
-            for y in ys {
-                for x in xs.clone() {
-                    let i = y * w + x;
-                    (d[n], slot[n]) = (tile.dirs[i], i as u32);
-                    n += 1;
-                    if n == 4 {
-                        buf.groups[gi].set_dirs(tile.origin, &d, n, slot, tile.t_max);
-                        (n, gi) = (0, gi + 1);
-                    }
-                }
-            }
-            if n > 0 {
-                buf.groups[gi].set_dirs(tile.origin, &d, n, slot, tile.t_max);
-            }
+            fill_block(&mut buf.groups, tile, ys, xs);
             run_packet(grid, frame, Some(tile.origin), &mut buf, s);
             buf.write(frame, out);
         }
@@ -438,6 +427,42 @@ pub(super) fn trace_tile(
         *o = intersect_dda(grid, frame, &tile.ray(i), s);
     }
     s.packet = buf;
+}
+
+/// Fills `groups` with the rays of the block `ys × xs` of `tile`, row-major, four rays a group.
+fn fill_block(groups: &mut [Group], tile: &TileRays, ys: Range<usize>, xs: Range<usize>) {
+    let w = tile.width as usize;
+    if xs.len().is_multiple_of(4) {
+        // Rows of whole groups (the usual block): four directions at a time, straight from the
+        // row; the same groups as the lane-by-lane loop below.
+        let mut gi = 0;
+        for y in ys {
+            let row = y * w + xs.start..y * w + xs.end;
+            for (c, four) in tile.dirs[row.clone()].chunks_exact(4).enumerate() {
+                let i = (row.start + 4 * c) as u32;
+                if let (Ok(d), Some(g)) = (four.try_into(), groups.get_mut(gi)) {
+                    g.set_dirs(tile.origin, d, 4, [i, i + 1, i + 2, i + 3], tile.t_max);
+                }
+                gi += 1;
+            }
+        }
+        return;
+    }
+    let (mut d, mut slot, mut n, mut gi) = ([Vec3A::ZERO; 4], [0u32; 4], 0usize, 0usize);
+    for y in ys {
+        for x in xs.clone() {
+            let i = y * w + x;
+            (d[n], slot[n]) = (tile.dirs[i], i as u32);
+            n += 1;
+            if n == 4 {
+                groups[gi].set_dirs(tile.origin, &d, n, slot, tile.t_max);
+                (n, gi) = (0, gi + 1);
+            }
+        }
+    }
+    if n > 0 {
+        groups[gi].set_dirs(tile.origin, &d, n, slot, tile.t_max);
+    }
 }
 
 /// Traces up to four arbitrary rays as one packet (frustum culling only if they share an origin).
@@ -611,22 +636,7 @@ fn run_packet(
     for sixteen in buf.sub.chunks(4) {
         buf.sub_rects.push(SlopeRects::from_rects(sixteen));
     }
-    let ws = buf.sub.iter().fold(
-        [
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-        ],
-        |a, b| {
-            [
-                a[0].min(b[0]),
-                a[1].max(b[1]),
-                a[2].min(b[2]),
-                a[3].max(b[3]),
-            ]
-        },
-    );
+    let ws = rect_union(&buf.sub);
     // Grid-space slopes: σ^g = σ · inv_cell_U / inv_cell_K.
     let (ru_k, rv_k) = (l.inv_cell[u] / l.inv_cell[k], l.inv_cell[v] / l.inv_cell[k]);
     let su = (ws[0] as f64 * ru_k, ws[1] as f64 * ru_k);
@@ -1057,25 +1067,7 @@ mod tests {
             let g: Vec<[f32; 4]> = (0..groups).map(|_| r(0.3)).collect();
             let ts = r(0.5);
             let rects: Vec<SlopeRects> = g.chunks(4).map(SlopeRects::from_rects).collect();
-            let union = |c: &[[f32; 4]]| {
-                c.iter().fold(
-                    [
-                        f32::INFINITY,
-                        f32::NEG_INFINITY,
-                        f32::INFINITY,
-                        f32::NEG_INFINITY,
-                    ],
-                    |a, r| {
-                        [
-                            a[0].min(r[0]),
-                            a[1].max(r[1]),
-                            a[2].min(r[2]),
-                            a[3].max(r[3]),
-                        ]
-                    },
-                )
-            };
-            let subs: Vec<[f32; 4]> = g.chunks(4).map(union).collect();
+            let subs: Vec<[f32; 4]> = g.chunks(4).map(rect_union).collect();
             let sub_rects: Vec<SlopeRects> = subs.chunks(4).map(SlopeRects::from_rects).collect();
             let want = g.iter().enumerate().fold(0u64, |m, (i, r)| {
                 let meets = r[1] >= ts[0] && r[0] <= ts[1] && r[3] >= ts[2] && r[2] <= ts[3];
