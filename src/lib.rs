@@ -30,6 +30,9 @@
 //! | `obj` | yes | OBJ loader (files and numbered sequences) |
 //! | `exr` | yes | OpenEXR writer and PNG previews |
 //! | `parallel` | yes | parallel per-frame builds |
+//! | `report` | with `cli` | the speed-against-error report (plotters, serde_json) |
+//! | `obvhs` | with `cli` | the obvhs BVH baseline |
+//! | `embree` | no | the Embree 3 baseline (links the system's libembree3) |
 //! | `stats` | no | traversal counters |
 //! | `force-scalar` | no | scalar lanes everywhere (same images) |
 
@@ -39,6 +42,7 @@ pub mod geom;
 pub mod io;
 pub mod math;
 pub mod render;
+#[cfg(feature = "report")]
 pub mod report;
 pub mod scene;
 pub mod simd;

@@ -3,11 +3,11 @@
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
 use super::kdtree::{KdMode, KdTreeAccel};
-use super::{
-    Accel, BruteF32, Grid, Kernel, ObvhsBvh, ObvhsMode, Reference, SpaceTimeKd, SpaceTimeParams,
-};
+use super::{Accel, BruteF32, Grid, Kernel, Reference, SpaceTimeKd, SpaceTimeParams};
 #[cfg(feature = "embree")]
 use super::{EmbreeAccel, EmbreeBuild, EmbreePacket};
+#[cfg(feature = "obvhs")]
+use super::{ObvhsBvh, ObvhsMode};
 use crate::error::{Error, Result};
 use crate::scene::Scene;
 
@@ -32,10 +32,13 @@ pub enum AccelKind {
     /// SAH kd-tree, frustum traversal of tiles (MLRTA-style entry points).
     KdTreeFrustum,
     /// obvhs Bvh2 rebuilt every frame (fastest preset).
+    #[cfg(feature = "obvhs")]
     ObvhsRebuild,
     /// obvhs Bvh2 refitted every frame (topology of the first frame).
+    #[cfg(feature = "obvhs")]
     ObvhsRefit,
     /// obvhs CWBVH rebuilt every frame.
+    #[cfg(feature = "obvhs")]
     ObvhsCwbvh,
     /// Embree 3, rebuilt per frame (`RTC_BUILD_QUALITY_LOW`), `rtcIntersect1`.
     #[cfg(feature = "embree")]
@@ -68,8 +71,11 @@ impl AccelKind {
         AccelKind::KdTree,
         AccelKind::KdTreePacket,
         AccelKind::KdTreeFrustum,
+        #[cfg(feature = "obvhs")]
         AccelKind::ObvhsRebuild,
+        #[cfg(feature = "obvhs")]
         AccelKind::ObvhsRefit,
+        #[cfg(feature = "obvhs")]
         AccelKind::ObvhsCwbvh,
         #[cfg(feature = "embree")]
         AccelKind::EmbreeLow1,
@@ -96,8 +102,11 @@ impl AccelKind {
             AccelKind::KdTree => "kdtree",
             AccelKind::KdTreePacket => "kdtree-packet",
             AccelKind::KdTreeFrustum => "kdtree-frustum",
+            #[cfg(feature = "obvhs")]
             AccelKind::ObvhsRebuild => "obvhs-rebuild",
+            #[cfg(feature = "obvhs")]
             AccelKind::ObvhsRefit => "obvhs-refit",
+            #[cfg(feature = "obvhs")]
             AccelKind::ObvhsCwbvh => "obvhs-cwbvh",
             #[cfg(feature = "embree")]
             AccelKind::EmbreeLow1 => "embree-low-1",
@@ -142,8 +151,11 @@ impl AccelKind {
             AccelKind::KdTree => v.visit(KdTreeAccel::new(KdMode::Single)),
             AccelKind::KdTreePacket => v.visit(KdTreeAccel::new(KdMode::Packet)),
             AccelKind::KdTreeFrustum => v.visit(KdTreeAccel::new(KdMode::Frustum)),
+            #[cfg(feature = "obvhs")]
             AccelKind::ObvhsRebuild => v.visit(ObvhsBvh::new(ObvhsMode::Rebuild)),
+            #[cfg(feature = "obvhs")]
             AccelKind::ObvhsRefit => v.visit(ObvhsBvh::new(ObvhsMode::Refit)),
+            #[cfg(feature = "obvhs")]
             AccelKind::ObvhsCwbvh => v.visit(ObvhsBvh::new(ObvhsMode::Cwbvh)),
             #[cfg(feature = "embree")]
             AccelKind::EmbreeLow1 => {

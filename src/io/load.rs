@@ -79,6 +79,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
+    #[cfg_attr(not(feature = "obj"), allow(unused_variables))]
     let sequence = path.is_dir() || is_pattern(path);
     match ext.as_str() {
         #[cfg(feature = "gltf")]
@@ -94,16 +95,20 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
                     std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or folder"),
                 ));
             }
+            let supported: &[&str] = &[
+                #[cfg(feature = "gltf")]
+                ".gltf, .glb",
+                #[cfg(feature = "obj")]
+                ".obj, folders or patterns of .obj frames",
+            ];
             Err(Error::Unsupported(format!(
                 "{}: no loader for this file type in this build (supported: {})",
                 path.display(),
-                [
-                    #[cfg(feature = "gltf")]
-                    ".gltf, .glb",
-                    #[cfg(feature = "obj")]
-                    ".obj, folders or patterns of .obj frames",
-                ]
-                .join(", ")
+                if supported.is_empty() {
+                    "none: enable the `gltf` or `obj` feature".to_string()
+                } else {
+                    supported.join(", ")
+                }
             )))
         }
     }

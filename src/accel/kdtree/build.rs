@@ -431,6 +431,7 @@ struct Out {
 }
 
 impl Out {
+    #[cfg(feature = "parallel")]
     fn append(&mut self, sub: Out, root: KdNode) -> Result<KdNode> {
         let nb = to_field(self.nodes.len())?;
         let rb = u32::try_from(self.refs.len())

@@ -79,6 +79,7 @@ impl KdNode {
     /// The same node with child / reference indices shifted (used when subtrees built in
     /// parallel are appended to the main arrays).
     #[inline]
+    #[cfg(feature = "parallel")]
     pub(super) fn relocated(self, node_base: u32, ref_base: u32) -> Self {
         if self.is_leaf() {
             Self {
