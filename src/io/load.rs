@@ -48,6 +48,9 @@ pub struct LoadInfo {
     pub frames: Option<usize>,
     /// Things skipped (non-triangle primitives, ...).
     pub warnings: Vec<String>,
+    /// True when the scene's camera comes from the file (a glTF camera node); false when the
+    /// loader framed the scene itself.
+    pub file_camera: bool,
 }
 
 /// A loaded scene and what the loader found.

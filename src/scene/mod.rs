@@ -4,11 +4,13 @@
 
 mod animation;
 mod camera;
+mod fit;
 mod frame;
 pub mod procedural;
 
 pub use animation::{Animation, Keyframes, MotionKind, StaticPositions};
 pub use camera::{Camera, CameraBasis, CameraTrack};
+pub use fit::{fit_camera, Fit, FIT_MARGIN};
 pub use frame::{Frame, MeshRange};
 
 use crate::error::{Error, Result};

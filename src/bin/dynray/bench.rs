@@ -7,9 +7,10 @@ use anyhow::{bail, Context, Result};
 use dynray::accel::AccelKind;
 use dynray::render::DEFAULT_TILES_PER_THREAD;
 use dynray::report::{BenchConfig, Report};
+use dynray::scene::Scene;
 use std::path::PathBuf;
 
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct BenchArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
@@ -40,9 +41,59 @@ pub struct BenchArgs {
     /// Also write report.json (and print it instead of the table).
     #[arg(long)]
     pub json: bool,
+    /// Run the scenes of a list file instead of one SCENE (the real-scene suite:
+    /// `benches/real-scenes.txt`) and write `summary.{md,csv,json}` into `--out`.
+    #[arg(long, conflicts_with = "scene")]
+    pub suite: Option<PathBuf>,
+    /// With `--suite`: the image sizes to run every scene at.
+    #[arg(long, default_value = "256x256,1024x1024")]
+    pub sizes: String,
+    /// With `--suite`: run only these scenes of the list (comma-separated names).
+    #[arg(long)]
+    pub only: Option<String>,
+    /// With `--suite`: also time the first structure on 1 thread (the thread-scaling column).
+    #[arg(long)]
+    pub scaling: bool,
+}
+
+/// A scene, its structures and the measurement plan, validated.
+pub struct Prepared {
+    pub scene: Scene,
+    pub kinds: Vec<AccelKind>,
+    pub config: BenchConfig,
 }
 
 pub fn run(a: BenchArgs) -> Result<()> {
+    if let Some(list) = &a.suite {
+        return crate::suite::run(crate::suite::SuiteRun {
+            list,
+            sizes: &a.sizes,
+            threads: a.threads,
+            structures: a.structures.as_deref(),
+            only: a.only.as_deref(),
+            scaling: a.scaling,
+            out: &a.out,
+        });
+    }
+    let p = prepare(&a)?;
+    let report = measure(&p, a.threads)?;
+    report
+        .write_all(&a.out, a.json)
+        .with_context(|| format!("writing the report into {}", a.out.display()))?;
+    if a.json {
+        println!("{}", report.to_json());
+    } else {
+        print!("{}", report.to_markdown());
+        println!(
+            "\nwrote {}/report.csv, report.md, speed-vs-error.svg",
+            a.out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Parses and validates the arguments, loads and frames the scene.
+pub fn prepare(a: &BenchArgs) -> Result<Prepared> {
     let (width, height) = parse_size(&a.size)?;
     let frames = parse_frames(&a.frames)?;
     if a.threads == Some(0) {
@@ -58,12 +109,13 @@ pub fn run(a: BenchArgs) -> Result<()> {
     if kinds.is_empty() {
         bail!("--structures: no structure named");
     }
-    let scene = scene_arg::load(&a.scene)?;
-    let last = scene.frame_count().max(1);
+    let loaded = scene_arg::load_scene(&a.scene)?;
+    let last = loaded.scene.frame_count().max(1);
     let frames: Vec<u32> = frames.filter(|&f| f < last).collect();
-    if frames.is_empty() {
+    let (Some(&first), Some(&end)) = (frames.first(), frames.last()) else {
         bail!("--frames {}: the scene has frames 0..{last} only", a.frames);
-    }
+    };
+    let (scene, _) = loaded.frame(a.scene.fit, first..end + 1, width, height);
     let name = a.scene.scene.clone().unwrap_or_else(|| "default".into());
     let config = BenchConfig {
         scene_name: name,
@@ -75,23 +127,24 @@ pub fn run(a: BenchArgs) -> Result<()> {
         tiles_per_thread: a.tiles_per_thread,
         seed: 1,
     };
+    Ok(Prepared {
+        scene,
+        kinds,
+        config,
+    })
+}
+
+/// Runs every structure of `p` on a pool of `threads` (default: all cores).
+pub fn measure(p: &Prepared, threads: Option<usize>) -> Result<Report> {
+    measure_kinds(p, &p.kinds, threads)
+}
+
+/// Runs `kinds` on `p`'s scene and frames on a pool of `threads`.
+pub fn measure_kinds(p: &Prepared, kinds: &[AccelKind], threads: Option<usize>) -> Result<Report> {
     let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = a.threads {
+    if let Some(n) = threads {
         pool = pool.num_threads(n);
     }
     let pool = pool.build().context("starting the thread pool")?;
-    let report = pool.install(|| Report::run(&scene, &kinds, &config))?;
-    report
-        .write_all(&a.out, a.json)
-        .with_context(|| format!("writing the report into {}", a.out.display()))?;
-    if a.json {
-        println!("{}", report.to_json());
-    } else {
-        print!("{}", report.to_markdown());
-        println!(
-            "\nwrote {}/report.csv, report.md, speed-vs-error.svg",
-            a.out.display()
-        );
-    }
-    Ok(())
+    Ok(pool.install(|| Report::run(&p.scene, kinds, &p.config))?)
 }

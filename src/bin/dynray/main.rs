@@ -5,6 +5,7 @@ mod bench;
 mod info;
 mod render;
 mod scene_arg;
+mod suite;
 
 use clap::{Parser, Subcommand};
 

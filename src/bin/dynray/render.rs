@@ -105,8 +105,9 @@ pub fn run(a: RenderArgs) -> Result<()> {
     if !a.out.ends_with(".exr") {
         bail!("--out `{}`: the output pattern must end in .exr", a.out);
     }
-    let scene = scene_arg::load(&a.scene)?;
-    let range = range.unwrap_or(0..scene.frame_count());
+    let loaded = scene_arg::load_scene(&a.scene)?;
+    let range = range.unwrap_or(0..loaded.scene.frame_count());
+    let (scene, _) = loaded.frame(a.scene.fit, range.clone(), width, height);
     if range.len() > 1 && !a.out.contains('#') {
         bail!(
             "--out `{}`: several frames need a `#` run for the frame number, e.g. out/frame_####.exr",

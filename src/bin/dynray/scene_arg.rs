@@ -2,8 +2,12 @@
 
 use anyhow::{bail, Context, Result};
 use dynray::scene::procedural::{default_scene, Procedural};
-use dynray::scene::Scene;
+use dynray::scene::{fit_camera, Fit, Scene};
 use std::path::Path;
+
+/// Frames the automatic camera is fitted to at most (evenly spaced over the range, first and last
+/// included), so a long clip is framed in bounded time.
+const MAX_FIT_FRAMES: usize = 512;
 
 /// Options shared by every command that takes a scene.
 #[derive(clap::Args, Debug, Clone)]
@@ -23,17 +27,77 @@ pub struct SceneArgs {
     /// Frame rate of a loaded scene (and of the files of an OBJ sequence). Default: 30.
     #[arg(long)]
     pub fps: Option<f32>,
+    /// Automatic camera: `clip` (one camera that sees every frame of the range tightly) or
+    /// `frame` (each frame fitted on its own). Default: `clip` for scene files without a camera;
+    /// a camera in the file, and the built-in scenes' cameras, are kept unless `--fit` is given.
+    #[arg(long, value_parser = parse_fit)]
+    pub fit: Option<Fit>,
 }
 
-/// Loads the scene the arguments name.
+fn parse_fit(s: &str) -> std::result::Result<Fit, String> {
+    Fit::parse(s).map_err(|e| e.to_string())
+}
+
+/// A loaded scene and whether its camera was chosen on purpose (a file's camera, or a built-in
+/// scene's) rather than by the loader's fallback framing.
+pub struct LoadedScene {
+    pub scene: Scene,
+    pub own_camera: bool,
+}
+
+impl LoadedScene {
+    /// Fits the automatic camera (see [`SceneArgs::fit`]) to the frame range `frames` (all of
+    /// it, before any sharding, so every shard frames the same way) for a `width × height`
+    /// image. Returns the fit used, if any.
+    pub fn frame(
+        mut self,
+        fit: Option<Fit>,
+        frames: std::ops::Range<u32>,
+        width: u32,
+        height: u32,
+    ) -> (Scene, Option<Fit>) {
+        let fit = fit.or((!self.own_camera).then_some(Fit::Clip));
+        if let Some(mode) = fit {
+            let picked = spread(frames, MAX_FIT_FRAMES);
+            self.scene.camera = fit_camera(&self.scene, &picked, width, height, mode);
+        }
+        (self.scene, fit)
+    }
+}
+
+/// At most `max` frames of `r`, evenly spaced, first and last included.
+fn spread(r: std::ops::Range<u32>, max: usize) -> Vec<u32> {
+    let n = r.len();
+    if n <= max {
+        return r.collect();
+    }
+    let last = (n - 1) as u64;
+    (0..max as u64)
+        .map(|i| r.start + (i * last / (max as u64 - 1)) as u32)
+        .collect()
+}
+
+/// Loads the scene the arguments name, with its own camera.
 pub fn load(a: &SceneArgs) -> Result<Scene> {
+    Ok(load_scene(a)?.scene)
+}
+
+/// Loads the scene the arguments name and says whether its camera is its own.
+pub fn load_scene(a: &SceneArgs) -> Result<LoadedScene> {
     let Some(name) = a.scene.as_deref() else {
-        return Ok(default_scene()?);
+        return Ok(LoadedScene {
+            scene: default_scene()?,
+            own_camera: true,
+        });
     };
     if let Some(p) = Procedural::from_name(name) {
-        return p
+        let scene = p
             .build(a.triangles, a.seed)
-            .with_context(|| format!("building scene `{name}`"));
+            .with_context(|| format!("building scene `{name}`"))?;
+        return Ok(LoadedScene {
+            scene,
+            own_camera: true,
+        });
     }
     let path = Path::new(name);
     let pattern = path
@@ -44,12 +108,11 @@ pub fn load(a: &SceneArgs) -> Result<Scene> {
             "scene `{name}`: no such file, and not a built-in scene (wave, marbles, twister, explode)"
         );
     }
-    load_file(path, a)
-}
-
-/// Loads a scene file (glTF, GLB, OBJ, or an OBJ sequence: folder, `####` pattern or glob).
-pub fn load_file(path: &Path, a: &SceneArgs) -> Result<Scene> {
-    Ok(load_file_info(path, a)?.scene)
+    let l = load_file_info(path, a)?;
+    Ok(LoadedScene {
+        own_camera: l.info.file_camera,
+        scene: l.scene,
+    })
 }
 
 /// Loads a scene file with what the loader found (for `dynray info`).
@@ -59,4 +122,18 @@ pub fn load_file_info(path: &Path, a: &SceneArgs) -> Result<dynray::io::Loaded> 
         fps: a.fps,
     };
     dynray::io::load(path, &opts).with_context(|| format!("loading scene `{}`", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::spread;
+
+    #[test]
+    fn spread_keeps_ends_and_bound() {
+        assert_eq!(spread(3..7, 10), vec![3, 4, 5, 6]);
+        let s = spread(0..1_000_000, 512);
+        assert_eq!(s.len(), 512);
+        assert_eq!((s[0], s[511]), (0, 999_999));
+        assert!(s.windows(2).all(|w| w[0] < w[1]));
+    }
 }

@@ -882,6 +882,7 @@ fn build(
             clip,
             frames: None,
             warnings,
+            file_camera: cam_node.is_some(),
         },
     })
 }
