@@ -1,4 +1,4 @@
-//! Degenerate triangles are never hit, by any structure (DESIGN.md §5, `geom::is_degenerate`).
+//! Degenerate triangles are never hit, by any structure (`geom::is_degenerate`).
 //!
 //! Exactly collinear triangles in general position (not axis-aligned) are the hard case: the
 //! f32 watertight kernel's rounded shear gives them a tiny non-zero determinant, so a structure

@@ -1,5 +1,5 @@
 //! The per-frame grid against the f64 reference: every pixel of procedural animations with DDA
-//! and CGT at every packet size, the hard cases of algorithms.md §7.4 (H4–H8, H10), rebuild
+//! and CGT at every packet size, the hard cases of docs/algorithms.md §7.4 (H4–H8, H10), rebuild
 //! equivalence, buffer reuse and thread independence.
 
 mod common;

@@ -1,5 +1,5 @@
 //! kd-tree against the f64 reference: procedural scenes over several frames in all three
-//! traversal modes, build invariants, and the hard cases of algorithms.md §7.
+//! traversal modes, build invariants, and the hard cases of docs/algorithms.md §7.
 
 mod common;
 use common::{reference_hits, tally};

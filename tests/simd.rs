@@ -1,5 +1,5 @@
 //! SIMD core: every lane routine against its scalar twin (bitwise), the packet slab and
-//! triangle tests against the scalar kernels, the cases B1–B13 / T1–T13 of algorithms.md §7,
+//! triangle tests against the scalar kernels, the cases B1–B13 / T1–T13 of docs/algorithms.md §7,
 //! and the f32 slab test as a superset of the f64 answer on tiny far boxes.
 
 use dynray::geom::watertight::{intersect_f32, RayPre};

@@ -1,4 +1,4 @@
-//! Hard cases of the watertight kernel (algorithms.md §7.2, T1–T13, H7): rays through shared
+//! Hard cases of the watertight kernel (docs/algorithms.md §7.2, T1–T13, H7): rays through shared
 //! edges and vertices never escape; degenerate and non-finite triangles never hit.
 
 use dynray::accel::{Accel, BruteF32, Counters, Kernel, Reference};

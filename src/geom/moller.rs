@@ -1,6 +1,6 @@
 //! Möller–Trumbore ray/triangle intersection (Möller and Trumbore, JGT 2(1) 1997):
 //! `t = (e2 · q) / (e1 · p)` with `p = d × e2`, `q = s × e1`, `s = o − v0`. Fast, but **not
-//! watertight**: rays through shared edges can pass between two triangles (algorithms.md T1/T2).
+//! watertight**: rays through shared edges can pass between two triangles (docs/algorithms.md T1/T2).
 //! Offered as a measured knob against the watertight kernel, never as the default.
 
 use super::TriHit;

@@ -1,7 +1,7 @@
 //! Frustum of a common-origin ray packet and the frustum–cell classification used by packet
 //! traversals.
 //!
-//! * Construction (algorithms.md §3.3, §4.4): all rays share the origin `o` and the signs of
+//! * Construction (docs/algorithms.md §3.3, §4.4): all rays share the origin `o` and the signs of
 //!   their direction components (classified by `1/d`, so `-0` is negative; Williams et al.
 //!   2005). Along the dominant axis `K` every ray has slopes `σ_a = d_a / |d_K|`; the frustum is
 //!   the *slope box* `σ_a ∈ [σmin_a, σmax_a]` (rounded outward by one ulp, so every ray of the

@@ -28,8 +28,8 @@ use glam::{DVec3, Vec3A};
 
 /// Default cells per triangle. Measured with `GRID_REPORT=lambda cargo bench --bench grid` (frame
 /// time = rebuild + CGT 16×16 trace, wave/marbles/twister at 16K and 100K, 1024²); the paper's
-/// range is 3..5. Session 4: flat within the machine's noise for λ = 1.5..4 (e.g. twister 100K
-/// 20.2 / 23.1 / 20.6 ms at 1.5 / 2 / 3), λ = 1 up to 45 % slower (twister 16K 19.5 vs 13.5).
+/// range is 3..5. Flat within the machine's noise for λ = 1.5..4, λ = 1 up to 45 % slower
+/// (docs/experiments.md#grid-lambda).
 pub const DEFAULT_LAMBDA: f32 = 2.0;
 /// Largest resolution along one axis.
 pub const MAX_RES: u32 = 4096;

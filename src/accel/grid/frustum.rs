@@ -843,29 +843,7 @@ fn run_packet(
                         crate::count!(s, culled += 1);
                         continue;
                     }
-                    // Tried (session 1): a per-group frustum cull before this test; twister 100K
-                    // 1024² CGT 8×8 stayed at 152–167 ms trace (was 166), so it was dropped
-                    // (session 4 does it by slope rectangles, far cheaper than planes).
-                    // Tried (session 2): four groups as one 16-lane AVX-512 test
-                    // (`intersect_tri_n_isa` on a `RayPreN<16>` assembled from the groups);
-                    // wave/twister 100K 1024² trace 74–87 ms either way, side by side, so the
-                    // 4-lane loop stayed. Tried (session 3): the whole tile loop compiled for
-                    // AVX2 (VEX-encoded 4-lane ops, `#[target_feature]` wrapper): wave/twister
-                    // 100K 1024² one thread 55–75 ms vs 51–68 ms without, side by side; dropped.
-                    // Tried (session 3): groups as 2×2 quads and sub-packets as 4×4 blocks
-                    // instead of row-major runs: wave 100K 1024² lane tests 4.305M vs 4.333M,
-                    // instructions 698M vs 675M (the gather loop); dropped. Tried (session 4):
-                    // shrinking the packet's frustum to the live groups' slopes as they retire
-                    // (each change, or each halving): wave 100K 1024² one thread 528M / 525M
-                    // instructions vs 522M without, twister 16K 309M / 308M vs 305M; dropped.
-                    // Tried (session 4): `record_hits` lane-parallel (selects for t, u, v):
-                    // wave 100K 566M vs 548M (hits come one lane at a time); dropped. Tried
-                    // (session 4): the slope rectangle instead of this packet plane test for
-                    // triangles in front: wave / twister / marbles 100K 620M / 601M / 710M vs
-                    // 606M / 577M / 688M; dropped. Tried (session 4): `dominant_axis` with
-                    // lane-parallel sign masks, and the group slope set-up as four-way
-                    // horizontal folds (SoA): twister 16K 307M and 300M vs 305M and 298M;
-                    // dropped.
+                    // Variants of this loop that did not pay: docs/experiments.md#cgt-triangle-loop.
                     let perm = *packet_perm.get_or_insert_with(|| prepare(groups));
                     let pt = perm.map(|q| PermutedTri::new(&t, q));
                     let mut shared: Option<SharedTri> = None;

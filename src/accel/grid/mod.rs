@@ -88,9 +88,7 @@ impl Default for GridConfig {
             exact_overlap: false,
             // 16×16: with per-group slope culling the tests per ray do not grow with the packet,
             // and the per-triangle and per-slice work is shared by 256 rays; at 1024² it beat
-            // 8×8 on every scene and size measured (session 4: twister 16K 14.7 vs 20.8 ms
-            // frame, wave/marbles/twister 100K 30.3/28.5/24.4 vs 32.7/32.0/35.5 ms), 8×8 only
-            // at 256² (5.3 vs 5.7 ms).
+            // 8×8 on every scene measured, 8×8 only at 256² (docs/experiments.md#cgt-packet-size).
             traversal: Traversal::Cgt { packet: 16 },
             frustum_cull: true,
             fixed_res: None,

@@ -1,5 +1,5 @@
 //! SAH kd-tree construction in O(N log N) (Wald & Havran, "On building fast kd-trees for ray
-//! tracing, and on doing that in O(N log N)", IEEE RT 2006; algorithms.md §6).
+//! tracing, and on doing that in O(N log N)", IEEE RT 2006; docs/algorithms.md §6).
 //!
 //! Cost of splitting voxel `V` at plane `p` into `V_L`, `V_R` with `N_L`, `N_R` primitives on
 //! either side and `N_P` lying in the plane:

@@ -1,6 +1,6 @@
 //! Frustum traversal of a tile of rays with a common origin: inverse frustum culling of kd-tree
 //! cells and adaptive frustum splitting in the spirit of MLRTA (Reshetov, Soupikov, Hurley,
-//! "Multi-level ray tracing algorithm", SIGGRAPH 2005; algorithms.md §3.3–§3.6).
+//! "Multi-level ray tracing algorithm", SIGGRAPH 2005; docs/algorithms.md §3.3–§3.6).
 //!
 //! A beam of rays `o + t·d_r` with a common origin and equal direction signs is bounded per axis
 //! by the interval `[min_r 1/d_r,k, max_r 1/d_r,k]`. A cell `B` is culled (no ray of the beam

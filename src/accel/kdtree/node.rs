@@ -1,4 +1,4 @@
-//! kd-tree node layout (the OpenRT / Wald-thesis layout, algorithms.md §3.1): 8 bytes per node,
+//! kd-tree node layout (the OpenRT / Wald-thesis layout, docs/algorithms.md §3.1): 8 bytes per node,
 //! `{ word: u32, flags: u32 }`. `flags & 3` is the split axis (0, 1, 2) or 3 for a leaf;
 //! `flags >> 2` is the index of the first of two adjacent children (inner node) or the number of
 //! references (leaf). `word` holds the split position's bits (inner) or the index of the leaf's

@@ -1,5 +1,5 @@
 //! Wide packet traversal of the kd-tree: `N` rays (16 = a 4×4 pixel block on AVX-512) with
-//! one shared stack and per-packet decisions (Wald's thesis, "OR" packet traversal; algorithms.md
+//! one shared stack and per-packet decisions (Wald's thesis, "OR" packet traversal; docs/algorithms.md
 //! §3.2), the node step in 4-lane SIMD chunks and the leaf test through the wide watertight
 //! kernel [`intersect_tri_n`] (one call tests all `N` rays against one triangle).
 //!

@@ -1,4 +1,4 @@
-//! kd-tree ray traversal: single rays and 4-ray packets (algorithms.md §3.2; Wald's thesis
+//! kd-tree ray traversal: single rays and 4-ray packets (docs/algorithms.md §3.2; Wald's thesis
 //! packet traversal with "OR" decisions over the packet).
 //!
 //! Per inner node the ray's interval `[t0, t1]` is cut at `t_split = (split − o_a) · (1/d_a)`;

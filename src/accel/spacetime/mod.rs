@@ -49,18 +49,8 @@
 //! and trees) per run of `S` sampled intervals, consecutive segments sharing their boundary
 //! sample; a frame at time `t` uses the last segment starting at or before `t`, whose samples
 //! bracket `t`, so every statement above holds per segment (exact at every sampled time, and
-//! between keys of linear keyframes). A deforming surface sweeps a short time range only:
-//! `cargo run --release --example st_segments -- SCENE 16000 1024 0,1,2,4,8,16 6` (2 threads,
-//! frames 0, 6, …, 48, shared machine, one run; trace ms mean per frame; S = 0: one structure):
-//!
-//! | S | wave: prep s / MB / trace ms | twister | marbles |
-//! |---:|---|---|---|
-//! | 0 | 1.56 / 1.4 / 372 | 1.77 / 1.5 / 102 | 0.09 / 3.3 / 49 |
-//! | 1 | 17.3 / 117 / 61 | | |
-//! | 2 | 12.7 / 55 / 106 | 10.1 / 34 / 95 | 1.26 / 46 / 51 |
-//! | 4 | 9.0 / 24 / 122 | | |
-//! | 8 | 7.8 / 9.7 / 150 | 5.8 / 8.1 / 48 | 0.33 / 12.6 / 51 |
-//! | 16 | 4.8 / 3.8 / 275 | | |
+//! between keys of linear keyframes). A deforming surface sweeps a short time range only, so
+//! segments cut the trace of deforming scenes (measured: docs/experiments.md#spacetime-segments).
 //!
 //! The default `S = 8` ([`DEFAULT_SEGMENT_FRAMES`]) takes 2–2.5× off wave's and twister's trace
 //! for 6–7× the memory (still 1/4–1/6 of 49 per-frame trees) and 3–5× the preprocessing; rigid
@@ -70,41 +60,9 @@
 //! length needs the decomposition and trees themselves, i.e. the preprocessing it would save.
 
 //!
-//! **Measured** (1024², 2 threads, frames 0..2, `--features stats`, shared 2-core machine, one
-//! run per scene, default parameters (segments of 8): `dynray bench SCENE --triangles N --size
-//! 1024x1024 --frames 0..2 --threads 2 --check-rays 1024 --structures
-//! spacetime,kdtree,kdtree-frustum,grid-cgt`; all rows exact). Against the kd-tree rebuilt per
-//! frame: steps/ray, tests/ray and trace ms as space-time / kd-tree single rays /
-//! `kdtree-frustum` (whose steps count per 16-ray packet, so they do not compare); frame ms of
-//! space-time / `kdtree-frustum` / `grid-cgt`; memory as the space-time structure / 49 per-frame
-//! box kd-trees (16K, `examples/st_segments.rs`):
-//!
-//! | scene | steps | tests | trace ms | frame ms | prep s | memory MB |
-//! |---|---|---|---|---|---:|---|
-//! | twister 16K | 12.2 / 18.0 / – | 3.5 / 4.0 / 4.0 | 47.7 / 87.8 / 36.4 | 47.7 / 57.6 / 21.9 | 4.3 | 8.1 / 50 |
-//! | marbles 16K | 10.2 / 15.9 / – | 3.3 / 3.8 / 3.8 | 48.8 / 91.5 / 39.3 | 48.8 / 73.9 / 24.0 | 0.35 | 12.6 / 75 |
-//! | wave 16K | 28.0 / 13.8 / – | 11.1 / 1.4 / 1.4 | 85.3 / 67.9 / 32.9 | 85.4 / 44.1 / 22.3 | 4.2 | 9.7 / 37 |
-//! | twister 100K | 15.2 / 20.0 / – | 5.2 / 4.4 / 4.4 | 176 / 212 / 78.6 | 176 / 306 / 62.0 | 39.8 | |
-//! | marbles 100K | 11.3 / 23.2 / – | 4.0 / 3.7 / 3.7 | 130 / 392 / 111 | 130 / 426 / 100 | 5.0 | |
-//! | wave 100K | 43.4 / 16.8 / – | 30.8 / 1.4 / 1.4 | 282 / 165 / 88.5 | 282 / 204 / 68.4 | 55.9 | |
-//!
-//! Session 2 (one structure for the animation, 8×8 frustum cull of clusters, packets from the
-//! roots; same command without `kdtree-frustum`): steps 14.8 / 11.0 / 127 and tests 4.3 / 3.3 /
-//! 74 at 16K, trace 122 / 120 / 624 ms (loaded machine; wave 100K 1393 ms). The frustum inside
-//! the cluster trees and the cheaper sub-tile cull cut trace instructions by 13.5 % (twister),
-//! 14 % (marbles), 5 % (wave) (callgrind, 512², one frame, [`packet`] docs); the segments cut
-//! wave's tests/ray 6.7× and twister's 1.2×. Space-time traces faster than the per-frame
-//! kd-tree's single rays on rigid and articulated motion, at 1.2–1.3× its frustum traversal's
-//! trace time (16K, marbles 100K) to 2.2× (twister 100K), 2.6–3.2× on wave, and beats its
-//! frame time (rebuild included) everywhere but on wave.
-//!
-//! **Against the grid's per-frame rebuild** it wins at large N and low resolution, where the
-//! rebuild is a large part of the grid's frame and the grid's cells hold many triangles
-//! (`--triangles 1000000 --size 256x256 --structures spacetime,grid-cgt,kdtree`, frame ms):
-//! twister 36.0 vs grid-cgt 96.1 (47.1 rebuild + 49.0 trace) vs kdtree 2177; marbles 79.8 vs
-//! 285 vs 4414; wave 99.5 vs 88.7 vs 856 (the grid still wins on the deforming sheet). The
-//! price is the preprocessing: 413 s (twister), 81 s (marbles), 439 s (wave) at 1M. At 16K–100K
-//! and 1024² the grid's frame is 2–4× faster.
+//! Where it wins: only at large N and low resolution, where the grid's per-frame rebuild is a large
+//! part of its frame (1M triangles at 256²); at 16K–100K and 1024² the grid's frame is 2–4×
+//! faster. The measurements: docs/experiments.md#spacetime-measured.
 
 pub mod build;
 pub mod cluster;

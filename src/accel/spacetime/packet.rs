@@ -1,6 +1,6 @@
 //! Tiles and 4-ray packets through the space-time kd-tree: the two-level traversal of Günther,
 //! Friedrich, Wald, Seidel, Slusallek, "Ray Tracing Animated Scenes using Motion Decomposition"
-//! (EG 2006, §4) with Wald-style packets (algorithms.md §3.2, §5.4).
+//! (EG 2006, §4) with Wald-style packets (docs/algorithms.md §3.2, §5.4).
 //!
 //! * **Top level per sub-tile**: the tile is cut into `SUB × SUB` sub-tiles; the interval beam
 //!   of a sub-tile's directions (`world_beam`: per axis `[min 1/d, max 1/d]` from the
@@ -51,12 +51,7 @@ use crate::simd::{intersect_tri4, F32x4, Frustum, M32x4, RayPre4};
 use glam::Vec3A;
 
 /// Side of the sub-tiles whose beam culls the clusters and finds their entry points.
-/// Measured (callgrind, `trace_tile` instructions, `dynray bench SCENE --size 512x512 --frames
-/// 0..1 --threads 1`, twister / marbles / wave 16K, one structure for the animation): session 2's
-/// 8×8 plane-frustum cull, packets from the roots: 758M / 713M / 4749M; interval-beam cull only
-/// (8×8): 678M / 629M / 4706M; with entry points per sub-tile of 8: 666M / 631M / 4538M, 16:
-/// 656M / 612M / 4514M, 32: 701M / 634M / 4572M; entry points per 4×4 block inside 8×8
-/// sub-tiles cost more than they saved (692M / 662M / 4698M).
+/// 16 took the fewest instructions of 8, 16 and 32 (docs/experiments.md#spacetime-sub-tiles).
 pub const SUB: usize = 16;
 
 /// Where a sub-tile's packets start in a cluster's tree: node `node` with its voxel grown by the
