@@ -109,8 +109,10 @@ fn renderer_reuses_buffers_after_the_second_frame() {
         caps.push((
             frame.positions.capacity(),
             film.color.as_ref().unwrap().capacity(),
+            r.memory_bytes(),
         ));
     }
+    assert!(caps[0].2 > 0, "the renderer holds no buffer: {caps:?}");
     assert!(caps[2..].iter().all(|c| *c == caps[2]), "{caps:?}");
 }
 

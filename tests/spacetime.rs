@@ -528,8 +528,13 @@ fn in_between_times_error_against_sampled_frames() {
         );
         rates.push(tally.disagreements() as f64 / tally.rays as f64);
     }
-    // The bounds tighten with sampling: 17 samples leave no more errors than 3.
-    assert!(rates[3] <= rates[0], "{rates:?}");
+    // Between samples the motion is not linear, so 3 samples leave errors; the bounds tighten with
+    // sampling, and 17 samples leave fewer than 1 %.
+    assert!(
+        rates[0] > 0.0,
+        "3 samples should leave disagreements: {rates:?}"
+    );
+    assert!(rates[3] < rates[0] && rates[3] < 0.01, "{rates:?}");
 }
 
 /// `scene`'s animation resampled as keyframes (linear between keys) at `keys` evenly spread times.
@@ -685,6 +690,23 @@ fn counters_and_memory_against_per_frame_kd() {
             nf,
             base_mem as f64 / 1e6,
         );
+        // The notes' memory argument: one space-time structure against one tree per frame.
+        assert!(
+            st_mem < nf as usize * base_mem,
+            "{}: {st_mem} bytes against {nf} x {base_mem}",
+            scene.name
+        );
+        // The notes' cost: 1.2-6x the ray-triangle tests of per-frame trees (more on the
+        // deforming sheet); counted only with `--features stats`.
+        if cfg!(feature = "stats") {
+            assert!(a.rays > 0 && b.rays > 0 && a.steps > 0 && b.tri_tests > 0);
+            let ratio = per(a.tri_tests, a.rays) / per(b.tri_tests, b.rays);
+            assert!(
+                (0.5..=12.0).contains(&ratio),
+                "{}: tests per ray {ratio:.2}x the per-frame tree's",
+                scene.name
+            );
+        }
     }
 }
 

@@ -97,6 +97,24 @@ pub fn write_exr_with(path: &Path, film: &Film, compression: ExrCompression) -> 
     if let Some(ids) = &film.mesh_id {
         channels.push(AnyChannel::new("mesh_id", FlatSamples::U32(ids.clone())));
     }
+    for (prefix, v) in [("albedo", &film.albedo), ("Ns", &film.shading_normal)] {
+        if let Some(v) = v {
+            let names: [&str; 3] = if prefix == "albedo" {
+                ["albedo.R", "albedo.G", "albedo.B"]
+            } else {
+                ["Ns.X", "Ns.Y", "Ns.Z"]
+            };
+            for (i, name) in names.into_iter().enumerate() {
+                channels.push(AnyChannel::new(
+                    name,
+                    FlatSamples::F32(v.iter().map(|p| p[i]).collect()),
+                ));
+            }
+        }
+    }
+    if let Some(vis) = &film.visibility {
+        channels.push(AnyChannel::new("visibility", FlatSamples::F32(vis.clone())));
+    }
     if channels.is_empty() {
         return Err(Error::arg("aov", "the film holds no channel"));
     }

@@ -18,6 +18,12 @@ pub struct Aovs {
     pub tri_id: bool,
     /// `mesh_id`: mesh index, `u32::MAX` on misses.
     pub mesh_id: bool,
+    /// `albedo.R,G,B`: the surface's base colour (full shading mode), zero on misses.
+    pub albedo: bool,
+    /// `Ns.X,Ns.Y,Ns.Z`: unit interpolated shading normal (full mode), zero on misses.
+    pub shading_normal: bool,
+    /// `visibility`: number of lights that reach the point (full mode), zero on misses.
+    pub visibility: bool,
 }
 
 impl Default for Aovs {
@@ -28,6 +34,9 @@ impl Default for Aovs {
             normal: false,
             tri_id: false,
             mesh_id: false,
+            albedo: false,
+            shading_normal: false,
+            visibility: false,
         }
     }
 }
@@ -40,16 +49,23 @@ impl Aovs {
         normal: true,
         tri_id: true,
         mesh_id: true,
+        albedo: true,
+        shading_normal: true,
+        visibility: true,
     };
     /// Parses a comma-separated list of `color,z,normal,tri,mesh` (or `all`).
     pub fn parse(s: &str) -> Result<Aovs, String> {
-        let mut a = Aovs {
+        let none = Aovs {
             color: false,
             depth: false,
             normal: false,
             tri_id: false,
             mesh_id: false,
+            albedo: false,
+            shading_normal: false,
+            visibility: false,
         };
+        let mut a = none;
         for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
             match part {
                 "all" => a = Aovs::ALL,
@@ -58,20 +74,18 @@ impl Aovs {
                 "normal" | "n" => a.normal = true,
                 "tri" | "tri_id" => a.tri_id = true,
                 "mesh" | "mesh_id" => a.mesh_id = true,
+                "albedo" => a.albedo = true,
+                "shading_normal" | "ns" => a.shading_normal = true,
+                "visibility" | "vis" => a.visibility = true,
                 other => {
                     return Err(format!(
-                        "unknown channel `{other}` (expected color, z, normal, tri, mesh or all)"
+                        "unknown channel `{other}` (expected color, z, normal, tri, mesh, \
+                         albedo, shading_normal, visibility or all)"
                     ))
                 }
             }
         }
-        if a == (Aovs {
-            color: false,
-            depth: false,
-            normal: false,
-            tri_id: false,
-            mesh_id: false,
-        }) {
+        if a == none {
             return Err("no channel selected".into());
         }
         Ok(a)
@@ -88,6 +102,12 @@ pub struct Film {
     pub normal: Option<Vec<[f32; 3]>>,
     pub tri_id: Option<Vec<u32>>,
     pub mesh_id: Option<Vec<u32>>,
+    /// Base colour (full mode).
+    pub albedo: Option<Vec<[f32; 3]>>,
+    /// Shading normal (full mode).
+    pub shading_normal: Option<Vec<[f32; 3]>>,
+    /// Lights reaching the point (full mode).
+    pub visibility: Option<Vec<f32>>,
 }
 
 fn keep<T: Clone>(slot: &mut Option<Vec<T>>, on: bool, n: usize, fill: T) {
@@ -113,6 +133,46 @@ impl Film {
         keep(&mut self.normal, aovs.normal, n, [0.0; 3]);
         keep(&mut self.tri_id, aovs.tri_id, n, u32::MAX);
         keep(&mut self.mesh_id, aovs.mesh_id, n, u32::MAX);
+        keep(&mut self.albedo, aovs.albedo, n, [0.0; 3]);
+        keep(&mut self.shading_normal, aovs.shading_normal, n, [0.0; 3]);
+        keep(&mut self.visibility, aovs.visibility, n, 0.0);
+    }
+
+    /// Fills the full mode's channels (colour, albedo, shading normal, visibility) from
+    /// tile-major shaded pixels; misses keep the background.
+    pub(crate) fn shade_full(
+        &mut self,
+        layout: &TileLayout,
+        hits: &[Option<Hit>],
+        shaded: &[super::shaded::Shaded],
+    ) {
+        let w = self.width as usize;
+        let at = |x: usize, y: usize| {
+            let i = layout.index_of(x as u32, y as u32);
+            hits[i].map(|_| &shaded[i])
+        };
+        fn fill<'s, T: Send>(
+            v: Option<&mut Vec<T>>,
+            w: usize,
+            at: &(impl Fn(usize, usize) -> Option<&'s super::shaded::Shaded> + Sync),
+            f: impl Fn(&super::shaded::Shaded) -> T + Sync,
+        ) {
+            if let Some(v) = v {
+                v.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                    for (x, o) in row.iter_mut().enumerate() {
+                        if let Some(s) = at(x, y) {
+                            *o = f(s);
+                        }
+                    }
+                });
+            }
+        }
+        fill(self.color.as_mut(), w, &at, |s| {
+            [s.color[0], s.color[1], s.color[2], 1.0]
+        });
+        fill(self.albedo.as_mut(), w, &at, |s| s.albedo);
+        fill(self.shading_normal.as_mut(), w, &at, |s| s.normal);
+        fill(self.visibility.as_mut(), w, &at, |s| s.visible);
     }
 
     /// Fills the channels from tile-major hits (parallel over rows).

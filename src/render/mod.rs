@@ -3,9 +3,13 @@
 //! [`Accel::trace_tile`], then shaded into a [`Film`] with only the channels asked for.
 
 mod film;
+mod light;
+mod shaded;
 mod tiles;
 
 pub use film::{Aovs, Film};
+pub use light::{Light, ShadeMode, Shading};
+pub use shaded::SHADOW_SLACK;
 pub use tiles::{TileLayout, DEFAULT_TILES_PER_THREAD};
 
 use crate::accel::{Accel, Counters, Scratch, TileRays};
@@ -55,7 +59,26 @@ impl RenderSettings {
 struct Slot<S> {
     scratch: S,
     dirs: Vec<Vec3A>,
+    /// Shadow-ray directions, their hits and which pixels cast one (full shading mode).
+    sdirs: Vec<Vec3A>,
+    shits: Vec<Option<Hit>>,
+    active: Vec<bool>,
 }
+
+impl<S: Default> Slot<S> {
+    fn new() -> Self {
+        Self {
+            scratch: S::default(),
+            dirs: Vec::new(),
+            sdirs: Vec::new(),
+            shits: Vec::new(),
+            active: Vec::new(),
+        }
+    }
+}
+
+/// Most lights the full mode shades with (one visibility bit each).
+pub const MAX_LIGHTS: usize = 32;
 
 /// Renders frames with one structure, keeping per-thread scratch state and the hit buffer
 /// between frames (no per-frame allocation once sizes are stable).
@@ -63,6 +86,10 @@ pub struct Renderer<A: Accel> {
     slots: Vec<Mutex<Slot<A::Scratch>>>,
     hits: Vec<Option<Hit>>,
     layout: Option<TileLayout>,
+    /// Full mode: vertex normals of the frame, shaded pixels and light bits (tile-major).
+    normals: Vec<Vec3A>,
+    shaded: Vec<shaded::Shaded>,
+    vis: Vec<u32>,
 }
 
 impl<A: Accel> Default for Renderer<A> {
@@ -71,6 +98,9 @@ impl<A: Accel> Default for Renderer<A> {
             slots: Vec::new(),
             hits: Vec::new(),
             layout: None,
+            normals: Vec::new(),
+            shaded: Vec::new(),
+            vis: Vec::new(),
         }
     }
 }
@@ -97,12 +127,7 @@ impl<A: Accel> Renderer<A> {
             settings.height,
             threads as u32 * settings.tiles_per_thread,
         );
-        while self.slots.len() < threads {
-            self.slots.push(Mutex::new(Slot {
-                scratch: A::Scratch::default(),
-                dirs: Vec::new(),
-            }));
-        }
+        self.ensure_slots(threads);
         let per = layout.tile_pixels();
         self.hits.resize(layout.tiles() * per, None);
         let basis = camera.basis(settings.width, settings.height);
@@ -132,6 +157,32 @@ impl<A: Accel> Renderer<A> {
             });
         self.layout = Some(layout);
         Ok(layout)
+    }
+
+    fn ensure_slots(&mut self, threads: usize) {
+        while self.slots.len() < threads {
+            self.slots.push(Mutex::new(Slot::new()));
+        }
+    }
+
+    /// Bytes the renderer holds between frames (the hit buffer and the per-thread direction
+    /// buffers, by capacity; the scratch states' own heap is not counted): constant once the
+    /// image size and thread count are.
+    pub fn memory_bytes(&self) -> usize {
+        let dirs: usize = self
+            .slots
+            .iter()
+            .map(|s| {
+                let s = s.lock().unwrap_or_else(|e| e.into_inner());
+                s.dirs.capacity() * std::mem::size_of::<Vec3A>()
+            })
+            .sum();
+        self.hits.capacity() * std::mem::size_of::<Option<Hit>>()
+            + self.slots.capacity() * std::mem::size_of::<Mutex<Slot<A::Scratch>>>()
+            + self.normals.capacity() * std::mem::size_of::<Vec3A>()
+            + self.shaded.capacity() * std::mem::size_of::<shaded::Shaded>()
+            + self.vis.capacity() * 4
+            + dirs
     }
 
     /// The hit of pixel `(x, y)` of the last [`Renderer::trace`].
@@ -181,6 +232,90 @@ impl<A: Accel> Renderer<A> {
         let basis = camera.basis(settings.width, settings.height);
         film.shade(&layout, &self.hits, &basis, scene, frame);
         Ok(())
+    }
+}
+
+impl<A: Accel> Renderer<A> {
+    /// Traces and shades a frame in the full mode ([`ShadeMode::Full`]): camera rays, one shadow
+    /// ray per hit and light (tiles from each point light), smooth shading normals and the
+    /// scene's albedo, into `film` (resized and reused). The `color` channel holds the shaded
+    /// radiance; `albedo`, `shading_normal` and `visibility` are filled when asked for.
+    pub fn render_full(
+        &mut self,
+        accel: &A,
+        scene: &Scene,
+        frame: &Frame,
+        settings: &RenderSettings,
+        shading: &Shading,
+        film: &mut Film,
+    ) -> Result<()> {
+        settings.validate()?;
+        if shading.lights.len() > MAX_LIGHTS {
+            return Err(Error::arg(
+                "lights",
+                format!("{} lights, at most {MAX_LIGHTS}", shading.lights.len()),
+            ));
+        }
+        let camera = scene.camera.at(frame.time);
+        let threads = rayon::current_num_threads().max(1);
+        let layout = TileLayout::new(
+            settings.width,
+            settings.height,
+            threads as u32 * settings.tiles_per_thread,
+        );
+        self.ensure_slots(threads);
+        let per = layout.tile_pixels();
+        let n = layout.tiles() * per;
+        self.hits.resize(n, None);
+        self.shaded.resize(n, shaded::Shaded::default());
+        self.vis.resize(n, 0);
+        shaded::smooth_normals(frame, &mut self.normals);
+        let basis = camera.basis(settings.width, settings.height);
+        let fs = shaded::frame_shading(scene, frame, basis, shading, &self.normals);
+        let slots = &self.slots;
+        self.hits
+            .par_chunks_mut(per)
+            .zip(self.shaded.par_chunks_mut(per))
+            .zip(self.vis.par_chunks_mut(per))
+            .with_max_len(1)
+            .enumerate()
+            .for_each(|(ti, ((out, shaded), vis))| {
+                let slot_i = rayon::current_thread_index().unwrap_or(0) % slots.len();
+                let mut slot = slots[slot_i].lock().unwrap_or_else(|e| e.into_inner());
+                let slot = &mut *slot;
+                let (x0, y0, w, h) = layout.tile_rect(ti);
+                slot.dirs.clear();
+                for y in y0..y0 + h {
+                    slot.dirs.extend((x0..x0 + w).map(|x| basis.dir(x, y)));
+                }
+                let n = (w * h) as usize;
+                let tile = TileRays {
+                    origin: basis.eye,
+                    dirs: &slot.dirs,
+                    width: w,
+                    t_max: f32::INFINITY,
+                };
+                accel.trace_tile(frame, &tile, &mut out[..n], &mut slot.scratch);
+                vis[..n].fill(0);
+                for (l, light) in fs.lights.iter().enumerate() {
+                    Self::shadow_tile(accel, &fs, slot, (l, light), &out[..n], w, &mut vis[..n]);
+                }
+                Self::shade_tile(&fs, &slot.dirs, &out[..n], &vis[..n], &mut shaded[..n]);
+            });
+        self.layout = Some(layout);
+        film.reset(settings.width, settings.height, settings.aovs);
+        film.shade(&layout, &self.hits, &basis, scene, frame);
+        film.shade_full(&layout, &self.hits, &self.shaded);
+        Ok(())
+    }
+
+    /// Shadow visibility bits of the last [`Renderer::render_full`] at pixel `(x, y)` (bit `l`
+    /// set when light `l` reaches the point; 0 on misses).
+    pub fn visibility_at(&self, x: u32, y: u32) -> u32 {
+        self.layout
+            .as_ref()
+            .and_then(|l| self.vis.get(l.index_of(x, y)).copied())
+            .unwrap_or(0)
     }
 }
 

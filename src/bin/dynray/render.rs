@@ -5,7 +5,9 @@ use crate::scene_arg::{self, SceneArgs};
 use anyhow::{bail, Context, Result};
 use dynray::accel::{Accel, AccelKind, AccelVisitor};
 use dynray::io::exr::{write_exr_with, write_png, ExrCompression};
-use dynray::render::{Aovs, Film, RenderSettings, Renderer, DEFAULT_TILES_PER_THREAD};
+use dynray::render::{
+    Aovs, Film, RenderSettings, Renderer, ShadeMode, Shading, DEFAULT_TILES_PER_THREAD,
+};
 use dynray::scene::Scene;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -24,9 +26,15 @@ pub struct RenderArgs {
     /// Output pattern; the last run of `#` becomes the zero-padded frame number.
     #[arg(long, default_value = "out/frame_####.exr")]
     pub out: String,
-    /// Channels: comma-separated color, z, normal, tri, mesh (or all).
+    /// Channels: comma-separated color, z, normal, tri, mesh, albedo, shading_normal,
+    /// visibility (or all).
     #[arg(long, default_value = "color,z")]
     pub aov: String,
+    /// Shading: `full` (smooth normals, the key light and hard shadows: what a renderer is
+    /// expected to show) or `eye` (eye-light shading of the geometric normal, no shadow rays:
+    /// ray casting only, the fastest).
+    #[arg(long, default_value = "full")]
+    pub shade: String,
     /// Acceleration structure (`dynray bench --help` and README list them): grid-cgt (per-frame
     /// grid, coherent grid traversal), grid, kdtree, kdtree-packet, kdtree-frustum, spacetime,
     /// obvhs-rebuild, obvhs-refit, obvhs-cwbvh, brute, brute-mt, reference.
@@ -71,6 +79,7 @@ fn env_shard() -> Result<Option<(u32, u32)>> {
 struct Job {
     frames: Vec<u32>,
     settings: RenderSettings,
+    shade: ShadeMode,
     out: String,
     compression: ExrCompression,
     png: bool,
@@ -82,6 +91,8 @@ pub fn run(a: RenderArgs) -> Result<()> {
     let (width, height) = parse_size(&a.size)?;
     let aovs = Aovs::parse(&a.aov).map_err(|e| anyhow::anyhow!("--aov `{}`: {e}", a.aov))?;
     let kind = AccelKind::parse(&a.accel)?;
+    let shade = ShadeMode::parse(&a.shade)
+        .map_err(|_| anyhow::anyhow!("--shade `{}`: not one of full, eye", a.shade))?;
     let compression = ExrCompression::parse(&a.compression).map_err(|_| {
         anyhow::anyhow!(
             "--compression `{}`: not one of rle, zip, piz, none",
@@ -119,6 +130,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         .collect();
     let job = Job {
         frames,
+        shade,
         settings: RenderSettings {
             width,
             height,
@@ -196,7 +208,19 @@ impl AccelVisitor for RenderJob<'_> {
                     let Ok(mut film) = returned.recv() else {
                         return Ok(());
                     };
-                    renderer.render(&accel, scene, &frame, &job.settings, &mut film)?;
+                    match job.shade {
+                        ShadeMode::Eye => {
+                            renderer.render(&accel, scene, &frame, &job.settings, &mut film)?
+                        }
+                        _ => renderer.render_full(
+                            &accel,
+                            scene,
+                            &frame,
+                            &job.settings,
+                            &Shading::default(),
+                            &mut film,
+                        )?,
+                    }
                     if to_writer.send((path, film)).is_err() {
                         return Ok(());
                     }

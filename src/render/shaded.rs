@@ -1,0 +1,271 @@
+//! The full shading mode: per tile, the camera rays, then one shadow tile per light, then the
+//! shading of [`light`](super::light), all in one task so the tile's hits stay in cache.
+//!
+//! **Shadow rays** of a point light `L` are a tile with the common origin `L` (what frustum
+//! methods need): the ray of pixel `i` runs from `L` towards its hit point `pᵢ = e + tᵢ·dᵢ` with
+//! the unnormalised direction `pᵢ − L`, so `pᵢ` is at `t = 1`, and the tile's range is
+//! `[0, 1 + SHADOW_SLACK]`. A directional light's rays start `far` back along the light from
+//! `pᵢ` (`far` = 4 frame diagonals) and reach `pᵢ` at `t = 1`.
+//!
+//! **The offset rule is exact**: no ray starts on the surface, so no ε offset of the origin is
+//! needed and no surface shadows itself. The closest hit along the shadow ray decides: none, the
+//! triangle `pᵢ` lies on, or a surface within `SHADOW_SLACK` of `pᵢ` (a neighbour at a shared
+//! edge, a coincident copy) leave `pᵢ` lit; any other triangle before it shadows `pᵢ`. The rule
+//! reads only closest hits, which every structure returns exactly like the reference, so the
+//! shadows of every structure agree with the reference's ray by ray.
+
+use super::light::{Light, Shading};
+use super::{Renderer, Slot};
+use crate::accel::{Accel, TileRays};
+use crate::geom::geometric_normal;
+use crate::math::{Hit, Ray};
+use crate::scene::{CameraBasis, Frame, Scene};
+use glam::Vec3A;
+
+/// Relative range past the hit point that a shadow ray reaches, and within which a surface hit
+/// near the point does not shadow it.
+pub const SHADOW_SLACK: f32 = 1e-4;
+
+/// What the full mode computes per pixel (tile-major in the renderer).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Shaded {
+    pub(crate) color: [f32; 3],
+    pub(crate) albedo: [f32; 3],
+    pub(crate) normal: [f32; 3],
+    /// Number of lights that reach the point.
+    pub(crate) visible: f32,
+}
+
+/// Per-frame inputs of the tile task.
+pub(crate) struct FrameShading<'a> {
+    pub(crate) scene: &'a Scene,
+    pub(crate) frame: &'a Frame,
+    pub(crate) basis: CameraBasis,
+    pub(crate) lights: Vec<Light>,
+    pub(crate) ambient: f32,
+    /// Area-weighted vertex normals of the frame.
+    pub(crate) normals: &'a [Vec3A],
+    /// Distance a directional light's shadow rays start behind their point.
+    pub(crate) far: f32,
+}
+
+/// True when the closest hit `h` of a shadow ray towards a point on triangle `src` leaves the
+/// point lit (see the module docs).
+#[inline]
+pub(crate) fn lit_by(h: Option<Hit>, src: u32) -> bool {
+    match h {
+        None => true,
+        Some(h) => h.tri == src || h.t >= 1.0 - SHADOW_SLACK,
+    }
+}
+
+/// The unit direction towards `light` from `p`.
+#[inline]
+fn towards(light: &Light, p: Vec3A) -> Vec3A {
+    match *light {
+        Light::Point { position, .. } => (position - p).normalize_or_zero(),
+        Light::Directional { direction, .. } => (-direction).normalize_or_zero(),
+    }
+}
+
+/// Geometry of one camera hit needed by the shadow and shading passes.
+#[derive(Clone, Copy)]
+struct Surface {
+    p: Vec3A,
+    /// Unit geometric normal, on the viewer's side.
+    ng: Vec3A,
+}
+
+impl FrameShading<'_> {
+    fn surface(&self, h: &Hit, dir: Vec3A) -> Surface {
+        let [a, b, c] = self.frame.tri(h.tri);
+        let mut ng = geometric_normal(a, b, c);
+        if ng.dot(dir) > 0.0 {
+            ng = -ng;
+        }
+        Surface {
+            p: self.basis.eye + dir * h.t,
+            ng,
+        }
+    }
+
+    /// True when `light` is on the viewer's side of the surface's plane (else it is dark and needs
+    /// no shadow ray).
+    fn faces(&self, s: &Surface, light: &Light) -> bool {
+        s.ng.dot(towards(light, s.p)) > 0.0
+    }
+
+    /// The interpolated vertex normal at `h`, turned to the viewer's side of the triangle.
+    fn shading_normal(&self, h: &Hit, ng: Vec3A) -> Vec3A {
+        let t = self.frame.triangles[h.tri as usize];
+        let n = |i: usize| self.normals.get(t[i] as usize).copied().unwrap_or(ng);
+        let w = 1.0 - h.u - h.v;
+        let mut ns = (n(0) * w + n(1) * h.u + n(2) * h.v).normalize_or(ng);
+        if ns.dot(ng) < 0.0 {
+            ns = -ns;
+        }
+        ns
+    }
+}
+
+impl<A: Accel> Renderer<A> {
+    /// Shadow rays of `light` for the tile whose camera hits are `hits` (directions `dirs`):
+    /// sets bit `l` of `vis[i]` where the light reaches pixel `i`.
+    pub(super) fn shadow_tile(
+        accel: &A,
+        fs: &FrameShading,
+        slot: &mut Slot<A::Scratch>,
+        (l, light): (usize, &Light),
+        hits: &[Option<Hit>],
+        width: u32,
+        vis: &mut [u32],
+    ) {
+        let n = hits.len();
+        slot.sdirs.clear();
+        slot.active.clear();
+        let mut last = None;
+        let origin = match *light {
+            Light::Point { position, .. } => Some(position),
+            Light::Directional { .. } => None,
+        };
+        for (i, h) in hits.iter().enumerate() {
+            let s = h.map(|h| (h, fs.surface(&h, slot.dirs[i])));
+            let on = s.filter(|(_, s)| fs.faces(s, light));
+            slot.active.push(on.is_some());
+            if let (Some((_, s)), Some(o)) = (on, origin) {
+                last = Some(s.p - o);
+            }
+            // Inactive pixels repeat the last active direction (a coherent filler whose hit
+            // is ignored); the tile keeps its 2D layout for the frustum methods.
+            slot.sdirs.push(last.unwrap_or(Vec3A::ZERO));
+        }
+        if !slot.active.iter().any(|&a| a) {
+            return;
+        }
+        slot.shits.resize(n, None);
+        match (*light, origin) {
+            (Light::Point { .. }, Some(o)) => {
+                // Fill the leading inactive pixels with the first active direction.
+                if let Some(first) = slot.active.iter().position(|&a| a) {
+                    let d = slot.sdirs[first];
+                    slot.sdirs[..first].fill(d);
+                }
+                let tile = TileRays {
+                    origin: o,
+                    dirs: &slot.sdirs,
+                    width,
+                    t_max: 1.0 + SHADOW_SLACK,
+                };
+                accel.trace_tile(fs.frame, &tile, &mut slot.shits[..n], &mut slot.scratch);
+            }
+            _ => {
+                let Light::Directional { direction, .. } = *light else {
+                    return;
+                };
+                let d = direction.normalize_or_zero() * fs.far;
+                for (i, hit) in hits.iter().enumerate() {
+                    slot.shits[i] = match hit {
+                        Some(h) if slot.active[i] => {
+                            let p = fs.basis.eye + slot.dirs[i] * h.t;
+                            let ray = Ray::new(p - d, d).with_range(0.0, 1.0 + SHADOW_SLACK);
+                            accel.intersect(fs.frame, &ray, &mut slot.scratch)
+                        }
+                        _ => None,
+                    };
+                }
+            }
+        }
+        for i in 0..n {
+            if let (true, Some(h)) = (slot.active[i], hits[i]) {
+                if lit_by(slot.shits[i], h.tri) {
+                    vis[i] |= 1 << l;
+                }
+            }
+        }
+    }
+
+    /// Shades the tile's pixels from their camera hits and light visibility bits.
+    pub(super) fn shade_tile(
+        fs: &FrameShading,
+        dirs: &[Vec3A],
+        hits: &[Option<Hit>],
+        vis: &[u32],
+        out: &mut [Shaded],
+    ) {
+        for (i, o) in out.iter_mut().enumerate().take(hits.len()) {
+            let Some(h) = hits[i] else {
+                *o = Shaded::default();
+                continue;
+            };
+            let s = fs.surface(&h, dirs[i]);
+            let ns = fs.shading_normal(&h, s.ng);
+            let albedo = fs
+                .scene
+                .meshes
+                .get(h.mesh as usize)
+                .map_or([0.8; 3], |m| m.color);
+            let mut k = fs.ambient;
+            let mut visible = 0.0;
+            for (l, light) in fs.lights.iter().enumerate() {
+                if vis[i] & (1 << l) != 0 {
+                    visible += 1.0;
+                    k += light.intensity() * ns.dot(towards(light, s.p)).max(0.0);
+                }
+            }
+            *o = Shaded {
+                color: albedo.map(|a| a * k),
+                albedo,
+                normal: ns.to_array(),
+                visible,
+            };
+        }
+    }
+}
+
+/// Area-weighted vertex normals of `frame` into `out` (reused): each triangle adds its
+/// unnormalised normal `(v1 − v0) × (v2 − v0)` (twice its area) to its three vertices. Vertices
+/// shared by the triangles of a smooth surface get a smooth normal; a mesh whose data split its
+/// vertices at creases (flat shading) keeps its face normals. Triangles with a non-finite vertex
+/// are left out.
+pub(crate) fn smooth_normals(frame: &Frame, out: &mut Vec<Vec3A>) {
+    out.clear();
+    out.resize(frame.positions.len(), Vec3A::ZERO);
+    for t in frame.triangles.iter() {
+        let [a, b, c] = t.map(|i| frame.positions[i as usize]);
+        let n = (b - a).cross(c - a);
+        if n.is_finite() {
+            for &i in t {
+                out[i as usize] += n;
+            }
+        }
+    }
+    for n in out.iter_mut() {
+        *n = n.normalize_or_zero();
+    }
+}
+
+/// The lights of the frame and the derived per-frame values.
+pub(crate) fn frame_shading<'a>(
+    scene: &'a Scene,
+    frame: &'a Frame,
+    basis: CameraBasis,
+    shading: &Shading,
+    normals: &'a [Vec3A],
+) -> FrameShading<'a> {
+    let camera = scene.camera.at(frame.time);
+    let b = frame.bounds();
+    let far = if b.is_valid() {
+        4.0 * b.extent().length().max(f32::MIN_POSITIVE) + b.center().length()
+    } else {
+        1.0
+    };
+    FrameShading {
+        scene,
+        frame,
+        basis,
+        lights: shading.lights_for(&camera),
+        ambient: shading.ambient,
+        normals,
+        far,
+    }
+}
