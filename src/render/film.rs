@@ -175,7 +175,8 @@ impl Film {
         fill(self.visibility.as_mut(), w, &at, |s| s.visible);
     }
 
-    /// Fills the channels from tile-major hits (parallel over rows).
+    /// Fills the channels from tile-major hits (parallel over rows); the colour channel with
+    /// eye-light shading only when `eye_color` (the full mode writes its own).
     pub(crate) fn shade(
         &mut self,
         layout: &TileLayout,
@@ -183,10 +184,11 @@ impl Film {
         basis: &CameraBasis,
         scene: &Scene,
         frame: &Frame,
+        eye_color: bool,
     ) {
         let w = self.width as usize;
         let pixel = |x: u32, y: u32| hits[layout.index_of(x, y)];
-        if let Some(c) = self.color.as_mut() {
+        if let (Some(c), true) = (self.color.as_mut(), eye_color) {
             c.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
                 for (x, o) in row.iter_mut().enumerate() {
                     if let Some(h) = pixel(x as u32, y as u32) {

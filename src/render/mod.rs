@@ -59,10 +59,11 @@ impl RenderSettings {
 struct Slot<S> {
     scratch: S,
     dirs: Vec<Vec3A>,
-    /// Shadow-ray directions, their hits and which pixels cast one (full shading mode).
+    /// Shadow-ray directions (or points, for directional lights), their hits and the pixels
+    /// that cast them (full shading mode).
     sdirs: Vec<Vec3A>,
     shits: Vec<Option<Hit>>,
-    active: Vec<bool>,
+    active: Vec<u32>,
 }
 
 impl<S: Default> Slot<S> {
@@ -90,6 +91,8 @@ pub struct Renderer<A: Accel> {
     normals: Vec<Vec3A>,
     shaded: Vec<shaded::Shaded>,
     vis: Vec<u32>,
+    /// Shadow rays traced by the last full-mode frame.
+    shadow_rays: u64,
 }
 
 impl<A: Accel> Default for Renderer<A> {
@@ -101,6 +104,7 @@ impl<A: Accel> Default for Renderer<A> {
             normals: Vec::new(),
             shaded: Vec::new(),
             vis: Vec::new(),
+            shadow_rays: 0,
         }
     }
 }
@@ -230,7 +234,7 @@ impl<A: Accel> Renderer<A> {
         let layout = self.trace(accel, frame, &camera, settings)?;
         film.reset(settings.width, settings.height, settings.aovs);
         let basis = camera.basis(settings.width, settings.height);
-        film.shade(&layout, &self.hits, &basis, scene, frame);
+        film.shade(&layout, &self.hits, &basis, scene, frame, true);
         Ok(())
     }
 }
@@ -273,6 +277,7 @@ impl<A: Accel> Renderer<A> {
         let basis = camera.basis(settings.width, settings.height);
         let fs = shaded::frame_shading(scene, frame, basis, shading, &self.normals);
         let slots = &self.slots;
+        let shadow_rays = std::sync::atomic::AtomicU64::new(0);
         self.hits
             .par_chunks_mut(per)
             .zip(self.shaded.par_chunks_mut(per))
@@ -297,16 +302,26 @@ impl<A: Accel> Renderer<A> {
                 };
                 accel.trace_tile(frame, &tile, &mut out[..n], &mut slot.scratch);
                 vis[..n].fill(0);
+                let mut cast = 0;
                 for (l, light) in fs.lights.iter().enumerate() {
                     Self::shadow_tile(accel, &fs, slot, (l, light), &out[..n], w, &mut vis[..n]);
+                    cast += slot.active.len() as u64;
                 }
+                shadow_rays.fetch_add(cast, std::sync::atomic::Ordering::Relaxed);
                 Self::shade_tile(&fs, &slot.dirs, &out[..n], &vis[..n], &mut shaded[..n]);
             });
         self.layout = Some(layout);
+        self.shadow_rays = shadow_rays.into_inner();
         film.reset(settings.width, settings.height, settings.aovs);
-        film.shade(&layout, &self.hits, &basis, scene, frame);
+        film.shade(&layout, &self.hits, &basis, scene, frame, false);
         film.shade_full(&layout, &self.hits, &self.shaded);
         Ok(())
+    }
+
+    /// Shadow rays traced by the last [`Renderer::render_full`] (one per hit pixel and light
+    /// on the lit side of its surface).
+    pub fn shadow_rays(&self) -> u64 {
+        self.shadow_rays
     }
 
     /// Shadow visibility bits of the last [`Renderer::render_full`] at pixel `(x, y)` (bit `l`

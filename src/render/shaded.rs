@@ -110,7 +110,9 @@ impl FrameShading<'_> {
 
 impl<A: Accel> Renderer<A> {
     /// Shadow rays of `light` for the tile whose camera hits are `hits` (directions `dirs`):
-    /// sets bit `l` of `vis[i]` where the light reaches pixel `i`.
+    /// sets bit `l` of `vis[i]` where the light reaches pixel `i`. Only pixels that hit and face
+    /// the light cast a ray; their rays are packed in row-major order into rows of the tile's
+    /// width, which keeps neighbours together for the frustum methods.
     pub(super) fn shadow_tile(
         accel: &A,
         fs: &FrameShading,
@@ -120,65 +122,48 @@ impl<A: Accel> Renderer<A> {
         width: u32,
         vis: &mut [u32],
     ) {
-        let n = hits.len();
         slot.sdirs.clear();
         slot.active.clear();
-        let mut last = None;
-        let origin = match *light {
-            Light::Point { position, .. } => Some(position),
-            Light::Directional { .. } => None,
-        };
         for (i, h) in hits.iter().enumerate() {
-            let s = h.map(|h| (h, fs.surface(&h, slot.dirs[i])));
-            let on = s.filter(|(_, s)| fs.faces(s, light));
-            slot.active.push(on.is_some());
-            if let (Some((_, s)), Some(o)) = (on, origin) {
-                last = Some(s.p - o);
+            let Some(h) = h else { continue };
+            let s = fs.surface(h, slot.dirs[i]);
+            if !fs.faces(&s, light) {
+                continue;
             }
-            // Inactive pixels repeat the last active direction (a coherent filler whose hit
-            // is ignored); the tile keeps its 2D layout for the frustum methods.
-            slot.sdirs.push(last.unwrap_or(Vec3A::ZERO));
+            slot.active.push(i as u32);
+            slot.sdirs.push(match *light {
+                Light::Point { position, .. } => s.p - position,
+                Light::Directional { .. } => s.p,
+            });
         }
-        if !slot.active.iter().any(|&a| a) {
+        let m = slot.active.len();
+        if m == 0 {
             return;
         }
-        slot.shits.resize(n, None);
-        match (*light, origin) {
-            (Light::Point { .. }, Some(o)) => {
-                // Fill the leading inactive pixels with the first active direction.
-                if let Some(first) = slot.active.iter().position(|&a| a) {
-                    let d = slot.sdirs[first];
-                    slot.sdirs[..first].fill(d);
-                }
+        slot.shits.clear();
+        slot.shits.resize(m, None);
+        match *light {
+            Light::Point { position, .. } => {
                 let tile = TileRays {
-                    origin: o,
+                    origin: position,
                     dirs: &slot.sdirs,
-                    width,
+                    width: width.min(m as u32),
                     t_max: 1.0 + SHADOW_SLACK,
                 };
-                accel.trace_tile(fs.frame, &tile, &mut slot.shits[..n], &mut slot.scratch);
+                accel.trace_tile(fs.frame, &tile, &mut slot.shits, &mut slot.scratch);
             }
-            _ => {
-                let Light::Directional { direction, .. } = *light else {
-                    return;
-                };
+            Light::Directional { direction, .. } => {
                 let d = direction.normalize_or_zero() * fs.far;
-                for (i, hit) in hits.iter().enumerate() {
-                    slot.shits[i] = match hit {
-                        Some(h) if slot.active[i] => {
-                            let p = fs.basis.eye + slot.dirs[i] * h.t;
-                            let ray = Ray::new(p - d, d).with_range(0.0, 1.0 + SHADOW_SLACK);
-                            accel.intersect(fs.frame, &ray, &mut slot.scratch)
-                        }
-                        _ => None,
-                    };
+                for (o, &p) in slot.shits.iter_mut().zip(&slot.sdirs) {
+                    let ray = Ray::new(p - d, d).with_range(0.0, 1.0 + SHADOW_SLACK);
+                    *o = accel.intersect(fs.frame, &ray, &mut slot.scratch);
                 }
             }
         }
-        for i in 0..n {
-            if let (true, Some(h)) = (slot.active[i], hits[i]) {
-                if lit_by(slot.shits[i], h.tri) {
-                    vis[i] |= 1 << l;
+        for (&i, &sh) in slot.active.iter().zip(&slot.shits) {
+            if let Some(h) = hits[i as usize] {
+                if lit_by(sh, h.tri) {
+                    vis[i as usize] |= 1 << l;
                 }
             }
         }

@@ -54,6 +54,18 @@ pub struct BenchArgs {
     /// With `--suite`: also time the first structure on 1 thread (the thread-scaling column).
     #[arg(long)]
     pub scaling: bool,
+    /// `full`: also measure every structure in the full shading mode (shadow rays, shading):
+    /// the lecture notes' X (ray casting) and Y (+ shade + shadows) frame rates, written to
+    /// `xy.md`. `eye` (default): ray casting only.
+    #[arg(long, default_value = "eye")]
+    pub shade: String,
+}
+
+impl BenchArgs {
+    /// True when `--shade full` was asked for (validated by [`prepare`]).
+    pub fn full(&self) -> bool {
+        self.shade == "full"
+    }
 }
 
 /// A scene, its structures and the measurement plan, validated.
@@ -72,6 +84,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
             structures: a.structures.as_deref(),
             only: a.only.as_deref(),
             scaling: a.scaling,
+            full: a.full(),
             out: &a.out,
         });
     }
@@ -80,6 +93,13 @@ pub fn run(a: BenchArgs) -> Result<()> {
     report
         .write_all(&a.out, a.json)
         .with_context(|| format!("writing the report into {}", a.out.display()))?;
+    if a.full() {
+        let rows = crate::xy::measure(&p, a.threads)?;
+        let md = crate::xy::markdown(&rows);
+        let path = a.out.join("xy.md");
+        std::fs::write(&path, &md).with_context(|| format!("writing {}", path.display()))?;
+        print!("\n{md}");
+    }
     if a.json {
         println!("{}", report.to_json());
     } else {
@@ -95,6 +115,8 @@ pub fn run(a: BenchArgs) -> Result<()> {
 /// Parses and validates the arguments, loads and frames the scene.
 pub fn prepare(a: &BenchArgs) -> Result<Prepared> {
     let (width, height) = parse_size(&a.size)?;
+    dynray::render::ShadeMode::parse(&a.shade)
+        .map_err(|_| anyhow::anyhow!("--shade `{}`: not one of eye, full", a.shade))?;
     let frames = parse_frames(&a.frames)?;
     if a.threads == Some(0) {
         bail!("--threads 0: need at least one thread");

@@ -6,6 +6,7 @@ mod info;
 mod render;
 mod scene_arg;
 mod suite;
+mod xy;
 
 use clap::{Parser, Subcommand};
 

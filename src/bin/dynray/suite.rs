@@ -105,6 +105,8 @@ struct Measured {
     report: Report,
     /// Default structure's frame ms on 1 thread over its frame ms on the suite's threads.
     scaling: Option<f64>,
+    /// X/Y frame rates per structure (`--shade full`).
+    xy: Vec<crate::xy::XyRow>,
 }
 
 /// Options of the suite run (from the `bench` command line).
@@ -115,6 +117,8 @@ pub struct SuiteRun<'a> {
     pub structures: Option<&'a str>,
     pub only: Option<&'a str>,
     pub scaling: bool,
+    /// Also measure the X/Y frame rates (`--shade full`).
+    pub full: bool,
     pub out: &'a Path,
 }
 
@@ -193,11 +197,17 @@ fn measure(e: &Entry, size: &str, s: &SuiteRun, structures: Option<&str>) -> Res
     } else {
         None
     };
+    let xy = if s.full {
+        crate::xy::measure(&prepared, args.threads)?
+    } else {
+        Vec::new()
+    };
     Ok(Measured {
         scene: e.name.clone(),
         size: size.to_string(),
         report,
         scaling,
+        xy,
     })
 }
 
@@ -314,6 +324,27 @@ impl Summary<'_> {
                 opt(best.as_ref().and_then(|c| c.x_oracle), 2),
                 opt(m.scaling, 2),
             );
+        }
+        if self.measured.iter().any(|m| !m.xy.is_empty()) {
+            s.push_str(
+                "\n## X (ray casting) and Y (+ shading + hard shadows), fastest Y of ours\n\n",
+            );
+            s.push_str("| scene | size | structure | X fps | Y fps | Y / X | shadow Mrays/s |\n|---|---|---|---:|---:|---:|---:|\n");
+            for m in self.measured {
+                if let Some(r) = crate::xy::best(&m.xy) {
+                    let _ = writeln!(
+                        s,
+                        "| {} | {} | `{}` | {:.1} | {:.1} | {:.2} | {} |",
+                        m.scene,
+                        m.size,
+                        r.structure,
+                        r.x_fps(),
+                        r.y_fps(),
+                        r.y_fps() / r.x_fps(),
+                        opt(r.shadow_mrays(), 1)
+                    );
+                }
+            }
         }
         s.push_str("\n## Every structure\n\n");
         s.push_str(
