@@ -280,5 +280,9 @@ impl Accel for EmbreeAccel {
                 }
             }
         }
+        // Rays past the last full row go one by one.
+        for p in (w * h).min(out.len())..out.len() {
+            out[p] = self.intersect(frame, &tile.ray(p), s);
+        }
     }
 }

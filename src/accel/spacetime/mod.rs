@@ -577,7 +577,13 @@ impl Accel for SpaceTimeKd {
         s: &mut SpaceTimeScratch,
     ) {
         let p = self.part();
-        packet::trace_tile(&p.trees, &p.current, frame, tile, out, s)
+        packet::trace_tile(&p.trees, &p.current, frame, tile, out, s);
+        // Rays past the last full row (a tile whose ray count is not a multiple of its width,
+        // e.g. the packed shadow rays of the full shading mode) go one by one.
+        let full = (tile.height() as usize * tile.width as usize).min(out.len());
+        for (i, o) in out.iter_mut().enumerate().skip(full) {
+            *o = self.intersect(frame, &tile.ray(i), s);
+        }
     }
 }
 
