@@ -4,7 +4,8 @@
 
 use super::kdtree::{KdMode, KdTreeAccel};
 use super::{
-    Accel, BruteF32, Grid, Kernel, ObvhsBvh, ObvhsMode, Reference, SpaceTimeKd, SpaceTimeParams,
+    Accel, BruteF32, Grid, Kernel, ObvhsBvh, ObvhsMode, Plan, Reference, SpaceTimeKd,
+    SpaceTimeParams, TwoLevel,
 };
 #[cfg(feature = "embree")]
 use super::{EmbreeAccel, EmbreeBuild, EmbreePacket};
@@ -52,6 +53,10 @@ pub enum AccelKind {
     /// Space-time kd-tree by motion decomposition: built once from the whole scene, so it needs
     /// [`AccelKind::visit_scene`].
     SpaceTime,
+    /// Chosen per part by motion class and size ([`Plan`]): static meshes in a kd-tree built
+    /// once, moving ones in a grid rebuilt per frame, or the flat grid when that does not pay.
+    /// Needs [`AccelKind::visit_scene`].
+    Auto,
 }
 
 impl AccelKind {
@@ -80,6 +85,7 @@ impl AccelKind {
         #[cfg(feature = "embree")]
         AccelKind::EmbreeRefit16,
         AccelKind::SpaceTime,
+        AccelKind::Auto,
     ];
 
     /// The name used on the command line and in reports.
@@ -108,6 +114,7 @@ impl AccelKind {
             #[cfg(feature = "embree")]
             AccelKind::EmbreeRefit16 => "embree-refit-16",
             AccelKind::SpaceTime => "spacetime",
+            AccelKind::Auto => "auto",
         }
     }
 
@@ -163,13 +170,14 @@ impl AccelKind {
             }
             // Not preprocessed: its `update` reports that it needs the scene.
             AccelKind::SpaceTime => v.visit(SpaceTimeKd::default()),
+            AccelKind::Auto => v.visit(TwoLevel::default()),
         }
     }
 
     /// True for the structures built once from the whole animation ([`AccelKind::visit_scene`]
     /// preprocesses them).
     pub fn preprocesses(self) -> bool {
-        matches!(self, AccelKind::SpaceTime)
+        matches!(self, AccelKind::SpaceTime | AccelKind::Auto)
     }
 
     /// Like [`AccelKind::visit`], but structures that preprocess the whole animation (the
@@ -179,6 +187,7 @@ impl AccelKind {
             AccelKind::SpaceTime => {
                 Ok(v.visit(SpaceTimeKd::build(scene, SpaceTimeParams::default())?))
             }
+            AccelKind::Auto => Ok(v.visit(TwoLevel::build(scene, &Plan::for_scene(scene))?)),
             k => Ok(k.visit(v)),
         }
     }

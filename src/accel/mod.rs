@@ -14,6 +14,7 @@ pub mod kdtree;
 mod kind;
 mod reference;
 pub mod spacetime;
+pub mod twolevel;
 
 pub use brute::{BruteF32, Kernel};
 pub use bvh_obvhs::{ObvhsBvh, ObvhsMode};
@@ -24,6 +25,7 @@ pub use grid::{Grid, GridConfig, GridScratch, Traversal};
 pub use kind::{AccelKind, AccelVisitor};
 pub use reference::{RefHit, Reference};
 pub use spacetime::{SpaceTimeKd, SpaceTimeParams};
+pub use twolevel::{Plan, TwoLevel, UpdateSplit};
 
 use crate::error::Result;
 use crate::math::{Hit, Ray};
@@ -95,6 +97,11 @@ pub trait Accel: Send + Sync {
 
     /// Brings the structure up to date with `frame`, reusing its buffers between frames.
     fn update(&mut self, frame: &Frame) -> Result<UpdateStats>;
+
+    /// The last update's time split by level, for structures with levels ([`TwoLevel`]).
+    fn update_split(&self) -> Option<UpdateSplit> {
+        None
+    }
 
     /// The closest hit of `ray` in `frame`.
     fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut Self::Scratch) -> Option<Hit>;

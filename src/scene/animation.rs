@@ -1,7 +1,14 @@
-use glam::Vec3A;
+use glam::{Mat4, Vec3A};
 
-/// How a scene moves, as reported by `dynray info` and used to pick structures.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// How a scene, or one mesh of it, moves, as reported by `dynray info` and used by
+/// `--accel auto` to pick a structure per part.
+///
+/// A whole scene reports one of the first four ([`Animation::motion`]). Per mesh
+/// ([`Animation::mesh_motion`]) a glTF loader says `Static` (no animated node above it, no skin,
+/// no animated morph weights), `Rigid` (node animation only: one affine transform per frame),
+/// `Skinned` or `Morph`; per-vertex animations (OBJ sequences, procedural scenes) report the
+/// scene's kind for every mesh.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum MotionKind {
     /// Nothing moves.
     Static,
@@ -11,6 +18,42 @@ pub enum MotionKind {
     Deforming,
     /// Arbitrary per-vertex motion with no coherence (simulation output, explosions).
     Incoherent,
+    /// A skinned mesh (per mesh only): vertices blend joint transforms.
+    Skinned,
+    /// A mesh with animated morph target weights (per mesh only; skinned and morphed meshes
+    /// report `Skinned`).
+    Morph,
+}
+
+impl MotionKind {
+    /// The short name `dynray info` prints (`static`, `rigid`, `deforming`, `incoherent`,
+    /// `skinned`, `morph`).
+    pub fn name(self) -> &'static str {
+        match self {
+            MotionKind::Static => "static",
+            MotionKind::Rigid => "rigid",
+            MotionKind::Deforming => "deforming",
+            MotionKind::Incoherent => "incoherent",
+            MotionKind::Skinned => "skinned",
+            MotionKind::Morph => "morph",
+        }
+    }
+
+    /// True when the vertices change over time.
+    pub fn moves(self) -> bool {
+        self != MotionKind::Static
+    }
+}
+
+/// The motion of one mesh of a scene, as the file says it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct MeshMotion {
+    /// How the mesh moves.
+    pub kind: MotionKind,
+    /// Meshes with equal `shape` draw the same object-space geometry (one glTF mesh primitive
+    /// drawn by several nodes, e.g. CesiumMilkTruck's wheels): their object-space vertices
+    /// ([`Animation::object_positions`]) are equal, so one bottom-level structure serves them.
+    pub shape: u32,
 }
 
 /// Vertex positions of a whole scene as a function of time. Implementations write into the
@@ -27,6 +70,22 @@ pub trait Animation: Send + Sync {
     /// evaluates them), and stays put outside them; `None` when that is not known.
     fn linear_keys(&self) -> Option<&[f32]> {
         None
+    }
+    /// The motion of every mesh of the scene, in mesh order, when the animation knows it per
+    /// mesh (glTF); `None` means every mesh moves as [`Animation::motion`] says.
+    fn mesh_motion(&self) -> Option<&[MeshMotion]> {
+        None
+    }
+    /// Object-space vertices of mesh `mesh` (the positions before its transform) for meshes
+    /// whose motion is `Static` or `Rigid`; `None` otherwise or when unknown.
+    fn object_positions(&self, _mesh: usize) -> Option<&[Vec3A]> {
+        None
+    }
+    /// Writes every mesh's object→world transform at `t` into `out` (one per mesh; meaningful
+    /// for `Static` and `Rigid` meshes: `evaluate` writes `M · p` for each object-space vertex
+    /// `p`) and returns true; false when the animation has no per-mesh transforms.
+    fn mesh_transforms(&self, _t: f32, _out: &mut [Mat4]) -> bool {
+        false
     }
 }
 

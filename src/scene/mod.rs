@@ -7,7 +7,7 @@ mod camera;
 mod frame;
 pub mod procedural;
 
-pub use animation::{Animation, Keyframes, MotionKind, StaticPositions};
+pub use animation::{Animation, Keyframes, MeshMotion, MotionKind, StaticPositions};
 pub use camera::{Camera, CameraBasis, CameraTrack};
 pub use frame::{Frame, MeshRange};
 
@@ -157,6 +157,35 @@ impl Scene {
         frame.positions.resize(n, Vec3A::ZERO);
         self.animation.evaluate(t, &mut frame.positions);
         frame.time = t;
+    }
+
+    /// The motion of mesh `m`: the animation's per-mesh motion when it has one, else the scene's
+    /// kind (every mesh its own shape).
+    pub fn mesh_motion(&self, m: usize) -> MeshMotion {
+        self.animation
+            .mesh_motion()
+            .and_then(|v| v.get(m).copied())
+            .unwrap_or(MeshMotion {
+                kind: self.animation.motion(),
+                shape: m as u32,
+            })
+    }
+
+    /// Meshes and triangles per motion kind, in the order kinds first occur, for reports.
+    pub fn motion_counts(&self) -> Vec<(MotionKind, usize, usize)> {
+        let mut out: Vec<(MotionKind, usize, usize)> = Vec::new();
+        for (m, mesh) in self.meshes.iter().enumerate() {
+            let k = self.mesh_motion(m).kind;
+            let n = mesh.tris.len();
+            match out.iter_mut().find(|e| e.0 == k) {
+                Some(e) => {
+                    e.1 += 1;
+                    e.2 += n;
+                }
+                None => out.push((k, 1, n)),
+            }
+        }
+        out
     }
 
     /// The bounds of the animation over `samples` evenly spaced times (vertices that are not

@@ -25,6 +25,8 @@ fn motion_text(m: MotionKind) -> &'static str {
         MotionKind::Rigid => "rigid nodes",
         MotionKind::Deforming => "skinned or morphed deformation",
         MotionKind::Incoherent => "arbitrary per-vertex",
+        MotionKind::Skinned => "skinned deformation",
+        MotionKind::Morph => "morph target deformation",
     }
 }
 

@@ -30,7 +30,7 @@ pub struct RenderArgs {
     /// Acceleration structure (`dynray bench --help` and README list them): grid-cgt (per-frame
     /// grid, coherent grid traversal), grid, kdtree, kdtree-packet, kdtree-frustum, spacetime,
     /// obvhs-rebuild, obvhs-refit, obvhs-cwbvh, brute, brute-mt, reference.
-    #[arg(long, default_value = "grid-cgt")]
+    #[arg(long, default_value = "auto")]
     pub accel: String,
     /// Worker threads (default: all cores).
     #[arg(long)]

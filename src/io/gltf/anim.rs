@@ -9,7 +9,7 @@
 //! caller's buffer. Its only scratch (node matrices, morph weights, joint matrices) lives in a
 //! `thread_local!` that grows once per thread and is then reused, so a frame allocates nothing.
 
-use crate::scene::{Animation, MotionKind};
+use crate::scene::{Animation, MeshMotion, MotionKind};
 use glam::{Mat4, Quat, Vec3, Vec3A};
 use std::cell::RefCell;
 
@@ -173,6 +173,8 @@ pub struct GltfAnimation {
     pub(crate) motion: MotionKind,
     /// Largest joint count + 1 over the instances (joint-matrix scratch size).
     pub(crate) max_joints: usize,
+    /// Motion class and shape of every instance (one per scene mesh, same order).
+    pub(crate) mesh_motion: Vec<MeshMotion>,
 }
 
 #[derive(Default)]
@@ -324,6 +326,39 @@ impl Animation for GltfAnimation {
 
     fn motion(&self) -> MotionKind {
         self.motion
+    }
+
+    fn mesh_motion(&self) -> Option<&[MeshMotion]> {
+        Some(&self.mesh_motion)
+    }
+
+    fn object_positions(&self, mesh: usize) -> Option<&[Vec3A]> {
+        let inst = self.instances.get(mesh)?;
+        let kind = self.mesh_motion.get(mesh)?.kind;
+        // Static morph weights would displace the base positions: only plain meshes qualify.
+        (matches!(kind, MotionKind::Static | MotionKind::Rigid)
+            && inst.targets == 0
+            && inst.skin.is_none())
+        .then_some(&inst.base[..])
+    }
+
+    fn mesh_transforms(&self, t: f32, out: &mut [Mat4]) -> bool {
+        SCRATCH.with(|cell| {
+            let mut local = Scratch::default();
+            let mut guard = cell.try_borrow_mut();
+            let s = match guard.as_mut() {
+                Ok(s) => &mut **s,
+                Err(_) => &mut local,
+            };
+            s.world.resize(self.nodes.len(), Mat4::IDENTITY);
+            s.weights.resize(self.default_weights.len(), 0.0);
+            s.value.resize(self.max_width(), 0.0);
+            self.evaluate_nodes(t, &mut s.world, &mut s.weights, &mut s.value);
+            for (o, inst) in out.iter_mut().zip(&self.instances) {
+                *o = s.world[inst.node as usize];
+            }
+        });
+        true
     }
 }
 

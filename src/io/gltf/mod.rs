@@ -17,7 +17,7 @@ pub use anim::GltfAnimation;
 use crate::error::{Error, Result};
 use crate::io::{ClipInfo, LoadInfo, LoadOptions, Loaded};
 use crate::math::Aabb;
-use crate::scene::{Camera, CameraTrack, Mesh, MotionKind, Scene};
+use crate::scene::{Camera, CameraTrack, Mesh, MeshMotion, MotionKind, Scene};
 use anim::{Channel, Instance, Interp, Node, Prop, SkinBinding, Trs};
 use data::{read_f32, read_u32, Ctx};
 use glam::{Mat4, Quat, Vec3, Vec3A};
@@ -345,6 +345,40 @@ fn read_channel(
     }))
 }
 
+/// The motion class of a mesh instance, from the file: a skin makes it `Skinned`, animated
+/// morph weights on its node `Morph`, an animated node at or above it `Rigid` (one affine
+/// transform per frame), anything else `Static`. Decided from the selected clip's channels, not
+/// by sampling.
+fn instance_motion(skinned: bool, morphed: bool, node_animated: bool) -> MotionKind {
+    if skinned {
+        MotionKind::Skinned
+    } else if morphed {
+        MotionKind::Morph
+    } else if node_animated {
+        MotionKind::Rigid
+    } else {
+        MotionKind::Static
+    }
+}
+
+/// True when node `n` or an ancestor has a channel of the clip (any property: a weights
+/// channel on an ancestor counts, which errs towards `Rigid`).
+fn node_moves(nodes: &[Node], mut n: u32) -> bool {
+    for _ in 0..=nodes.len() {
+        let Some(node) = nodes.get(n as usize) else {
+            return false;
+        };
+        if !node.channels.is_empty() {
+            return true;
+        }
+        match node.parent {
+            Some(p) => n = p,
+            None => return false,
+        }
+    }
+    false
+}
+
 fn build(
     ctx: &Ctx,
     doc: &gltf::Document,
@@ -379,16 +413,23 @@ fn build(
     }
     // Nodes drawn: the default scene's (or the first scene's; with no scene, every root).
     let scene = doc.default_scene().or_else(|| doc.scenes().next());
+    // Drawn nodes in the scene traversal's order (the scene's root list in order, each root's
+    // subtree depth first, children in their listed order): meshes, and so triangle ids, are
+    // numbered in this order.
     let mut drawn = vec![false; nn];
+    let mut draw_order = Vec::new();
     let mut stack: Vec<usize> = match &scene {
         Some(s) => s.nodes().map(|n| n.index()).collect(),
         None => (0..nn).filter(|&i| parent[i].is_none()).collect(),
     };
+    stack.reverse();
     while let Some(i) = stack.pop() {
         if std::mem::replace(&mut drawn[i], true) {
             continue;
         }
-        stack.extend(all[i].children().map(|c| c.index()));
+        draw_order.push(i as u32);
+        let kids: Vec<usize> = all[i].children().map(|c| c.index()).collect();
+        stack.extend(kids.into_iter().rev());
     }
 
     // Morph weights per node.
@@ -545,10 +586,9 @@ fn build(
     let mut max_joints = 0usize;
     let mut morph_targets = 0usize;
     let mut any_skinned = false;
-    for &ni in &order {
-        if !drawn[ni as usize] {
-            continue;
-        }
+    let mut mesh_motion = Vec::new();
+    let mut shapes: std::collections::HashMap<(usize, usize), u32> = Default::default();
+    for &ni in &draw_order {
         let n = &all[ni as usize];
         let Some(mesh) = n.mesh() else { continue };
         for prim in mesh.primitives() {
@@ -726,6 +766,18 @@ fn build(
                 verts: first..first + pos.len() as u32,
             });
             nverts += pos.len();
+            let next_shape = shapes.len() as u32;
+            let shape = *shapes
+                .entry((mesh.index(), prim.index()))
+                .or_insert(next_shape);
+            let morphed = targets > 0
+                && channels
+                    .iter()
+                    .any(|c| c.node == ni && c.prop == Prop::Weights);
+            mesh_motion.push(MeshMotion {
+                kind: instance_motion(skin.is_some(), morphed, node_moves(&nodes, ni)),
+                shape,
+            });
             instances.push(Instance {
                 node: ni,
                 first_vertex: first,
@@ -796,6 +848,7 @@ fn build(
         vertex_count: nverts,
         motion,
         max_joints,
+        mesh_motion,
     });
     let fps = opts.fps.unwrap_or(crate::io::DEFAULT_FPS);
     let time_range = (0.0, duration);

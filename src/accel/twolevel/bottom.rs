@@ -1,0 +1,77 @@
+//! Bottom-level structures of a two-level scene behind one small enum, so another structure
+//! (a refitted BVH) plugs in as one more variant: a match arm in each method below and a
+//! [`BottomKind`] for the plan.
+
+use super::TwoLevelScratch;
+use crate::accel::kdtree::{KdMode, KdParams, KdTreeAccel};
+use crate::accel::{Accel, Grid, TileRays, UpdateStats};
+use crate::error::Result;
+use crate::math::{Hit, Ray};
+use crate::scene::Frame;
+
+/// Which bottom level a part gets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BottomKind {
+    /// SAH kd-tree at full quality (Wald–Havran constants, perfect splits), built once; tiles by
+    /// frustum traversal.
+    KdFull,
+    /// Uniform grid with 16×16 coherent grid traversal, rebuilt every frame.
+    GridCgt,
+}
+
+impl BottomKind {
+    /// The name the plan prints.
+    pub fn name(self) -> &'static str {
+        match self {
+            BottomKind::KdFull => "kdtree-frustum (SAH, full quality, built once)",
+            BottomKind::GridCgt => "grid-cgt (rebuilt per frame)",
+        }
+    }
+}
+
+/// A bottom-level structure.
+pub(crate) enum Bottom {
+    Kd(Box<KdTreeAccel>),
+    Grid(Box<Grid>),
+}
+
+impl Bottom {
+    /// An empty structure of `kind` (call [`Bottom::update`]).
+    pub fn new(kind: BottomKind) -> Bottom {
+        match kind {
+            BottomKind::KdFull => Bottom::Kd(Box::new(KdTreeAccel {
+                params: KdParams::wald_havran(),
+                ..KdTreeAccel::new(KdMode::Frustum)
+            })),
+            BottomKind::GridCgt => Bottom::Grid(Box::new(Grid::cgt(16).unwrap_or_default())),
+        }
+    }
+
+    pub fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
+        match self {
+            Bottom::Kd(k) => k.update(frame),
+            Bottom::Grid(g) => g.update(frame),
+        }
+    }
+
+    #[inline]
+    pub fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut TwoLevelScratch) -> Option<Hit> {
+        match self {
+            Bottom::Kd(k) => k.intersect(frame, ray, &mut s.kd),
+            Bottom::Grid(g) => g.intersect(frame, ray, &mut s.grid),
+        }
+    }
+
+    pub fn trace_tile(
+        &self,
+        frame: &Frame,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut TwoLevelScratch,
+    ) {
+        match self {
+            Bottom::Kd(k) => k.trace_tile(frame, tile, out, &mut s.kd),
+            Bottom::Grid(g) => g.trace_tile(frame, tile, out, &mut s.grid),
+        }
+    }
+}

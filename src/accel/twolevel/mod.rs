@@ -1,0 +1,272 @@
+//! A two-level scene for `--accel auto`: the scene's meshes split by motion class into parts,
+//! each with its own bottom-level structure, under a small top level rebuilt every frame (the
+//! parts' bounds, culled per tile by a conservative beam).
+//!
+//! * `plan.rs`: [`Plan`], which meshes go into which part and why (the measured rule);
+//! * `bottom.rs`: [`BottomKind`] and the bottom-level enum (kd-tree built once, grid rebuilt
+//!   per frame; one more variant plugs in another structure);
+//! * `part.rs`: a part's compact frame and the map back to flat triangle ids;
+//! * this file: [`TwoLevel`] as an [`Accel`].
+//!
+//! Why this shape: static meshes never change, so an SAH kd-tree of the best quality is built
+//! once over their world positions (no transform at all, so exact by construction) and costs
+//! nothing per frame; every moving triangle goes into one grid rebuilt per frame, so the update
+//! is proportional to the moving triangles. Rigid meshes are in the moving part for now (their
+//! object-space bottom level with a conservatively transformed ray is not built yet, see the
+//! README). The structure needs the scene before the first frame: [`TwoLevel::build`], called
+//! by [`AccelKind::visit_scene`](crate::accel::AccelKind::visit_scene).
+//!
+//! Exactness: each part traces the flat scene's own world-space vertices (bit-identical
+//! copies) with the unchanged ray, so a part's hits are those a flat structure finds among its
+//! triangles; parts keep the flat triangle order, and hits of different parts are merged by
+//! [`Hit::closer_than`] on flat ids. A later part is traced with its range cut to the next float
+//! above the best `t` found so far, which keeps every hit that could win or tie.
+
+mod bottom;
+mod part;
+mod plan;
+
+pub use bottom::BottomKind;
+pub use plan::{Plan, PlanPart, MIN_STATIC_SHARE, MIN_STATIC_TRIANGLES};
+
+use super::kdtree::Beam;
+use super::{Accel, Counters, GridScratch, Scratch, TileRays, UpdateStats};
+use crate::error::{Error, Result};
+use crate::math::{Hit, Ray};
+use crate::scene::{Frame, Scene};
+use bottom::Bottom;
+use part::Part;
+use std::time::Instant;
+
+/// Per-frame update time of a two-level structure, split by level (milliseconds).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UpdateSplit {
+    /// Top level: copying the moving vertices into the parts and their bounds.
+    pub top_ms: f64,
+    /// Bottom levels of rigid-only parts.
+    pub rigid_ms: f64,
+    /// Bottom levels of parts with deforming (or mixed) meshes, rebuilt per frame.
+    pub deforming_ms: f64,
+    /// Triangles in parts updated per frame.
+    pub moving_triangles: usize,
+}
+
+/// Per-thread state of a [`TwoLevel`]: each bottom level's scratch and a hit buffer.
+#[derive(Debug, Default)]
+pub struct TwoLevelScratch {
+    kd: Counters,
+    grid: GridScratch,
+    counters: Counters,
+    hits: Vec<Option<Hit>>,
+}
+
+impl Scratch for TwoLevelScratch {
+    fn counters(&self) -> &Counters {
+        &self.counters
+    }
+    fn counters_mut(&mut self) -> &mut Counters {
+        &mut self.counters
+    }
+}
+
+impl TwoLevelScratch {
+    /// Moves the bottom levels' counters into the total.
+    fn gather(&mut self) {
+        #[cfg(feature = "stats")]
+        {
+            let k = std::mem::take(&mut self.kd);
+            let g = std::mem::take(self.grid.counters_mut());
+            self.counters.add(&k);
+            self.counters.add(&g);
+        }
+    }
+}
+
+/// Parts of a scene, each with its bottom level (see the module docs).
+#[derive(Default)]
+pub struct TwoLevel {
+    /// A flat plan: one bottom level over the caller's frame (no copy, no id map).
+    flat: Option<Bottom>,
+    parts: Vec<Part>,
+    /// Indices of the parts rebuilt per frame.
+    per_frame: Vec<usize>,
+    triangle_count: usize,
+    split: UpdateSplit,
+    plan: Option<Plan>,
+}
+
+impl TwoLevel {
+    /// Builds the parts of `plan` for `scene`; parts not rebuilt per frame are built here, once,
+    /// from the scene at its start time.
+    pub fn build(scene: &Scene, plan: &Plan) -> Result<TwoLevel> {
+        let split = UpdateSplit {
+            moving_triangles: plan.moving_triangles(),
+            ..UpdateSplit::default()
+        };
+        if plan.is_flat() {
+            return Ok(TwoLevel {
+                flat: Some(Bottom::new(plan.parts[0].bottom)),
+                triangle_count: scene.triangle_count(),
+                split,
+                plan: Some(plan.clone()),
+                ..TwoLevel::default()
+            });
+        }
+        let flat = scene.frame();
+        let mut parts = Vec::new();
+        let mut per_frame = Vec::new();
+        for (i, p) in plan.parts.iter().enumerate() {
+            let mut part = Part::new(scene, &p.meshes, &flat, Bottom::new(p.bottom));
+            if p.per_frame {
+                per_frame.push(i);
+            } else {
+                part.update()?;
+            }
+            parts.push(part);
+        }
+        Ok(TwoLevel {
+            flat: None,
+            parts,
+            per_frame,
+            triangle_count: scene.triangle_count(),
+            split,
+            plan: Some(plan.clone()),
+        })
+    }
+
+    /// The plan this structure was built from.
+    pub fn plan(&self) -> Option<&Plan> {
+        self.plan.as_ref()
+    }
+}
+
+impl Accel for TwoLevel {
+    type Scratch = TwoLevelScratch;
+
+    fn name(&self) -> String {
+        if self.flat.is_some() {
+            "auto-flat".into()
+        } else {
+            "auto-2level".into()
+        }
+    }
+
+    fn update_split(&self) -> Option<UpdateSplit> {
+        Some(self.split)
+    }
+
+    fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
+        if self.plan.is_none() {
+            return Err(Error::arg(
+                "accel",
+                "the two-level scene is partitioned from the scene's motion classes: use \
+                 TwoLevel::build(scene, plan) (AccelKind::visit_scene)",
+            ));
+        }
+        if frame.len() != self.triangle_count {
+            return Err(Error::arg(
+                "frame",
+                format!(
+                    "frame has {} triangles, the two-level scene was built for {}",
+                    frame.len(),
+                    self.triangle_count
+                ),
+            ));
+        }
+        if let Some(b) = self.flat.as_mut() {
+            let t0 = Instant::now();
+            let st = b.update(frame)?;
+            self.split.deforming_ms = t0.elapsed().as_secs_f64() * 1e3;
+            return Ok(st);
+        }
+        let t0 = Instant::now();
+        for &i in &self.per_frame {
+            self.parts[i].copy_vertices(frame);
+        }
+        let t1 = Instant::now();
+        let mut st = UpdateStats::default();
+        for &i in &self.per_frame {
+            let s = self.parts[i].update()?;
+            st.nodes += s.nodes;
+            st.refs += s.refs;
+        }
+        let t2 = Instant::now();
+        self.split.top_ms = (t1 - t0).as_secs_f64() * 1e3;
+        self.split.deforming_ms = (t2 - t1).as_secs_f64() * 1e3;
+        st.memory_bytes = self
+            .parts
+            .iter()
+            .map(|p| p.frame.positions.capacity() * 16 + p.tri_ids.capacity() * 4)
+            .sum();
+        Ok(st)
+    }
+
+    fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut TwoLevelScratch) -> Option<Hit> {
+        if let Some(b) = &self.flat {
+            let h = b.intersect(frame, ray, s);
+            s.gather();
+            return h;
+        }
+        let mut best: Option<Hit> = None;
+        for p in &self.parts {
+            let r = match best {
+                Some(b) if ray.t_max > b.t => ray.with_range(ray.t_min, b.t.next_up()),
+                _ => *ray,
+            };
+            if let Some(h) = p.intersect(&r, s) {
+                if best.is_none_or(|b| h.closer_than(&b)) {
+                    best = Some(h);
+                }
+            }
+        }
+        s.gather();
+        best
+    }
+
+    fn trace_tile(
+        &self,
+        frame: &Frame,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut TwoLevelScratch,
+    ) {
+        if let Some(b) = &self.flat {
+            b.trace_tile(frame, tile, out, s);
+            s.gather();
+            return;
+        }
+        let n = tile.dirs.len().min(out.len());
+        out[..n].fill(None);
+        let beam = Beam::new(tile.origin, tile.dirs.iter().copied(), tile.t_max);
+        let mut first = true;
+        let mut hits = std::mem::take(&mut s.hits);
+        for p in &self.parts {
+            if p.triangles == 0 || beam.as_ref().is_some_and(|b| b.culls(&p.bounds)) {
+                continue;
+            }
+            if first {
+                p.trace_tile(tile, &mut out[..n], s);
+                first = false;
+                continue;
+            }
+            // The farthest hit so far bounds what this part can contribute (a miss: nothing).
+            let far = out[..n]
+                .iter()
+                .try_fold(0.0f32, |m, h| h.map(|h| m.max(h.t)));
+            let t_max = far.map_or(tile.t_max, |f| tile.t_max.min(f.next_up()));
+            let sub = TileRays { t_max, ..*tile };
+            hits.clear();
+            hits.resize(n, None);
+            p.trace_tile(&sub, &mut hits, s);
+            for (o, h) in out[..n].iter_mut().zip(&hits) {
+                if let Some(h) = h {
+                    if o.is_none_or(|b| h.closer_than(&b)) {
+                        *o = Some(*h);
+                    }
+                }
+            }
+        }
+        s.hits = hits;
+        s.gather();
+    }
+}
