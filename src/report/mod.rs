@@ -112,6 +112,8 @@ pub struct Row {
     /// One-time preprocessing before frame 0 (the space-time kd-tree's build from the whole
     /// animation); `None` for structures that only update per frame.
     pub preprocess_ms: Option<f64>,
+    /// Mean update time split by level (two-level structures only: [`Accel::update_split`]).
+    pub update_split: Option<crate::accel::UpdateSplit>,
 }
 
 impl Row {
@@ -250,6 +252,7 @@ pub fn run_structure<A: Accel>(
     let mut tally = Tally::default();
     let mut memory = 0;
     let mut kept = keep_hits.then(Vec::new);
+    let mut split: Option<crate::accel::UpdateSplit> = None;
     // Warm-up, untimed: the first frame once (thread pools, page faults, a refit's first build),
     // so that the timed frames measure the steady per-frame cost.
     if let (Some(frame), Some(camera)) = (fixture.frames.first(), fixture.cameras.first()) {
@@ -266,6 +269,13 @@ pub fn run_structure<A: Accel>(
         let t0 = Instant::now();
         let st = accel.update(frame)?;
         let t1 = Instant::now();
+        if let Some(u) = accel.update_split() {
+            let a = split.get_or_insert_with(Default::default);
+            a.top_ms += u.top_ms;
+            a.rigid_ms += u.rigid_ms;
+            a.deforming_ms += u.deforming_ms;
+            a.moving_triangles = u.moving_triangles;
+        }
         renderer.trace(&accel, frame, camera, &settings)?;
         let t2 = Instant::now();
         update += (t1 - t0).as_secs_f64() * 1e3;
@@ -299,6 +309,12 @@ pub fn run_structure<A: Accel>(
         tally,
         memory_bytes: memory,
         preprocess_ms: None,
+        update_split: split.map(|u| crate::accel::UpdateSplit {
+            top_ms: u.top_ms / nf,
+            rigid_ms: u.rigid_ms / nf,
+            deforming_ms: u.deforming_ms / nf,
+            ..u
+        }),
     };
     Ok((row, kept))
 }

@@ -163,6 +163,7 @@ impl Report {
                 );
             }
         }
+        self.write_update_split(&mut s);
         let flagged: Vec<_> = self.rows.iter().filter(|r| r.flagged()).collect();
         if !flagged.is_empty() {
             s.push_str("\n**Structures that disagree with the reference:**\n");
@@ -177,6 +178,44 @@ impl Report {
             }
         }
         s
+    }
+
+    /// The update split of two-level rows (top level / rigid / deforming) beside the triangles
+    /// updated per frame, as its own table.
+    fn write_update_split(&self, s: &mut String) {
+        let rows: Vec<_> = self
+            .rows
+            .iter()
+            .filter_map(|r| r.update_split.map(|u| (r, u)))
+            .collect();
+        if rows.is_empty() {
+            return;
+        }
+        s.push_str(
+            "
+Update split (ms per frame) and the triangles updated per frame, of ",
+        );
+        let _ = writeln!(
+            s,
+            "{} in the scene:
+",
+            self.triangles
+        );
+        s.push_str(
+            "| structure | update ms | top ms | rigid ms | deforming ms | moving triangles |
+",
+        );
+        s.push_str(
+            "|---|---:|---:|---:|---:|---:|
+",
+        );
+        for (r, u) in rows {
+            let _ = writeln!(
+                s,
+                "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {} |",
+                r.structure, r.update_ms, u.top_ms, u.rigid_ms, u.deforming_ms, u.moving_triangles
+            );
+        }
     }
 
     /// The report as JSON (for machines).
@@ -197,6 +236,12 @@ impl Report {
                     "steps_per_ray": r.steps_per_ray,
                     "memory_bytes": r.memory_bytes,
                     "preprocess_ms": r.preprocess_ms,
+                    "update_split": r.update_split.map(|u| serde_json::json!({
+                        "top_ms": u.top_ms,
+                        "rigid_ms": u.rigid_ms,
+                        "deforming_ms": u.deforming_ms,
+                        "moving_triangles": u.moving_triangles,
+                    })),
                     "checked_rays": t.rays,
                     "agree": t.agree,
                     "ties": t.ties,

@@ -48,6 +48,39 @@ pub struct Plan {
 impl Plan {
     /// The plan for `scene` by the rule in the module docs.
     pub fn for_scene(scene: &Scene) -> Plan {
+        let split = Plan::split(scene);
+        let nf: usize = split
+            .parts
+            .iter()
+            .filter(|p| !p.per_frame)
+            .map(|p| p.triangles)
+            .sum();
+        let share = nf as f64 / scene.triangle_count().max(1) as f64;
+        if nf >= MIN_STATIC_TRIANGLES && share >= MIN_STATIC_SHARE {
+            return split;
+        }
+        Plan {
+            parts: vec![PlanPart {
+                label: "moving",
+                meshes: (0..scene.meshes.len()).collect(),
+                triangles: scene.triangle_count(),
+                bottom: BottomKind::GridCgt,
+                per_frame: true,
+            }],
+            counts: split.counts,
+            reason: format!(
+                "flat grid-cgt: {nf} static triangles ({:.0} %), a static part needs at least \
+                 {MIN_STATIC_TRIANGLES} and {:.0} %",
+                share * 100.0,
+                MIN_STATIC_SHARE * 100.0
+            ),
+        }
+    }
+
+    /// The static / moving partition whatever the sizes (what [`Plan::for_scene`] picks when it
+    /// pays; tests use it to exercise the two-level path on small scenes). A part with no mesh
+    /// is left out.
+    pub fn split(scene: &Scene) -> Plan {
         let (mut fixed, mut moving) = (Vec::new(), Vec::new());
         let (mut nf, mut nm) = (0usize, 0usize);
         for (m, mesh) in scene.meshes.iter().enumerate() {
@@ -59,44 +92,29 @@ impl Plan {
                 nf += mesh.tris.len();
             }
         }
-        let total = (nf + nm).max(1);
-        let share = nf as f64 / total as f64;
-        let counts = scene.motion_counts();
-        let split = nf >= MIN_STATIC_TRIANGLES && share >= MIN_STATIC_SHARE;
-        let moving_part = |meshes: Vec<usize>, triangles| PlanPart {
-            label: "moving",
-            meshes,
-            triangles,
-            bottom: BottomKind::GridCgt,
-            per_frame: true,
-        };
-        if !split {
-            let reason = format!(
-                "flat: {nf} static triangles ({:.0} %) is below the {MIN_STATIC_TRIANGLES} \
-                 triangles and {:.0} % a static part needs",
-                share * 100.0,
-                MIN_STATIC_SHARE * 100.0
-            );
-            let all = (0..scene.meshes.len()).collect();
-            return Plan {
-                parts: vec![moving_part(all, nf + nm)],
-                counts,
-                reason,
-            };
+        let share = nf as f64 / (nf + nm).max(1) as f64;
+        let mut parts = Vec::new();
+        if !fixed.is_empty() {
+            parts.push(PlanPart {
+                label: "static",
+                meshes: fixed,
+                triangles: nf,
+                bottom: BottomKind::KdFull,
+                per_frame: false,
+            });
         }
-        let mut parts = vec![PlanPart {
-            label: "static",
-            meshes: fixed,
-            triangles: nf,
-            bottom: BottomKind::KdFull,
-            per_frame: false,
-        }];
         if !moving.is_empty() {
-            parts.push(moving_part(moving, nm));
+            parts.push(PlanPart {
+                label: "moving",
+                meshes: moving,
+                triangles: nm,
+                bottom: BottomKind::GridCgt,
+                per_frame: true,
+            });
         }
         Plan {
             parts,
-            counts,
+            counts: scene.motion_counts(),
             reason: format!(
                 "two-level: {nf} static triangles ({:.0} %) built once, {nm} moving rebuilt \
                  per frame",

@@ -46,13 +46,20 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
     );
     let _ = writeln!(s, "meshes      {}", scene.meshes.len());
     let shown = if all_meshes { usize::MAX } else { 16 };
-    for m in scene.meshes.iter().take(shown) {
+    let _ = writeln!(
+        s,
+        "  (in triangle-id order: glTF meshes follow the scene's node traversal, depth first)"
+    );
+    for (i, m) in scene.meshes.iter().enumerate().take(shown) {
+        let mm = scene.mesh_motion(i);
         let _ = writeln!(
             s,
-            "  {:<40} {:>8} triangles {:>8} vertices",
+            "  {:<40} {:>8} triangles {:>8} vertices  {:<10} shape {}",
             m.name,
             m.tris.len(),
-            m.verts.len()
+            m.verts.len(),
+            mm.kind.name(),
+            mm.shape
         );
     }
     if scene.meshes.len() > shown {
@@ -125,6 +132,14 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
         let _ = writeln!(s, "bounds      empty");
     }
     let _ = writeln!(s, "motion      {}", motion_text(scene.animation.motion()));
+    for (k, meshes, tris) in scene.motion_counts() {
+        let _ = writeln!(
+            s,
+            "  {:<10} {meshes:>5} meshes {tris:>9} triangles",
+            k.name()
+        );
+    }
+    s.push_str(&dynray::accel::Plan::for_scene(scene).describe());
     for w in &info.warnings {
         let _ = writeln!(s, "warning     {w}");
     }

@@ -27,8 +27,9 @@ pub struct RenderArgs {
     /// Channels: comma-separated color, z, normal, tri, mesh (or all).
     #[arg(long, default_value = "color,z")]
     pub aov: String,
-    /// Acceleration structure (`dynray bench --help` and README list them): grid-cgt (per-frame
-    /// grid, coherent grid traversal), grid, kdtree, kdtree-packet, kdtree-frustum, spacetime,
+    /// Acceleration structure (`dynray bench --help` and README list them): auto (per part by
+    /// motion class, the plan `dynray info` prints), grid-cgt (per-frame grid, coherent grid
+    /// traversal), grid, kdtree, kdtree-packet, kdtree-frustum, spacetime,
     /// obvhs-rebuild, obvhs-refit, obvhs-cwbvh, brute, brute-mt, reference.
     #[arg(long, default_value = "auto")]
     pub accel: String,

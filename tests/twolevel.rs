@@ -1,0 +1,430 @@
+//! Motion classes per mesh instance, glTF triangle order, and the two-level scene of
+//! `--accel auto` against the flat f32 brute force (the same watertight kernel, so hits must be
+//! bit-identical) and the f64 reference.
+
+use dynray::accel::{Accel, BruteF32, Plan, TileRays, TwoLevel};
+use dynray::io::{load_scene, LoadOptions};
+use dynray::math::{Hit, Ray};
+use dynray::scene::{Animation, Camera, CameraTrack, Frame, Mesh, MeshMotion, MotionKind, Scene};
+use dynray::verify::check_rays;
+use glam::{Mat4, Vec3, Vec3A};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+fn asset(rel: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/assets")
+        .join(rel)
+}
+
+fn load(rel: &str, clip: Option<&str>) -> Scene {
+    let opts = LoadOptions {
+        clip: clip.map(str::to_string),
+        ..LoadOptions::default()
+    };
+    load_scene(&asset(rel), &opts).unwrap_or_else(|e| panic!("{rel}: {e}"))
+}
+
+/// Triangles per motion class of every shared glTF (default clip), as the file says: the
+/// composites' figures are those their SOURCE.txt / INDEX.md give.
+const CLASSES: &[(&str, &[(&str, usize)])] = &[
+    (
+        "bevy_animated_camera_and_light/animated_camera_and_light.glb",
+        &[("static", 448)],
+    ),
+    (
+        "bevy_animations_MoveThemAll/animations.gltf",
+        &[("rigid", 48)],
+    ),
+    (
+        "bevy_multiple_morph_target_meshes/multiple_morph_target_meshes.gltf",
+        &[("morph", 960), ("static", 2456)],
+    ),
+    (
+        "composite_crowd/composite_crowd.glb",
+        &[
+            ("static", 504),
+            ("skinned", 172512),
+            ("rigid", 22094),
+            ("morph", 9720),
+        ],
+    ),
+    (
+        "composite_stage/composite_stage.glb",
+        &[
+            ("static", 79883),
+            ("rigid", 8673),
+            ("skinned", 43704),
+            ("morph", 2430),
+        ],
+    ),
+    ("godot_mannequiny/mannequiny.glb", &[("skinned", 13832)]),
+    (
+        "khronos_AnimatedMorphCube/AnimatedMorphCube.glb",
+        &[("morph", 12)],
+    ),
+    (
+        "khronos_AnimatedMorphSphere/AnimatedMorphSphere.gltf",
+        &[("morph", 960)],
+    ),
+    (
+        "khronos_AnimatedTriangle/AnimatedTriangle.gltf",
+        &[("rigid", 1)],
+    ),
+    (
+        "khronos_BoxAnimated/BoxAnimated.glb",
+        &[("static", 192), ("rigid", 62)],
+    ),
+    ("khronos_CesiumMan/CesiumMan.glb", &[("skinned", 4672)]),
+    (
+        "khronos_CesiumMilkTruck/CesiumMilkTruck.glb",
+        &[("static", 2088), ("rigid", 1536)],
+    ),
+    ("khronos_Fox/Fox.glb", &[("skinned", 576)]),
+    (
+        "khronos_MorphPrimitivesTest/MorphPrimitivesTest.gltf",
+        &[("static", 32)],
+    ),
+    (
+        "khronos_MorphStressTest/MorphStressTest.gltf",
+        &[("morph", 2412)],
+    ),
+    ("khronos_RiggedFigure/RiggedFigure.glb", &[("skinned", 256)]),
+    (
+        "khronos_RiggedSimple/RiggedSimple.gltf",
+        &[("skinned", 188)],
+    ),
+    ("khronos_SimpleMorph/SimpleMorph.gltf", &[("morph", 1)]),
+    ("khronos_SimpleSkin/SimpleSkin.gltf", &[("skinned", 8)]),
+    ("raylib_girl/girl.glb", &[("skinned", 561)]),
+    ("raylib_greenman/greenman.glb", &[("skinned", 356)]),
+    (
+        "threejs_RobotExpressive/RobotExpressive.glb",
+        &[
+            ("static", 67),
+            ("rigid", 1816),
+            ("morph", 810),
+            ("skinned", 544),
+        ],
+    ),
+    (
+        "threejs_SimpleSkinning/SimpleSkinning.gltf",
+        &[("skinned", 44)],
+    ),
+];
+
+/// Three times of a clip: start, an inner time off the keys, end.
+fn times(scene: &Scene) -> [f32; 3] {
+    let (a, b) = scene.time_range;
+    [a, a + (b - a) * 0.377, b]
+}
+
+/// The loader's class per mesh equals the expected triangle counts, and each class holds what
+/// it claims: static meshes keep bit-identical positions at three times, rigid (and static)
+/// meshes are their object-space vertices under the reported transform, bit for bit.
+#[test]
+fn motion_classes_of_every_shared_gltf() {
+    for (file, want) in CLASSES {
+        let scene = load(file, None);
+        let got: Vec<(&str, usize)> = scene
+            .motion_counts()
+            .iter()
+            .map(|&(k, _, n)| (k.name(), n))
+            .collect();
+        assert_eq!(&got[..], *want, "{file}");
+        let mut f0 = scene.frame();
+        scene.evaluate(scene.time_range.0, &mut f0);
+        let mut f = scene.frame();
+        let mut mats = vec![Mat4::IDENTITY; scene.meshes.len()];
+        for t in times(&scene) {
+            scene.evaluate(t, &mut f);
+            assert!(scene.animation.mesh_transforms(t, &mut mats), "{file}");
+            for (m, mesh) in scene.meshes.iter().enumerate() {
+                let v = mesh.verts.start as usize..mesh.verts.end as usize;
+                let kind = scene.mesh_motion(m).kind;
+                if kind == MotionKind::Static {
+                    assert_eq!(
+                        f.positions[v.clone()],
+                        f0.positions[v.clone()],
+                        "{file} {m}"
+                    );
+                }
+                if let Some(obj) = scene.animation.object_positions(m) {
+                    assert!(matches!(kind, MotionKind::Static | MotionKind::Rigid));
+                    let placed: Vec<Vec3A> =
+                        obj.iter().map(|&p| mats[m].transform_point3a(p)).collect();
+                    assert_eq!(placed[..], f.positions[v], "{file} mesh {m} t={t}");
+                }
+            }
+        }
+    }
+}
+
+/// Several nodes drawing one mesh share one shape (CesiumMilkTruck's two wheel nodes), and
+/// meshes of different primitives do not.
+#[test]
+fn instances_of_one_mesh_share_a_shape() {
+    let s = load("khronos_CesiumMilkTruck/CesiumMilkTruck.glb", None);
+    let wheels: Vec<usize> = (0..s.meshes.len())
+        .filter(|&m| s.meshes[m].name.contains("Wheels"))
+        .collect();
+    assert_eq!(wheels.len(), 2);
+    let (a, b) = (s.mesh_motion(wheels[0]), s.mesh_motion(wheels[1]));
+    assert_eq!(a.shape, b.shape);
+    assert_eq!(a.kind, MotionKind::Rigid);
+    let shapes: std::collections::HashSet<u32> = (0..s.meshes.len())
+        .map(|m| s.mesh_motion(m).shape)
+        .collect();
+    assert_eq!(shapes.len(), s.meshes.len() - 1);
+}
+
+/// glTF triangles are numbered in the scene traversal's order (the scene's root list in order,
+/// depth first), not by node index: BoxAnimated's scene lists node 3 (outer_box) before node 0
+/// (whose grandchild draws inner_box).
+#[test]
+fn gltf_triangles_follow_the_scene_node_order() {
+    let s = load("khronos_BoxAnimated/BoxAnimated.glb", None);
+    assert!(
+        s.meshes[0].name.contains("outer_box"),
+        "{:?}",
+        s.meshes[0].name
+    );
+    assert!(
+        s.meshes[1].name.contains("inner_box"),
+        "{:?}",
+        s.meshes[1].name
+    );
+    assert_eq!(s.meshes[0].tris, 0..192);
+}
+
+fn camera_rays(scene: &Scene, t: f32, res: u32) -> (Vec<Ray>, dynray::scene::CameraBasis) {
+    let b = scene.camera.at(t).basis(res, res);
+    let rays = (0..res * res)
+        .map(|i| Ray::new(b.eye, b.dir(i % res, i / res)))
+        .collect();
+    (rays, b)
+}
+
+/// Hits of `accel` on the `res²` camera rays by tiles of `tile²` rays.
+fn tiles<A: Accel>(
+    a: &A,
+    frame: &Frame,
+    b: &dynray::scene::CameraBasis,
+    res: u32,
+    tile: u32,
+) -> Vec<Option<Hit>> {
+    let mut out = vec![None; (res * res) as usize];
+    let mut s = A::Scratch::default();
+    for ty in (0..res).step_by(tile as usize) {
+        for tx in (0..res).step_by(tile as usize) {
+            let (w, h) = (tile.min(res - tx), tile.min(res - ty));
+            let dirs: Vec<Vec3A> = (0..w * h).map(|i| b.dir(tx + i % w, ty + i / w)).collect();
+            let rays = TileRays {
+                origin: b.eye,
+                dirs: &dirs,
+                width: w,
+                t_max: f32::INFINITY,
+            };
+            let mut hits = vec![None; dirs.len()];
+            a.trace_tile(frame, &rays, &mut hits, &mut s);
+            for (i, h) in hits.into_iter().enumerate() {
+                out[((ty + i as u32 / w) * res + tx + i as u32 % w) as usize] = h;
+            }
+        }
+    }
+    out
+}
+
+/// The two-level scene's hits (single rays and tiles) equal the flat f32 brute force bit for
+/// bit and the f64 reference, at three times of the clip, with parts forced by
+/// [`Plan::split`] and with the plan `auto` picks.
+fn check_scene(scene: &Scene, res: u32, what: &str) -> usize {
+    let mut checked = 0;
+    for plan in [Plan::split(scene), Plan::for_scene(scene)] {
+        let mut two = TwoLevel::build(scene, &plan).unwrap();
+        let mut brute = BruteF32::default();
+        let mut frame = scene.frame();
+        for t in times(scene) {
+            scene.evaluate(t, &mut frame);
+            two.update(&frame).unwrap();
+            brute.update(&frame).unwrap();
+            let (rays, basis) = camera_rays(scene, t, res);
+            let mut s2 = Default::default();
+            let mut sb = Default::default();
+            let want: Vec<_> = rays
+                .iter()
+                .map(|r| brute.intersect(&frame, r, &mut sb))
+                .collect();
+            let single: Vec<_> = rays
+                .iter()
+                .map(|r| two.intersect(&frame, r, &mut s2))
+                .collect();
+            for tile in [16, 7] {
+                let tiled = tiles(&two, &frame, &basis, res, tile);
+                assert_eq!(tiled, want, "{what} t={t} tiles {tile}");
+            }
+            assert_eq!(single, want, "{what} t={t} single rays");
+            let (tally, bad) = check_rays(&frame, &rays, &single);
+            assert_eq!(
+                tally.disagreements(),
+                0,
+                "{what} t={t}: {tally} {:?}",
+                bad.first()
+            );
+            checked += want.iter().flatten().count();
+        }
+    }
+    checked
+}
+
+/// Every shared animated glTF, every clip's first and last, three times each.
+#[test]
+fn two_level_hits_equal_flat_on_shared_models() {
+    for (file, _) in CLASSES {
+        let scene = load(file, None);
+        let res = if scene.triangle_count() > 50_000 {
+            16
+        } else {
+            32
+        };
+        let hits = check_scene(&scene, res, file);
+        assert!(hits > 0, "{file}: no ray hit anything");
+    }
+    for (file, clip) in [
+        ("khronos_Fox/Fox.glb", "2"),
+        ("threejs_RobotExpressive/RobotExpressive.glb", "5"),
+        ("khronos_MorphStressTest/MorphStressTest.gltf", "2"),
+    ] {
+        let scene = load(file, Some(clip));
+        check_scene(&scene, 40, &format!("{file} clip {clip}"));
+    }
+}
+
+/// A hand-made scene: a mirrored (negative determinant) static mesh, a non-uniformly scaled
+/// rigid mesh that moves through it, and a second instance of the same shape, all sharing
+/// edges with rays aimed along them.
+struct Placed {
+    object: Vec<Vec3A>,
+    meshes: Vec<(MotionKind, fn(f32) -> Mat4)>,
+    motion: Vec<MeshMotion>,
+}
+
+impl Animation for Placed {
+    fn vertex_count(&self) -> usize {
+        self.object.len() * self.meshes.len()
+    }
+    fn evaluate(&self, t: f32, out: &mut [Vec3A]) {
+        let n = self.object.len();
+        for (m, (_, f)) in self.meshes.iter().enumerate() {
+            let mat = f(t);
+            for (o, &p) in out[m * n..(m + 1) * n].iter_mut().zip(&self.object) {
+                *o = mat.transform_point3a(p);
+            }
+        }
+    }
+    fn motion(&self) -> MotionKind {
+        MotionKind::Rigid
+    }
+    fn mesh_motion(&self) -> Option<&[MeshMotion]> {
+        Some(&self.motion)
+    }
+}
+
+fn placed_scene() -> Scene {
+    // A 6×6 grid of quads in the unit square (shared edges and vertices).
+    let k = 6u32;
+    let object: Vec<Vec3A> = (0..=k)
+        .flat_map(|y| {
+            (0..=k).map(move |x| Vec3A::new(x as f32 / k as f32, y as f32 / k as f32, 0.0))
+        })
+        .collect();
+    let mut quads = Vec::new();
+    for y in 0..k {
+        for x in 0..k {
+            let i = y * (k + 1) + x;
+            quads.push([i, i + 1, i + k + 2]);
+            quads.push([i, i + k + 2, i + k + 1]);
+        }
+    }
+    let meshes: Vec<(MotionKind, fn(f32) -> Mat4)> = vec![
+        (MotionKind::Static, |_| {
+            Mat4::from_scale(Vec3::new(-2.0, 2.0, 1.0))
+                * Mat4::from_translation(Vec3::new(-0.5, -0.5, 0.0))
+        }),
+        (MotionKind::Rigid, |t| {
+            Mat4::from_translation(Vec3::new(0.0, 0.0, t - 0.5))
+                * Mat4::from_rotation_y(0.3 * t)
+                * Mat4::from_scale(Vec3::new(3.0, 0.37, -1.0))
+        }),
+        (MotionKind::Static, |_| {
+            Mat4::from_translation(Vec3::new(-1.0, -1.0, 0.25))
+        }),
+    ];
+    let nv = object.len() as u32;
+    let nt = quads.len() as u32;
+    let mut tris = Vec::new();
+    let mut scene_meshes = Vec::new();
+    for m in 0..meshes.len() as u32 {
+        tris.extend(quads.iter().map(|q| q.map(|v| v + m * nv)));
+        scene_meshes.push(Mesh {
+            name: format!("m{m}"),
+            color: [0.5; 3],
+            tris: m * nt..(m + 1) * nt,
+            verts: m * nv..(m + 1) * nv,
+        });
+    }
+    let motion = meshes
+        .iter()
+        .map(|&(kind, _)| MeshMotion { kind, shape: 0 })
+        .collect();
+    let anim = Arc::new(Placed {
+        object,
+        meshes,
+        motion,
+    });
+    let cam = Camera {
+        eye: Vec3A::new(0.0, 0.0, 4.0),
+        target: Vec3A::ZERO,
+        up: Vec3A::Y,
+        vfov_deg: 50.0,
+    };
+    Scene::new(
+        "placed",
+        scene_meshes,
+        tris,
+        anim,
+        CameraTrack::Fixed(cam),
+        (0.0, 1.0),
+        10.0,
+    )
+    .unwrap()
+}
+
+/// Mirrored and non-uniformly scaled instances of one shape, overlapping and sharing edges with
+/// the camera's rays (the camera looks straight down the grid lines of the mirrored mesh).
+#[test]
+fn mirrored_and_scaled_instances_are_exact() {
+    let scene = placed_scene();
+    let hits = check_scene(&scene, 48, "placed");
+    assert!(hits > 48 * 48, "{hits}");
+}
+
+/// The rule: composite_stage (80K static triangles of 135K) is split; the fully deforming
+/// scenes and the small ones stay flat.
+#[test]
+fn auto_plan_splits_only_where_it_pays() {
+    let stage = Plan::for_scene(&load("composite_stage/composite_stage.glb", None));
+    assert!(!stage.is_flat(), "{}", stage.describe());
+    assert_eq!(stage.moving_triangles(), 134690 - 79883);
+    for file in [
+        "khronos_BoxAnimated/BoxAnimated.glb",
+        "composite_crowd/composite_crowd.glb",
+    ] {
+        let p = Plan::for_scene(&load(file, None));
+        assert!(p.is_flat(), "{file}: {}", p.describe());
+    }
+    let twister = dynray::scene::procedural::Procedural::Twister
+        .build(4000, 1)
+        .unwrap();
+    assert!(Plan::for_scene(&twister).is_flat());
+}
