@@ -22,7 +22,7 @@ fn load(rel: &str, clip: Option<&str>) -> Scene {
         clip: clip.map(str::to_string),
         ..LoadOptions::default()
     };
-    load_scene(&asset(rel), &opts).unwrap_or_else(|e| panic!("{rel}: {e}"))
+    load_scene(asset(rel), &opts).unwrap_or_else(|e| panic!("{rel}: {e}"))
 }
 
 /// Triangles per motion class of every shared glTF (default clip), as the file says: the
@@ -303,9 +303,11 @@ fn two_level_hits_equal_flat_on_shared_models() {
 /// A hand-made scene: a mirrored (negative determinant) static mesh, a non-uniformly scaled
 /// rigid mesh that moves through it, and a second instance of the same shape, all sharing
 /// edges with rays aimed along them.
+type Placement = (MotionKind, fn(f32) -> Mat4);
+
 struct Placed {
     object: Vec<Vec3A>,
-    meshes: Vec<(MotionKind, fn(f32) -> Mat4)>,
+    meshes: Vec<Placement>,
     motion: Vec<MeshMotion>,
 }
 
@@ -346,7 +348,7 @@ fn placed_scene() -> Scene {
             quads.push([i, i + k + 2, i + k + 1]);
         }
     }
-    let meshes: Vec<(MotionKind, fn(f32) -> Mat4)> = vec![
+    let meshes: Vec<Placement> = vec![
         (MotionKind::Static, |_| {
             Mat4::from_scale(Vec3::new(-2.0, 2.0, 1.0))
                 * Mat4::from_translation(Vec3::new(-0.5, -0.5, 0.0))

@@ -1,6 +1,6 @@
 //! A two-level scene for `--accel auto`: the scene's meshes split by motion class into parts,
 //! each with its own bottom-level structure, under a small top level rebuilt every frame (the
-//! parts' bounds, culled per tile by a conservative beam).
+//! parts' bounds, culled per 16×16 block of a tile by the block's frustum planes).
 //!
 //! * `plan.rs`: [`Plan`], which meshes go into which part and why (the measured rule);
 //! * `bottom.rs`: [`BottomKind`] and the bottom-level enum (kd-tree built once, grid rebuilt
@@ -10,8 +10,8 @@
 //!
 //! Why this shape: static meshes never change, so an SAH kd-tree of the best quality is built
 //! once over their world positions (no transform at all, so exact by construction) and costs
-//! nothing per frame; every moving triangle goes into one grid rebuilt per frame, so the update
-//! is proportional to the moving triangles. Rigid meshes are in the moving part for now (their
+//! nothing per frame; moving triangles go into grids rebuilt per frame, one per cluster of
+//! overlapping moving meshes, so the update is proportional to the moving triangles. Rigid meshes are in the moving part for now (their
 //! object-space bottom level with a conservatively transformed ray is not built yet, see the
 //! README). The structure needs the scene before the first frame: [`TwoLevel::build`], called
 //! by [`AccelKind::visit_scene`](crate::accel::AccelKind::visit_scene).
@@ -29,11 +29,11 @@ mod plan;
 pub use bottom::BottomKind;
 pub use plan::{Plan, PlanPart, MIN_STATIC_SHARE, MIN_STATIC_TRIANGLES};
 
-use super::kdtree::Beam;
 use super::{Accel, Counters, GridScratch, Scratch, TileRays, UpdateStats};
 use crate::error::{Error, Result};
 use crate::math::{Hit, Ray};
 use crate::scene::{Frame, Scene};
+use crate::simd::Frustum;
 use bottom::Bottom;
 use part::Part;
 use std::time::Instant;
@@ -43,7 +43,7 @@ use std::time::Instant;
 pub struct UpdateSplit {
     /// Top level: copying the moving vertices into the parts and their bounds.
     pub top_ms: f64,
-    /// Bottom levels of rigid-only parts.
+    /// Bottom levels of rigid-only parts (rebuilt per frame like the others for now).
     pub rigid_ms: f64,
     /// Bottom levels of parts with deforming (or mixed) meshes, rebuilt per frame.
     pub deforming_ms: f64,
@@ -58,6 +58,8 @@ pub struct TwoLevelScratch {
     grid: GridScratch,
     counters: Counters,
     hits: Vec<Option<Hit>>,
+    best: Vec<Option<Hit>>,
+    dirs: Vec<glam::Vec3A>,
 }
 
 impl Scratch for TwoLevelScratch {
@@ -88,8 +90,8 @@ pub struct TwoLevel {
     /// A flat plan: one bottom level over the caller's frame (no copy, no id map).
     flat: Option<Bottom>,
     parts: Vec<Part>,
-    /// Indices of the parts rebuilt per frame.
-    per_frame: Vec<usize>,
+    /// Indices of the parts rebuilt per frame, with true for rigid-only parts.
+    per_frame: Vec<(usize, bool)>,
     triangle_count: usize,
     split: UpdateSplit,
     plan: Option<Plan>,
@@ -116,9 +118,9 @@ impl TwoLevel {
         let mut parts = Vec::new();
         let mut per_frame = Vec::new();
         for (i, p) in plan.parts.iter().enumerate() {
-            let mut part = Part::new(scene, &p.meshes, &flat, Bottom::new(p.bottom));
+            let mut part = Part::new(scene, &p.meshes, &flat, Bottom::new(p.bottom), p.per_frame);
             if p.per_frame {
-                per_frame.push(i);
+                per_frame.push((i, p.label == "rigid"));
             } else {
                 part.update()?;
             }
@@ -180,19 +182,25 @@ impl Accel for TwoLevel {
             return Ok(st);
         }
         let t0 = Instant::now();
-        for &i in &self.per_frame {
+        for &(i, _) in &self.per_frame {
             self.parts[i].copy_vertices(frame);
         }
-        let t1 = Instant::now();
+        self.split.top_ms = t0.elapsed().as_secs_f64() * 1e3;
+        self.split.rigid_ms = 0.0;
+        self.split.deforming_ms = 0.0;
         let mut st = UpdateStats::default();
-        for &i in &self.per_frame {
+        for &(i, rigid) in &self.per_frame {
+            let t = Instant::now();
             let s = self.parts[i].update()?;
+            let ms = t.elapsed().as_secs_f64() * 1e3;
+            if rigid {
+                self.split.rigid_ms += ms;
+            } else {
+                self.split.deforming_ms += ms;
+            }
             st.nodes += s.nodes;
             st.refs += s.refs;
         }
-        let t2 = Instant::now();
-        self.split.top_ms = (t1 - t0).as_secs_f64() * 1e3;
-        self.split.deforming_ms = (t2 - t1).as_secs_f64() * 1e3;
         st.memory_bytes = self
             .parts
             .iter()
@@ -237,36 +245,94 @@ impl Accel for TwoLevel {
         }
         let n = tile.dirs.len().min(out.len());
         out[..n].fill(None);
-        let beam = Beam::new(tile.origin, tile.dirs.iter().copied(), tile.t_max);
-        let mut first = true;
-        let mut hits = std::mem::take(&mut s.hits);
-        for p in &self.parts {
-            if p.triangles == 0 || beam.as_ref().is_some_and(|b| b.culls(&p.bounds)) {
-                continue;
+        let mut rest = &self.parts[..];
+        if let Some((first, more)) = self.parts.split_first().filter(|(p, _)| !p.per_frame) {
+            // The static part's kd-tree culls by its own frustum traversal.
+            first.trace_tile(tile, &mut out[..n], s);
+            rest = more;
+        }
+        let w = tile.width.max(1);
+        let h = (n as u32) / w;
+        for by in (0..h).step_by(BLOCK as usize) {
+            for bx in (0..w).step_by(BLOCK as usize) {
+                let rect = (bx, by, BLOCK.min(w - bx), BLOCK.min(h - by));
+                self.trace_block(rest, tile, rect, out, s);
             }
-            if first {
-                p.trace_tile(tile, &mut out[..n], s);
-                first = false;
-                continue;
-            }
-            // The farthest hit so far bounds what this part can contribute (a miss: nothing).
-            let far = out[..n]
-                .iter()
-                .try_fold(0.0f32, |m, h| h.map(|h| m.max(h.t)));
-            let t_max = far.map_or(tile.t_max, |f| tile.t_max.min(f.next_up()));
-            let sub = TileRays { t_max, ..*tile };
-            hits.clear();
-            hits.resize(n, None);
-            p.trace_tile(&sub, &mut hits, s);
-            for (o, h) in out[..n].iter_mut().zip(&hits) {
-                if let Some(h) = h {
-                    if o.is_none_or(|b| h.closer_than(&b)) {
-                        *o = Some(*h);
+        }
+        // A ragged last row (tiles are whole rows in practice): ray by ray.
+        for (i, o) in out.iter_mut().enumerate().take(n).skip((w * h) as usize) {
+            for p in rest {
+                if let Some(hit) = p.intersect(&tile.ray(i), s) {
+                    if o.is_none_or(|b| hit.closer_than(&b)) {
+                        *o = Some(hit);
                     }
                 }
             }
         }
-        s.hits = hits;
         s.gather();
+    }
+}
+
+/// Side of the square blocks of a tile culled against each moving part.
+const BLOCK: u32 = 16;
+
+impl TwoLevel {
+    /// The rays of block `(x0, y0, bw, bh)` of `tile` through the per-frame parts: each part
+    /// whose bounds the block's frustum meets is traced with the block's range cut to the
+    /// farthest hit so far, and its hits merged into `out`.
+    fn trace_block(
+        &self,
+        parts: &[Part],
+        tile: &TileRays,
+        (x0, y0, bw, bh): (u32, u32, u32, u32),
+        out: &mut [Option<Hit>],
+        s: &mut TwoLevelScratch,
+    ) {
+        let mut dirs = std::mem::take(&mut s.dirs);
+        let mut best = std::mem::take(&mut s.best);
+        let mut hits = std::mem::take(&mut s.hits);
+        dirs.clear();
+        best.clear();
+        for y in y0..y0 + bh {
+            let r = (y * tile.width + x0) as usize;
+            dirs.extend_from_slice(&tile.dirs[r..r + bw as usize]);
+            best.extend_from_slice(&out[r..r + bw as usize]);
+        }
+        let frustum = Frustum::from_rays(tile.origin, &dirs);
+        let mut changed = false;
+        for p in parts {
+            if p.triangles == 0 || frustum.as_ref().is_some_and(|f| f.cull_box(&p.bounds)) {
+                continue;
+            }
+            let far = best.iter().try_fold(0.0f32, |m, h| h.map(|h| m.max(h.t)));
+            let t_max = far.map_or(tile.t_max, |f| tile.t_max.min(f.next_up()));
+            let block = TileRays {
+                origin: tile.origin,
+                dirs: &dirs,
+                width: bw,
+                t_max,
+            };
+            hits.clear();
+            hits.resize(dirs.len(), None);
+            p.trace_tile(&block, &mut hits, s);
+            for (o, h) in best.iter_mut().zip(&hits) {
+                if let Some(h) = h {
+                    if o.is_none_or(|b| h.closer_than(&b)) {
+                        *o = Some(*h);
+                        changed = true;
+                    }
+                }
+            }
+        }
+        if changed {
+            for (k, y) in (y0..y0 + bh).enumerate() {
+                let r = (y * tile.width + x0) as usize;
+                let b = k * bw as usize;
+                out[r..r + bw as usize].copy_from_slice(&best[b..b + bw as usize]);
+            }
+        }
+        s.dirs = dirs;
+        s.best = best;
+        s.hits = hits;
     }
 }

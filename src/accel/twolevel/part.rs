@@ -31,12 +31,20 @@ pub(crate) struct Part {
     pub bottom: Bottom,
     /// Triangles of the part.
     pub triangles: usize,
+    /// True when the part is rebuilt every frame.
+    pub per_frame: bool,
 }
 
 impl Part {
     /// The part of the scene's meshes `meshes` (increasing mesh indices), positions from
     /// `flat`.
-    pub fn new(scene: &Scene, meshes: &[usize], flat: &Frame, bottom: Bottom) -> Part {
+    pub fn new(
+        scene: &Scene,
+        meshes: &[usize],
+        flat: &Frame,
+        bottom: Bottom,
+        per_frame: bool,
+    ) -> Part {
         let mut tri_ids = Vec::new();
         let mut mesh_of = Vec::new();
         for &m in meshes {
@@ -79,6 +87,7 @@ impl Part {
             bounds: Aabb::EMPTY,
             bottom,
             triangles: n,
+            per_frame,
         };
         part.copy_vertices(flat);
         part
