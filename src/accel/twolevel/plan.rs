@@ -212,13 +212,13 @@ pub(crate) fn moving_clusters(scene: &Scene, moving: &[usize]) -> Vec<Vec<usize>
     }
     let mut clusters: Vec<Vec<usize>> = Vec::new();
     let mut slot = vec![usize::MAX; moving.len()];
-    for i in 0..moving.len() {
+    for (i, &m) in moving.iter().enumerate() {
         let r = find(&mut root, i);
         if slot[r] == usize::MAX {
             slot[r] = clusters.len();
             clusters.push(Vec::new());
         }
-        clusters[slot[r]].push(moving[i]);
+        clusters[slot[r]].push(m);
     }
     clusters
 }
