@@ -35,10 +35,11 @@ pub struct RenderArgs {
     /// ray casting only, the fastest).
     #[arg(long, default_value = "full")]
     pub shade: String,
-    /// Acceleration structure (`dynray bench --help` and README list them): grid-cgt (per-frame
-    /// grid, coherent grid traversal), grid, kdtree, kdtree-packet, kdtree-frustum, spacetime,
+    /// Acceleration structure (`dynray bench --help` and README list them): auto (per part by
+    /// motion class, the plan `dynray info` prints), grid-cgt (per-frame grid, coherent grid
+    /// traversal), grid, kdtree, kdtree-packet, kdtree-frustum, spacetime,
     /// obvhs-rebuild, obvhs-refit, obvhs-cwbvh, brute, brute-mt, reference.
-    #[arg(long, default_value = "grid-cgt")]
+    #[arg(long, default_value = "auto")]
     pub accel: String,
     /// Worker threads (default: all cores).
     #[arg(long)]
