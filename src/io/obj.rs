@@ -46,7 +46,8 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<ObjGeometry> {
         ignore_lines: true,
         ..Default::default()
     };
-    let mut reader = std::io::Cursor::new(bytes);
+    let bytes = fo_as_f(bytes);
+    let mut reader = std::io::Cursor::new(&bytes[..]);
     let (models, _materials) =
         tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
             .map_err(|e| Error::invalid_file(path, format!("OBJ parse error: {e}")))?;
@@ -98,6 +99,29 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<ObjGeometry> {
         return Err(Error::invalid_file(path, "more than 2³² vertices"));
     }
     Ok(g)
+}
+
+/// The text with every `fo` statement (the obsolete synonym of `f` in the OBJ specification,
+/// Appendix B1 "Obsolete statements", which tobj does not know and would skip) rewritten as `f`
+/// in place (`fo` → `f `, same length); borrowed when there is none.
+fn fo_as_f(bytes: &[u8]) -> std::borrow::Cow<'_, [u8]> {
+    let is_fo = |line: &[u8]| {
+        let l = line.trim_ascii_start();
+        l.len() > 2 && l.starts_with(b"fo") && l[2].is_ascii_whitespace()
+    };
+    if !bytes.split(|&b| b == b'\n').any(is_fo) {
+        return std::borrow::Cow::Borrowed(bytes);
+    }
+    let mut out = bytes.to_vec();
+    let mut start = 0;
+    for line in bytes.split(|&b| b == b'\n') {
+        if is_fo(line) {
+            let lead = line.len() - line.trim_ascii_start().len();
+            out[start + lead + 1] = b' ';
+        }
+        start += line.len() + 1;
+    }
+    std::borrow::Cow::Owned(out)
 }
 
 /// Reads and parses one OBJ file.
@@ -365,5 +389,30 @@ mod tests {
         assert!(!m("*.obj", "a.mtl"));
         assert_eq!(frame_number("frame_0012.obj"), Some(12));
         assert_eq!(frame_number("x.obj"), None);
+    }
+
+    #[test]
+    fn obsolete_fo_faces_are_read_as_f() {
+        let text =
+            b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\no a\nf 1 2 3\no b\n  fo 2 4 3\nfoo 1 2 3\n";
+        let g = parse(Path::new("fo.obj"), text).expect("parse");
+        assert_eq!(g.triangles.len(), 2, "{:?}", g.triangles);
+        let [a, b, c] = g.triangles[1];
+        assert_eq!(
+            [
+                g.positions[a as usize],
+                g.positions[b as usize],
+                g.positions[c as usize]
+            ],
+            [
+                Vec3A::new(1.0, 0.0, 0.0),
+                Vec3A::new(1.0, 1.0, 0.0),
+                Vec3A::new(0.0, 1.0, 0.0)
+            ]
+        );
+        assert!(matches!(
+            fo_as_f(b"f 1 2 3\n"),
+            std::borrow::Cow::Borrowed(_)
+        ));
     }
 }

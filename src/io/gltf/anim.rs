@@ -78,9 +78,11 @@ impl Channel {
             Interp::Linear => {
                 let (a, b) = (value(k0), value(k1));
                 if self.prop == Prop::Rotation {
-                    let qa = Quat::from_xyzw(a[0], a[1], a[2], a[3]);
-                    let qb = Quat::from_xyzw(b[0], b[1], b[2], b[3]);
-                    let q = qa.slerp(qb, s);
+                    let q = slerp_keys(
+                        Quat::from_xyzw(a[0], a[1], a[2], a[3]),
+                        Quat::from_xyzw(b[0], b[1], b[2], b[3]),
+                        s,
+                    );
                     out.copy_from_slice(&q.to_array());
                 } else {
                     for ((o, &x), &y) in out.iter_mut().zip(a).zip(b) {
@@ -110,6 +112,23 @@ impl Channel {
             }
         }
     }
+}
+
+/// The glTF 2.0 spec's spherical linear interpolation of two rotation keys (Appendix C,
+/// "Interpolation", `slerp(q_k, q_{k+1}, t)`), after normalising both keys: the spec requires unit
+/// quaternions, exporters write keys that are only close to unit (rounded or quantised), and a
+/// slerp of non-unit keys is neither a rotation nor the spec's curve. Shortest path (`q_b` negated
+/// when `q_a · q_b < 0`); a key of zero length is used as is.
+pub(crate) fn slerp_keys(qa: Quat, qb: Quat, s: f32) -> Quat {
+    let unit = |q: Quat| {
+        let n = q.length();
+        if n > 0.0 && n.is_finite() {
+            q / n
+        } else {
+            q
+        }
+    };
+    unit(qa).slerp(unit(qb), s)
 }
 
 /// A node's rest transform.
@@ -379,6 +398,61 @@ mod tests {
         );
         c.sample(0.5, &mut o);
         assert!((o[0] - 0.5).abs() < 1e-6, "{}", o[0]);
+    }
+
+    /// The spec's formula, in f64: `a·sin(θ(1 − s))/sin θ + b·sin(θs)/sin θ`, `cos θ = a·b`,
+    /// for unit keys (shortest path).
+    fn spec_slerp(a: [f64; 4], b: [f64; 4], s: f64) -> [f64; 4] {
+        let n = |q: [f64; 4]| {
+            let l = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+            q.map(|x| x / l)
+        };
+        let (a, mut b) = (n(a), n(b));
+        let mut d: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+        if d < 0.0 {
+            b = b.map(|x| -x);
+            d = -d;
+        }
+        let th = d.min(1.0).acos();
+        let (wa, wb) = ((th * (1.0 - s)).sin() / th.sin(), (th * s).sin() / th.sin());
+        std::array::from_fn(|i| wa * a[i] + wb * b[i])
+    }
+
+    #[test]
+    fn rotation_keys_are_normalised_before_slerp_as_the_spec_requires() {
+        // Keys 133.2° apart about Z, written with lengths 0.9 and 1.15 (as a quantising exporter
+        // may): the sample must be the spec's slerp of the unit keys.
+        let qa = Quat::from_rotation_z(0.3);
+        let qb = Quat::from_rotation_z(0.3 + 133.2f32.to_radians());
+        let (la, lb) = (0.9f32, 1.15f32);
+        let c = ch(
+            Interp::Linear,
+            Prop::Rotation,
+            &[0.0, 1.0],
+            &[
+                qa.x * la,
+                qa.y * la,
+                qa.z * la,
+                qa.w * la,
+                qb.x * lb,
+                qb.y * lb,
+                qb.z * lb,
+                qb.w * lb,
+            ],
+            4,
+        );
+        let mut o = [0.0; 4];
+        let f = |q: Quat| q.to_array().map(f64::from);
+        for s in [0.1f32, 0.37, 0.5, 0.9] {
+            c.sample(s, &mut o);
+            let want = spec_slerp(f(qa), f(qb), s as f64);
+            for i in 0..4 {
+                assert!(
+                    (o[i] as f64 - want[i]).abs() < 1e-6,
+                    "s={s}: {o:?} vs {want:?}"
+                );
+            }
+        }
     }
 
     #[test]
