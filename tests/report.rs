@@ -40,7 +40,7 @@ fn parse_csv(text: &str) -> Vec<Vec<String>> {
             for v in &f[2..8] {
                 assert!(v == "-" || v.parse::<f64>().is_ok(), "`{v}` in `{l}`");
             }
-            assert!(f[16] == "true" || f[16] == "false", "`{l}`");
+            assert!(f[18] == "true" || f[18] == "false", "`{l}`");
             f
         })
         .collect()
@@ -95,7 +95,7 @@ fn bench_writes_all_files_with_one_row_per_structure() {
     );
     for r in &rows[..4] {
         assert_eq!(r[8], "600", "two frames x 300 checked rays: {r:?}");
-        assert_eq!(r[16], "false", "an exact structure was flagged: {r:?}");
+        assert_eq!(r[18], "false", "an exact structure was flagged: {r:?}");
     }
     let svg = std::fs::read_to_string(dir.path().join("speed-vs-error.svg")).expect("svg");
     assert!(svg.starts_with("<svg") && svg.contains("obvhs_rebuild"));
@@ -197,7 +197,7 @@ fn a_disagreeing_structure_is_flagged_and_not_used_for_the_oracle() {
     let (bad, hits) = run_structure(Lossy::default(), "", &fixture, &config, true).expect("run");
     assert!(hits.is_some());
     assert!(bad.flagged(), "{:?}", bad.tally);
-    assert!(bad.tally.hit_miss > 0);
+    assert!(bad.tally.hit_miss() > 0);
     report.push(bad);
     let (good, _) =
         run_structure(BruteF32::default(), "brute", &fixture, &config, false).expect("run");
@@ -206,10 +206,10 @@ fn a_disagreeing_structure_is_flagged_and_not_used_for_the_oracle() {
     let rows = parse_csv(&report.to_csv());
     assert_eq!(rows.len(), 2);
     assert_eq!(
-        (rows[0][0].as_str(), rows[0][16].as_str()),
+        (rows[0][0].as_str(), rows[0][18].as_str()),
         ("lossy", "true")
     );
-    assert_eq!(rows[1][16], "false");
+    assert_eq!(rows[1][18], "false");
     let md = report.to_markdown();
     assert!(md.contains("**DISAGREES**"), "{md}");
     assert!(md.contains("Structures that disagree with the reference"));

@@ -4,7 +4,7 @@
 //!
 //! Governing figures, per structure and over all measured frames:
 //! `Mrays/s = rays / trace time`, `frame ms = update ms + trace ms`, disagreement rate
-//! `= (hit/miss + wrong triangle + t error) / sampled rays` as judged by [`crate::verify::compare`].
+//! `= (holes + false hits + leaks + wrong triangle + t error) / checked rays` as judged by [`crate::verify::compare`].
 //! The oracle floor is the time to test each ray of the same tiles against only the triangle it
 //! truly hits (a ray that misses still pays its ray setup), with the same kernel width as the
 //! structures: what tracing would cost with a perfect acceleration structure.
@@ -13,6 +13,9 @@
 //! [`Report::to_json`].
 
 mod output;
+mod plot;
+
+pub use plot::CLASSES;
 
 pub use output::CSV_HEADER;
 
@@ -187,6 +190,16 @@ pub struct Sample {
 impl Fixture {
     /// Evaluates `config.frames` of `scene` and traces the sampled rays with the reference.
     pub fn new(scene: &Scene, config: &BenchConfig) -> Result<Self> {
+        Self::with_progress(scene, config, &|_| {})
+    }
+
+    /// [`Fixture::new`], calling `progress(rays)` after each chunk of rays the reference traced
+    /// (from the rayon workers: it must be cheap and thread safe).
+    pub fn with_progress(
+        scene: &Scene,
+        config: &BenchConfig,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Self> {
         config.validate()?;
         let mut frames = Vec::with_capacity(config.frames.len());
         let mut samples = Vec::with_capacity(config.frames.len());
@@ -216,8 +229,15 @@ impl Fixture {
                 })
                 .collect();
             let want = rays
-                .par_iter()
-                .map(|r| Reference.intersect64(&frame, r).map(|h| h.hit))
+                .par_chunks(1024)
+                .flat_map_iter(|chunk| {
+                    let hits: Vec<Option<Hit>> = chunk
+                        .iter()
+                        .map(|r| Reference.intersect64(&frame, r).map(|h| h.hit))
+                        .collect();
+                    progress(chunk.len() as u64);
+                    hits
+                })
                 .collect();
             frames.push(frame);
             samples.push(Sample { pixels, rays, want });
@@ -411,6 +431,19 @@ impl Report {
     /// Runs `kinds` on `scene` as `config` says, on the current rayon pool.
     pub fn run(scene: &Scene, kinds: &[AccelKind], config: &BenchConfig) -> Result<Report> {
         let fixture = Fixture::new(scene, config)?;
+        Self::run_on(scene, &fixture, kinds, config, &mut |_| {})
+    }
+
+    /// Runs `kinds` on a fixture made from `scene` and `config`, calling `started(kind)` before
+    /// each structure.
+    pub fn run_on(
+        scene: &Scene,
+        fixture: &Fixture,
+        kinds: &[AccelKind],
+        config: &BenchConfig,
+        started: &mut dyn FnMut(AccelKind),
+    ) -> Result<Report> {
+        let fixture = fixture;
         let mut report = Report::empty(scene.triangle_count(), config.clone());
         let work = scene.triangle_count() as u64 * config.width as u64 * config.height as u64;
         for &kind in kinds {
@@ -423,11 +456,14 @@ impl Report {
                         config.width as u64 * config.height as u64,
                         work as f64,
                         config.brute_max_work as f64,
-                        config.check_rays
+                        config
+                            .check_rays
+                            .min(config.width as usize * config.height as usize)
                     ),
                 ));
                 continue;
             }
+            started(kind);
             let keep = report.oracle.is_none();
             // `visit_scene`: the space-time kd-tree preprocesses the whole animation first.
             let start = Instant::now();
@@ -435,17 +471,24 @@ impl Report {
                 scene,
                 RunKind {
                     name: kind.name(),
-                    fixture: &fixture,
+                    fixture,
                     config,
                     keep,
                     start,
                 },
             )??;
             row.preprocess_ms = row.preprocess_ms.filter(|_| kind.preprocesses());
+            if kind == AccelKind::SpaceTimeCoarse {
+                row.structure = format!(
+                    "{}_coarse{}",
+                    row.structure,
+                    crate::accel::SPACETIME_COARSE_SAMPLES
+                );
+            }
             // The oracle's triangles come from the first structure that agrees on every sampled
             // ray (its per-pixel hits are then exact up to edge ambiguity).
             if let (Some(h), false) = (hits, row.flagged()) {
-                report.oracle = Some(run_oracle(&fixture, config, &h));
+                report.oracle = Some(run_oracle(fixture, config, &h));
                 report.oracle_source = row.structure.clone();
             }
             report.rows.push(row);

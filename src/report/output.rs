@@ -1,5 +1,5 @@
-//! Writing the report: CSV (one row per structure, then the oracle floor), Markdown, an SVG plot
-//! of speed against disagreement rate (plotters, SVG backend only) and JSON.
+//! Writing the report: CSV (one row per structure, then the oracle floor), Markdown, the SVG plot
+//! of speed against disagreement rate (`plot.rs`) and JSON.
 
 use super::{Report, Row};
 use crate::error::{Error, Result};
@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// CSV columns, in order.
-pub const CSV_HEADER: &str = "structure,kind,update_ms,trace_ms,frame_ms,mrays_per_s,tri_tests_per_ray,steps_per_ray,checked_rays,hit_miss,wrong_triangle,t_error,edge_ambiguous,ties,max_rel_t_err,disagreement_rate,flagged,x_embree16,x_oracle";
+pub const CSV_HEADER: &str = "structure,kind,update_ms,trace_ms,frame_ms,mrays_per_s,tri_tests_per_ray,steps_per_ray,checked_rays,holes,false_hits,leaks,wrong_triangle,t_error,edge_ambiguous,ties,max_rel_t_err,disagreement_rate,flagged,x_embree16,x_oracle";
 
 fn opt(v: Option<f64>) -> String {
     v.map_or_else(|| "-".to_string(), |x| format!("{x:.2}"))
@@ -38,7 +38,7 @@ impl Report {
             let t = &r.tally;
             let _ = writeln!(
                 s,
-                "{},{},{:.3},{:.3},{:.3},{:.3},{},{},{},{},{},{},{},{},{:.3e},{:.6},{},{},{}",
+                "{},{},{:.3},{:.3},{:.3},{:.3},{},{},{},{},{},{},{},{},{},{},{:.3e},{:.8},{},{},{}",
                 r.structure,
                 r.kind,
                 r.update_ms,
@@ -48,7 +48,9 @@ impl Report {
                 opt(r.tri_tests_per_ray),
                 opt(r.steps_per_ray),
                 t.rays,
-                t.hit_miss,
+                t.holes,
+                t.false_hits,
+                t.leaks,
                 t.wrong_triangle,
                 t.t_error,
                 t.edge_ambiguous,
@@ -68,7 +70,7 @@ impl Report {
             };
             let _ = writeln!(
                 s,
-                "oracle_floor,oracle,0.000,{:.3},{:.3},{:.3},1.00,0.00,0,0,0,0,0,0,0.000e0,0.000000,false,{},1.00",
+                "oracle_floor,oracle,0.000,{:.3},{:.3},{:.3},1.00,0.00,0,0,0,0,0,0,0,0,0.000e0,0.00000000,false,{},1.00",
                 o.trace_ms,
                 o.trace_ms,
                 mrays,
@@ -97,21 +99,25 @@ impl Report {
         );
         let _ = writeln!(
             s,
-            "Times are means per frame. Errors: {} sampled rays per frame checked against the f64 watertight reference. `x embree16` and `x oracle` are trace-time ratios (lower is faster).{}\n",
-            c.check_rays,
+            "Times are means per frame. Errors: {} checked against the f64 watertight reference, classed by `verify::compare` with the f32 kernel's derived rounding bound (`docs/verify-bounds.md`): a *hole* misses where the reference hits, a *false hit* hits where it misses, a *leak* hits another surface farther or closer than the bound allows, a *wrong tri* is another triangle at the same distance, a *t err* the right triangle at a wrong distance; *edge-amb.* (distances within the bound and the ray within the bound of an edge of both triangles) is rounding, not counted as a disagreement. `x embree16` and `x oracle` are trace-time ratios (lower is faster).{}\n",
+            if c.check_rays >= (c.width as usize * c.height as usize) {
+                "every ray of every frame".to_string()
+            } else {
+                format!("{} rays per frame (a fixed-seed sample)", c.check_rays)
+            },
             if self.stats {
                 " `-` under tests/ray or steps/ray: the structure does not count it (Embree; obvhs's own traversal steps)."
             } else {
                 " Tests/ray and steps/ray show `-`: build with `--features stats` to count them."
             }
         );
-        s.push_str("| structure | update ms | trace ms | frame ms | Mrays/s | tests/ray | steps/ray | hit/miss | wrong tri | t err | edge-amb. | max rel t err | x embree16 | x oracle | |\n");
-        s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n");
+        s.push_str("| structure | update ms | trace ms | frame ms | Mrays/s | tests/ray | steps/ray | holes | false hits | leaks | wrong tri | t err | edge-amb. | max rel t err | x embree16 | x oracle | |\n");
+        s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n");
         for r in &self.rows {
             let t = &r.tally;
             let _ = writeln!(
                 s,
-                "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} | {:.1e} | {} | {} | {} |",
+                "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} | {:.1e} | {} | {} | {} |",
                 r.structure,
                 r.update_ms,
                 r.trace_ms,
@@ -119,7 +125,9 @@ impl Report {
                 r.mrays_per_s(),
                 opt(r.tri_tests_per_ray),
                 opt(r.steps_per_ray),
-                t.hit_miss,
+                t.holes,
+                t.false_hits,
+                t.leaks,
                 t.wrong_triangle,
                 t.t_error,
                 t.edge_ambiguous,
@@ -128,7 +136,7 @@ impl Report {
                 opt(self.ratio_oracle(r)),
                 if r.flagged() {
                     format!(
-                        "**DISAGREES** ({:.3}% of checked rays)",
+                        "**DISAGREES** ({:.4}% of checked rays)",
                         100.0 * r.disagreement_rate()
                     )
                 } else {
@@ -139,7 +147,7 @@ impl Report {
         if let Some(o) = self.oracle {
             let _ = writeln!(
                 s,
-                "| *oracle floor* | - | {:.2} | {:.2} | {:.2} | 1 | 0 | - | - | - | - | - | {} | 1.00 | |",
+                "| *oracle floor* | - | {:.2} | {:.2} | {:.2} | 1 | 0 | - | - | - | - | - | - | - | {} | 1.00 | |",
                 o.trace_ms,
                 o.trace_ms,
                 o.rays_per_frame as f64 / (o.trace_ms.max(1e-9) * 1e3),
@@ -201,7 +209,9 @@ impl Report {
                     "agree": t.agree,
                     "ties": t.ties,
                     "edge_ambiguous": t.edge_ambiguous,
-                    "hit_miss": t.hit_miss,
+                    "holes": t.holes,
+                    "false_hits": t.false_hits,
+                    "leaks": t.leaks,
                     "wrong_triangle": t.wrong_triangle,
                     "t_error": t.t_error,
                     "max_rel_t_err": t.max_rel_t_err,
@@ -220,7 +230,7 @@ impl Report {
             "height": c.height,
             "frames": c.frames,
             "threads": self.threads,
-            "check_rays_per_frame": c.check_rays,
+            "check_rays_per_frame": c.check_rays.min(c.width as usize * c.height as usize),
             "stats": self.stats,
             "rows": rows,
             "oracle": self.oracle.map(|o| serde_json::json!({
@@ -244,92 +254,9 @@ impl Report {
         write(path, &self.to_markdown())
     }
 
-    /// Writes the speed-against-error plot: Mrays/s (x) against the disagreement rate in percent
-    /// (y), one labelled point per structure, the oracle floor as a vertical line.
+    /// Writes the speed-against-error plot ([`Report::to_svg`]).
     pub fn write_svg(&self, path: &Path) -> Result<()> {
-        use plotters::prelude::*;
-        let err = |e: &dyn std::fmt::Display| Error::Image {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        };
-        let oracle_mrays = self
-            .oracle
-            .filter(|o| o.trace_ms > 0.0)
-            .map(|o| o.rays_per_frame as f64 / (o.trace_ms * 1e3));
-        let x_max = self
-            .rows
-            .iter()
-            .map(|r| r.mrays_per_s())
-            .chain(oracle_mrays)
-            .fold(0.0f64, f64::max)
-            .max(1e-3)
-            * 1.15;
-        let y_max = self
-            .rows
-            .iter()
-            .map(|r| 100.0 * r.disagreement_rate())
-            .fold(0.0f64, f64::max)
-            .max(0.01)
-            * 1.2;
-        let mut svg = String::new();
-        {
-            let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| err(&e))?;
-            let caption = format!(
-                "{}: {} tris, {}x{}, {} thread(s)",
-                self.config.scene_name,
-                self.triangles,
-                self.config.width,
-                self.config.height,
-                self.threads
-            );
-            let mut chart = ChartBuilder::on(&root)
-                .caption(caption, ("sans-serif", 20))
-                .margin(20)
-                .x_label_area_size(45)
-                .y_label_area_size(70)
-                .build_cartesian_2d(0.0..x_max, 0.0..y_max)
-                .map_err(|e| err(&e))?;
-            chart
-                .configure_mesh()
-                .x_desc("speed (Mrays/s, higher is better)")
-                .y_desc("disagreement with f64 reference (% of checked rays)")
-                .draw()
-                .map_err(|e| err(&e))?;
-            if let Some(m) = oracle_mrays {
-                chart
-                    .draw_series(LineSeries::new(
-                        [(m, 0.0), (m, y_max)],
-                        BLUE.stroke_width(2),
-                    ))
-                    .map_err(|e| err(&e))?
-                    .label("oracle floor")
-                    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE));
-            }
-            for r in &self.rows {
-                let p = (r.mrays_per_s(), 100.0 * r.disagreement_rate());
-                let color = if r.flagged() { RED } else { BLACK };
-                chart
-                    .draw_series(std::iter::once(Circle::new(p, 5, color.filled())))
-                    .map_err(|e| err(&e))?;
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        r.structure.clone(),
-                        p,
-                        ("sans-serif", 13).into_font().color(&color),
-                    )))
-                    .map_err(|e| err(&e))?;
-            }
-            if oracle_mrays.is_some() {
-                chart
-                    .configure_series_labels()
-                    .border_style(BLACK)
-                    .draw()
-                    .map_err(|e| err(&e))?;
-            }
-            root.present().map_err(|e| err(&e))?;
-        }
-        write(path, &svg)
+        write(path, &self.to_svg())
     }
 
     /// Writes `report.csv`, `report.md` and `speed-vs-error.svg` (and `report.json` when `json`)
