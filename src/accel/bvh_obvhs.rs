@@ -19,7 +19,7 @@
 use super::{Accel, Counters, UpdateStats};
 use crate::error::Result;
 use crate::geom::is_degenerate;
-use crate::geom::watertight::{intersect_f32, RayPre};
+use crate::geom::kernel::{TriKernel, Watertight};
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
 use glam::Vec3A;
@@ -31,6 +31,7 @@ use obvhs::cwbvh::CwBvh;
 use obvhs::ploc::PlocBuilder;
 use obvhs::ray::{Ray as ORay, RayHit};
 use obvhs::BvhBuildParams;
+use std::marker::PhantomData;
 
 /// Leaf boxes are grown by this fraction of the scene's largest absolute coordinate (plus one), a
 /// few hundred ulps: more than the rounding of obvhs's f32 slab test for origins within the scene's
@@ -59,8 +60,9 @@ impl ObvhsMode {
     }
 }
 
-/// The obvhs BVH baseline (see the module docs).
-pub struct ObvhsBvh {
+/// The obvhs BVH baseline (see the module docs), testing triangles with kernel `K` (the exact
+/// [`Watertight`] by default; [`crate::geom::kernel::MollerTrumbore`] is a measured knob).
+pub struct ObvhsBvh<K: TriKernel = Watertight> {
     mode: ObvhsMode,
     params: BvhBuildParams,
     builder: PlocBuilder,
@@ -71,11 +73,19 @@ pub struct ObvhsBvh {
     cwbvh: Option<CwBvh>,
     /// Triangle count and connectivity the refit topology was built for.
     built_for: Option<(usize, usize)>,
+    _kernel: PhantomData<K>,
 }
 
 impl ObvhsBvh {
-    /// An empty structure following `mode`; call [`Accel::update`].
+    /// An empty structure following `mode`, with the exact kernel; call [`Accel::update`].
     pub fn new(mode: ObvhsMode) -> Self {
+        Self::with_kernel(mode)
+    }
+}
+
+impl<K: TriKernel> ObvhsBvh<K> {
+    /// An empty structure following `mode`, testing triangles with kernel `K`.
+    pub fn with_kernel(mode: ObvhsMode) -> Self {
         Self {
             mode,
             params: BvhBuildParams::fastest_build(),
@@ -85,6 +95,7 @@ impl ObvhsBvh {
             bvh2: Bvh2::default(),
             cwbvh: None,
             built_for: None,
+            _kernel: PhantomData,
         }
     }
 
@@ -208,11 +219,11 @@ fn to_obvhs(ray: &Ray) -> ORay {
     }
 }
 
-impl Accel for ObvhsBvh {
+impl<K: TriKernel> Accel for ObvhsBvh<K> {
     type Scratch = Counters;
 
     fn name(&self) -> String {
-        self.mode.name().into()
+        format!("{}{}", self.mode.name(), K::SUFFIX)
     }
 
     fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
@@ -250,7 +261,7 @@ impl Accel for ObvhsBvh {
             return None;
         }
         crate::count!(s, rays += 1);
-        let mut pre = RayPre::new(ray);
+        let mut pre = K::pre(ray);
         let mut best: Option<Hit> = None;
         let oray = to_obvhs(ray);
         let mut tests = 0u64;
@@ -263,11 +274,11 @@ impl Accel for ObvhsBvh {
             }
             tests += 1;
             let [a, b, c] = frame.tri(tri);
-            if let Some(h) = intersect_f32(&pre, a, b, c) {
+            if let Some(h) = K::intersect(&pre, a, b, c) {
                 let hit = h.hit(tri, frame.mesh_of(tri));
                 if best.is_none_or(|b| hit.closer_than(&b)) {
                     best = Some(hit);
-                    pre.t_max = h.t;
+                    K::set_t_max(&mut pre, h.t);
                     return next_up(h.t);
                 }
             }

@@ -2,7 +2,8 @@
 //! Efficient CPU Ray Tracing": SAH/Morton BVH4/BVH8 builders, SIMD node tests, packet traversal),
 //! through the `embree3` crate's safe wrapper; feature `embree`, linking the system's libembree3.
 //!
-//! One dynamic triangle geometry whose vertex buffer is rewritten each frame and the scene
+//! `SceneFlags::DYNAMIC`, with `SceneFlags::ROBUST` for the `embree-robust-*` rows. One dynamic
+//! triangle geometry whose vertex buffer is rewritten each frame and the scene
 //! recommitted, either rebuilt (`RTC_BUILD_QUALITY_LOW`) or refitted (`RTC_BUILD_QUALITY_REFIT`).
 //! Rays go through `rtcIntersect1`, or through `rtcIntersect16` in coherent 4×4 blocks of a tile
 //! with a coherent intersect context.
@@ -47,6 +48,8 @@ pub struct EmbreeAccel {
     geom_id: u32,
     /// Vertex and triangle counts and connectivity the scene was made for.
     made_for: (usize, usize, usize),
+    /// `RTC_SCENE_FLAG_ROBUST`: Embree's robust traversal and triangle test (slower).
+    robust: bool,
 }
 
 fn embree_err(what: &str, e: impl std::fmt::Debug) -> Error {
@@ -64,7 +67,14 @@ impl EmbreeAccel {
             scene: None,
             geom_id: 0,
             made_for: (0, 0, 0),
+            robust: false,
         }
+    }
+
+    /// The same structure with `RTC_SCENE_FLAG_ROBUST` set (`robust`) or not (the default).
+    pub fn robust(mut self, robust: bool) -> Self {
+        self.robust = robust;
+        self
     }
 
     fn quality(&self) -> BuildQuality {
@@ -84,7 +94,11 @@ impl EmbreeAccel {
         let mut scene = device
             .create_scene()
             .map_err(|e| embree_err("creating the scene", e))?;
-        scene.set_flags(SceneFlags::DYNAMIC);
+        scene.set_flags(if self.robust {
+            SceneFlags::DYNAMIC | SceneFlags::ROBUST
+        } else {
+            SceneFlags::DYNAMIC
+        });
         scene.set_build_quality(BuildQuality::LOW);
         let mut g = device
             .create_geometry(GeometryKind::TRIANGLE)
@@ -148,7 +162,8 @@ impl Accel for EmbreeAccel {
             EmbreePacket::Single => 1,
             EmbreePacket::Packet16 => 16,
         };
-        format!("embree_{b}_{p}")
+        let r = if self.robust { "robust_" } else { "" };
+        format!("embree_{r}{b}_{p}")
     }
 
     fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {

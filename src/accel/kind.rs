@@ -3,12 +3,14 @@
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
 use super::kdtree::{KdMode, KdTreeAccel};
+use super::GridKernel;
 use super::{
     Accel, BruteF32, Grid, Kernel, ObvhsBvh, ObvhsMode, Reference, SpaceTimeKd, SpaceTimeParams,
 };
 #[cfg(feature = "embree")]
 use super::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 use crate::error::{Error, Result};
+use crate::geom::kernel::{MollerTrumbore, WatertightNoFallback};
 use crate::scene::Scene;
 
 /// The structures the CLI and the report can run.
@@ -52,7 +54,33 @@ pub enum AccelKind {
     /// Space-time kd-tree by motion decomposition: built once from the whole scene, so it needs
     /// [`AccelKind::visit_scene`].
     SpaceTime,
+    /// Inexact knob: the per-frame grid traced per ray with Möller–Trumbore.
+    GridMt,
+    /// Inexact knob: the per-frame grid traced per ray with the f32 watertight test without its
+    /// f64 fallback.
+    GridNoFallback,
+    /// Inexact knob: obvhs Bvh2 rebuilt every frame, Möller–Trumbore.
+    ObvhsMt,
+    /// Inexact knob: the space-time kd-tree with its bounds sampled at
+    /// [`SPACETIME_COARSE_SAMPLES`] times only, more coarsely than the animation's keys (the
+    /// error of the motion model itself).
+    SpaceTimeCoarse,
+    /// Embree 3 with `RTC_SCENE_FLAG_ROBUST`, rebuilt per frame, `rtcIntersect1`.
+    #[cfg(feature = "embree")]
+    EmbreeRobustLow1,
+    /// Embree 3 with `RTC_SCENE_FLAG_ROBUST`, rebuilt per frame, `rtcIntersect16`.
+    #[cfg(feature = "embree")]
+    EmbreeRobustLow16,
+    /// Embree 3 with `RTC_SCENE_FLAG_ROBUST`, refitted per frame, `rtcIntersect1`.
+    #[cfg(feature = "embree")]
+    EmbreeRobustRefit1,
+    /// Embree 3 with `RTC_SCENE_FLAG_ROBUST`, refitted per frame, `rtcIntersect16`.
+    #[cfg(feature = "embree")]
+    EmbreeRobustRefit16,
 }
+
+/// Samples of the animation the `spacetime-coarse` row bounds its motion with.
+pub const SPACETIME_COARSE_SAMPLES: usize = 4;
 
 impl AccelKind {
     /// Every kind, in report order.
@@ -80,7 +108,42 @@ impl AccelKind {
         #[cfg(feature = "embree")]
         AccelKind::EmbreeRefit16,
         AccelKind::SpaceTime,
+        AccelKind::GridMt,
+        AccelKind::GridNoFallback,
+        AccelKind::ObvhsMt,
+        AccelKind::SpaceTimeCoarse,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeRobustLow1,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeRobustLow16,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeRobustRefit1,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeRobustRefit16,
     ];
+
+    /// True for the structures that must agree with the reference on every ray (the watertight
+    /// kernel with its fallback and a conservative structure); false for the inexact knobs and
+    /// the baselines with their own kernels (Möller–Trumbore, Embree).
+    pub fn is_exact(self) -> bool {
+        match self {
+            AccelKind::BruteMt
+            | AccelKind::GridMt
+            | AccelKind::GridNoFallback
+            | AccelKind::ObvhsMt
+            | AccelKind::SpaceTimeCoarse => false,
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeLow1
+            | AccelKind::EmbreeLow16
+            | AccelKind::EmbreeRefit1
+            | AccelKind::EmbreeRefit16
+            | AccelKind::EmbreeRobustLow1
+            | AccelKind::EmbreeRobustLow16
+            | AccelKind::EmbreeRobustRefit1
+            | AccelKind::EmbreeRobustRefit16 => false,
+            _ => true,
+        }
+    }
 
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
@@ -108,6 +171,18 @@ impl AccelKind {
             #[cfg(feature = "embree")]
             AccelKind::EmbreeRefit16 => "embree-refit-16",
             AccelKind::SpaceTime => "spacetime",
+            AccelKind::GridMt => "grid-mt",
+            AccelKind::GridNoFallback => "grid-nofallback",
+            AccelKind::ObvhsMt => "obvhs-mt",
+            AccelKind::SpaceTimeCoarse => "spacetime-coarse",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustLow1 => "embree-robust-low-1",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustLow16 => "embree-robust-low-16",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustRefit1 => "embree-robust-refit-1",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustRefit16 => "embree-robust-refit-16",
         }
     }
 
@@ -162,14 +237,35 @@ impl AccelKind {
                 v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Packet16))
             }
             // Not preprocessed: its `update` reports that it needs the scene.
-            AccelKind::SpaceTime => v.visit(SpaceTimeKd::default()),
+            AccelKind::SpaceTime | AccelKind::SpaceTimeCoarse => v.visit(SpaceTimeKd::default()),
+            AccelKind::GridMt => v.visit(GridKernel::<MollerTrumbore>::default()),
+            AccelKind::GridNoFallback => v.visit(GridKernel::<WatertightNoFallback>::default()),
+            AccelKind::ObvhsMt => {
+                v.visit(ObvhsBvh::<MollerTrumbore>::with_kernel(ObvhsMode::Rebuild))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustLow1 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Single).robust(true))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustLow16 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Packet16).robust(true))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustRefit1 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Single).robust(true))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustRefit16 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Packet16).robust(true))
+            }
         }
     }
 
     /// True for the structures built once from the whole animation ([`AccelKind::visit_scene`]
     /// preprocesses them).
     pub fn preprocesses(self) -> bool {
-        matches!(self, AccelKind::SpaceTime)
+        matches!(self, AccelKind::SpaceTime | AccelKind::SpaceTimeCoarse)
     }
 
     /// Like [`AccelKind::visit`], but structures that preprocess the whole animation (the
@@ -178,6 +274,13 @@ impl AccelKind {
         match self {
             AccelKind::SpaceTime => {
                 Ok(v.visit(SpaceTimeKd::build(scene, SpaceTimeParams::default())?))
+            }
+            AccelKind::SpaceTimeCoarse => {
+                let params = SpaceTimeParams {
+                    sampled_frames: SPACETIME_COARSE_SAMPLES,
+                    ..SpaceTimeParams::default()
+                };
+                Ok(v.visit(SpaceTimeKd::build(scene, params)?))
             }
             k => Ok(k.visit(v)),
         }

@@ -20,8 +20,8 @@ pub use bvh_obvhs::{ObvhsBvh, ObvhsMode};
 pub use counters::{Counters, Scratch};
 #[cfg(feature = "embree")]
 pub use embree::{EmbreeAccel, EmbreeBuild, EmbreePacket};
-pub use grid::{Grid, GridConfig, GridScratch, Traversal};
-pub use kind::{AccelKind, AccelVisitor};
+pub use grid::{Grid, GridConfig, GridKernel, GridScratch, Traversal};
+pub use kind::{AccelKind, AccelVisitor, SPACETIME_COARSE_SAMPLES};
 pub use reference::{RefHit, Reference};
 pub use spacetime::{SpaceTimeKd, SpaceTimeParams};
 

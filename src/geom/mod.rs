@@ -3,7 +3,9 @@
 //! * [`watertight`]: Woop, Benthin and Wald, "Watertight Ray/Triangle Intersection", JCGT 2(1)
 //!   2013, in f32 with the f64 fallback that recomputes all three edge functions, and in f64.
 //! * [`moller`]: Möller–Trumbore (1997), not watertight: offered as a measured knob.
+//! * [`kernel`]: the kernels as types ([`kernel::TriKernel`]), one instantiation per structure.
 
+pub mod kernel;
 pub mod moller;
 pub mod watertight;
 

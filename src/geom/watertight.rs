@@ -92,6 +92,27 @@ pub fn intersect_f32(p: &RayPre, v0: Vec3A, v1: Vec3A, v2: Vec3A) -> Option<TriH
     finish(p, u, v, w, a[kz], b[kz], c[kz])
 }
 
+/// The f32 watertight test **without** the f64 fallback: an inexact knob measured by the report
+/// (an edge function that rounds to exactly zero keeps that value, so a ray on a shared edge can
+/// be inside both triangles or neither).
+#[inline]
+pub fn intersect_f32_no_fallback(p: &RayPre, v0: Vec3A, v1: Vec3A, v2: Vec3A) -> Option<TriHit> {
+    let a = v0 - p.org;
+    let b = v1 - p.org;
+    let c = v2 - p.org;
+    let (kx, ky, kz) = (p.kx, p.ky, p.kz);
+    let ax = a[kx] - p.sx * a[kz];
+    let ay = a[ky] - p.sy * a[kz];
+    let bx = b[kx] - p.sx * b[kz];
+    let by = b[ky] - p.sy * b[kz];
+    let cx = c[kx] - p.sx * c[kz];
+    let cy = c[ky] - p.sy * c[kz];
+    let u = cx * by - cy * bx;
+    let v = ax * cy - ay * cx;
+    let w = bx * ay - by * ax;
+    finish(p, u, v, w, a[kz], b[kz], c[kz])
+}
+
 /// The three edge functions recomputed in f64 (products of f32 values are exact there), then
 /// rounded back to f32. Shared by the scalar kernel and the SIMD fallback lanes, so both agree
 /// bit for bit.

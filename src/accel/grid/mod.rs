@@ -23,7 +23,10 @@
 
 mod build;
 mod frustum;
+mod kernel;
 mod traverse;
+
+pub use kernel::GridKernel;
 
 pub use build::{resolution, tri_box_overlap, DEFAULT_LAMBDA, MAX_CELLS, MAX_RES};
 

@@ -6,7 +6,7 @@
 //! Per-ray mailboxing: one stamp per ray in the thread's mailbox.
 
 use super::{cell_floor, Grid, GridScratch, Layout, CELL_EPS};
-use crate::geom::watertight::{intersect_f32, RayPre};
+use crate::geom::kernel::{TriKernel, Watertight};
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
 use glam::DVec3;
@@ -27,8 +27,19 @@ pub(super) fn clip_to_grid(l: &Layout, o: DVec3, d: DVec3, t0: f64, t1: f64) -> 
     (t0 <= t1).then_some((t0, t1))
 }
 
-/// The closest hit of `ray` through `grid` by 3D-DDA.
+/// The closest hit of `ray` through `grid` by 3D-DDA, with the exact kernel.
+#[inline]
 pub(super) fn intersect_dda(
+    grid: &Grid,
+    frame: &Frame,
+    ray: &Ray,
+    s: &mut GridScratch,
+) -> Option<Hit> {
+    intersect_dda_with::<Watertight>(grid, frame, ray, s)
+}
+
+/// The closest hit of `ray` through `grid` by 3D-DDA, testing triangles with kernel `K`.
+pub(super) fn intersect_dda_with<K: TriKernel>(
     grid: &Grid,
     frame: &Frame,
     ray: &Ray,
@@ -59,7 +70,7 @@ pub(super) fn intersect_dda(
         }
     }
     let stamp = s.next_stamp(frame.len());
-    let mut pre = RayPre::new(ray);
+    let mut pre = K::pre(ray);
     let mut best: Option<Hit> = None;
     loop {
         crate::count!(s, cells += 1);
@@ -75,10 +86,10 @@ pub(super) fn intersect_dda(
             *mb = stamp;
             crate::count!(s, tri_tests += 1);
             let [a, b, cc] = frame.tri(tri);
-            if let Some(h) = intersect_f32(&pre, a, b, cc) {
+            if let Some(h) = K::intersect(&pre, a, b, cc) {
                 let hit = h.hit(tri, 0);
                 if best.is_none_or(|bh| hit.closer_than(&bh)) {
-                    pre.t_max = h.t;
+                    K::set_t_max(&mut pre, h.t);
                     best = Some(hit);
                 }
             }

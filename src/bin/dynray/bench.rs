@@ -25,9 +25,10 @@ pub struct BenchArgs {
     /// Comma-separated structures (default: every structure this build has).
     #[arg(long)]
     pub structures: Option<String>,
-    /// Rays per frame checked against the f64 reference (a fixed-seed sample of the pixels).
-    #[arg(long, default_value_t = 4096)]
-    pub check_rays: usize,
+    /// Rays per frame checked against the f64 reference (a fixed-seed sample of the pixels), or
+    /// `all` for every ray of every frame.
+    #[arg(long, default_value = "4096")]
+    pub check_rays: String,
     /// Time brute-force structures only while triangles x rays per frame stays under this.
     #[arg(long, default_value_t = 200_000_000)]
     pub brute_max_work: u64,
@@ -42,9 +43,20 @@ pub struct BenchArgs {
     pub json: bool,
 }
 
+/// `all` (every pixel: `usize::MAX`) or a whole number.
+pub fn parse_check_rays(s: &str) -> Result<usize> {
+    if s.trim() == "all" {
+        return Ok(usize::MAX);
+    }
+    s.trim()
+        .parse()
+        .with_context(|| format!("--check-rays `{s}`: expected a whole number or `all`"))
+}
+
 pub fn run(a: BenchArgs) -> Result<()> {
     let (width, height) = parse_size(&a.size)?;
     let frames = parse_frames(&a.frames)?;
+    let check_rays = parse_check_rays(&a.check_rays)?;
     if a.threads == Some(0) {
         bail!("--threads 0: need at least one thread");
     }
@@ -70,7 +82,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         width,
         height,
         frames,
-        check_rays: a.check_rays,
+        check_rays,
         brute_max_work: a.brute_max_work,
         tiles_per_thread: a.tiles_per_thread,
         seed: 1,

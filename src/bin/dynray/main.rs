@@ -2,9 +2,11 @@
 
 mod args;
 mod bench;
+mod export;
 mod info;
 mod render;
 mod scene_arg;
+mod verify;
 
 use clap::{Parser, Subcommand};
 
@@ -24,6 +26,10 @@ enum Command {
     Info(info::InfoArgs),
     /// Measure every structure on a scene: speed against error, beside the oracle floor.
     Bench(bench::BenchArgs),
+    /// Write the posed triangles of each frame as OBJ files, in dynray's triangle order.
+    Export(export::ExportArgs),
+    /// Check every ray of every frame of a scene against the f64 reference (small scenes).
+    Verify(verify::VerifyArgs),
 }
 
 fn main() {
@@ -32,6 +38,8 @@ fn main() {
         Command::Render(a) => render::run(a),
         Command::Info(a) => info::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Export(a) => export::run(a),
+        Command::Verify(a) => verify::run(a),
     };
     if let Err(e) = result {
         eprintln!("dynray: error: {e:#}");
