@@ -325,10 +325,15 @@ fn simple_skin_matches_a_hand_computation() {
         let r = if k + 1 >= times.len() {
             q(times.len() - 1)
         } else {
-            q(k).slerp(q(k + 1), (t - times[k]) / (times[k + 1] - times[k]))
+            // The spec slerps unit quaternions: the file's keys are rounded (0.707), so they
+            // are normalised before the slerp, not after.
+            q(k).normalize().slerp(
+                q(k + 1).normalize(),
+                (t - times[k]) / (times[k + 1] - times[k]),
+            )
         }
-        .normalize(); // the file's keys are rounded (0.707): rotations are unit quaternions
-                      // Node 0 (mesh, identity) → node 1 (joint 0, translation (0,1,0)) → node 2 (joint 1).
+        .normalize();
+        // Node 0 (mesh, identity) → node 1 (joint 0, translation (0,1,0)) → node 2 (joint 1).
         let g1 = Mat4::from_translation(Vec3::new(0.0, 1.0, 0.0));
         let g2 = g1 * Mat4::from_quat(r);
         let jm = [g1 * ibm[0], g2 * ibm[1]];

@@ -515,11 +515,16 @@ impl Report {
         self.rows.push(row);
     }
 
-    /// The row of the coherent 16-ray Embree packets, the bar on primary rays, if it was run.
+    /// The row of the coherent 16-ray Embree packets (default flags, not ROBUST), the bar on
+    /// primary rays, if it was run.
     pub fn embree16(&self) -> Option<&Row> {
         self.rows
             .iter()
-            .filter(|r| r.structure.starts_with("embree") && r.structure.ends_with("_16"))
+            .filter(|r| {
+                r.structure.starts_with("embree")
+                    && r.structure.ends_with("_16")
+                    && !r.structure.contains("robust")
+            })
             .min_by(|a, b| a.frame_ms().total_cmp(&b.frame_ms()))
     }
 }

@@ -136,8 +136,8 @@ impl Report {
                 opt(self.ratio_oracle(r)),
                 if r.flagged() {
                     format!(
-                        "**DISAGREES** ({:.4}% of checked rays)",
-                        100.0 * r.disagreement_rate()
+                        "**DISAGREES** ({:.1e} of checked rays)",
+                        r.disagreement_rate()
                     )
                 } else {
                     String::new()

@@ -19,14 +19,16 @@ pub const CLASSES: [(Verdict, &str); 6] = [
 ];
 
 const W: f64 = 1100.0;
-const H: f64 = 700.0;
+const H: f64 = 720.0;
 const LEFT: f64 = 90.0;
-const RIGHT: f64 = 210.0;
+const RIGHT: f64 = 230.0;
 const TOP: f64 = 50.0;
 /// Bottom of the log area.
-const LOG_BOTTOM: f64 = 520.0;
+const LOG_BOTTOM: f64 = 460.0;
 /// The zero baseline.
-const ZERO_Y: f64 = 590.0;
+const ZERO_Y: f64 = 560.0;
+/// The x tick labels' baseline (labels of points stay above it).
+const TICK_Y: f64 = 650.0;
 const FONT: f64 = 12.0;
 const CHAR_W: f64 = 6.8;
 
@@ -74,10 +76,10 @@ struct Placer {
 
 impl Placer {
     fn free(&self, b: [f64; 4]) -> bool {
-        b[0] >= 2.0
+        b[0] >= 40.0
             && b[2] <= W - 2.0
             && b[1] >= TOP - 10.0
-            && b[3] <= H - 40.0
+            && b[3] <= TICK_Y - 16.0
             && self
                 .boxes
                 .iter()
@@ -275,15 +277,19 @@ impl Report {
         // The zero baseline, apart from the log axis, with a break mark.
         let _ = writeln!(
             s,
-            r##"<line x1="{x0}" y1="{ZERO_Y}" x2="{x1}" y2="{ZERO_Y}" stroke="#333"/><text x="{}" y="{}" text-anchor="end">0</text><text x="{}" y="{}" text-anchor="end" font-size="10" fill="#555">(no disagreement)</text><path d="M{} {} l10 -6 M{} {} l10 -6" stroke="#333"/>"##,
+            r##"<line x1="{x0}" y1="{ZERO_Y}" x2="{x1}" y2="{ZERO_Y}" stroke="#333"/><text x="{}" y="{}" text-anchor="end">0</text><path d="M{} {} l10 -6 M{} {} l10 -6" stroke="#333"/>"##,
             x0 - 6.0,
             ZERO_Y + 4.0,
-            x0 - 6.0,
-            ZERO_Y + 18.0,
             x0 - 5.0,
             LOG_BOTTOM + 18.0,
             x0 - 5.0,
             LOG_BOTTOM + 24.0
+        );
+        let _ = writeln!(
+            s,
+            r##"<line x1="{x0}" y1="{}" x2="{x1}" y2="{}" stroke="#333"/>"##,
+            TICK_Y - 14.0,
+            TICK_Y - 14.0
         );
         let step = nice_step(ax.x_max, 8.0);
         let mut v = 0.0;
@@ -291,9 +297,10 @@ impl Report {
             let x = ax.x(v);
             let _ = writeln!(
                 s,
-                r##"<line x1="{x:.1}" y1="{TOP}" x2="{x:.1}" y2="{LOG_BOTTOM}" stroke="#eee"/><line x1="{x:.1}" y1="{ZERO_Y}" x2="{x:.1}" y2="{}" stroke="#333"/><text x="{x:.1}" y="{}" text-anchor="middle">{}</text>"##,
-                ZERO_Y + 5.0,
-                ZERO_Y + 40.0,
+                r##"<line x1="{x:.1}" y1="{TOP}" x2="{x:.1}" y2="{LOG_BOTTOM}" stroke="#eee"/><line x1="{x:.1}" y1="{}" x2="{x:.1}" y2="{}" stroke="#333"/><text x="{x:.1}" y="{}" text-anchor="middle">{}</text>"##,
+                TICK_Y - 14.0,
+                TICK_Y - 9.0,
+                TICK_Y,
                 if step >= 1.0 {
                     format!("{v:.0}")
                 } else {
@@ -306,7 +313,7 @@ impl Report {
             s,
             r#"<text x="{}" y="{}" text-anchor="middle" font-size="14">speed (Mrays/s of trace time, higher is better)</text>"#,
             (x0 + x1) / 2.0,
-            ZERO_Y + 62.0
+            TICK_Y + 26.0
         );
         let _ = writeln!(
             s,
@@ -320,7 +327,7 @@ impl Report {
         let mut y = TOP + 10.0;
         let _ = writeln!(
             s,
-            r#"<circle cx="{x}" cy="{y}" r="6" fill="none" stroke="black" stroke-width="1.5"/><text x="{}" y="{}">all disagreements</text>"#,
+            r#"<circle cx="{x}" cy="{y}" r="6" fill="none" stroke="black" stroke-width="1.5"/><text x="{}" y="{}">all disagreements (on 0: none)</text>"#,
             x + 14.0,
             y + 4.0
         );
