@@ -23,7 +23,10 @@
 //! * same triangle: [`Verdict::Agree`] if `|t − t_ref| ≤ δt`, else [`Verdict::TError`];
 //! * another triangle that f64 also hits at a distance within the bound: [`Verdict::Tie`];
 //! * another triangle, distances within the bound, and the ray within `δe` of an edge of *both*
-//!   triangles: [`Verdict::EdgeAmbiguous`]; distances within the bound otherwise:
+//!   triangles: [`Verdict::EdgeAmbiguous`] — also when only the reported triangle is grazed but
+//!   its exact plane distance equals the reference's within the bounds (its edge lies on the
+//!   reference's surface: coplanar overlapping faces or a T-junction; BoxAnimated has one such
+//!   ray in 1.8M, hit alike by every f32 structure); distances within the bound otherwise:
 //!   [`Verdict::WrongTriangle`];
 //! * another triangle at a distance beyond the bound (farther: a ray through a crack; closer: a
 //!   surface in front that is not there): [`Verdict::Leak`];
@@ -315,6 +318,13 @@ fn rel_t_err(ray: &Ray, t: f64, t_ref: f64) -> f64 {
     (t - t_ref).abs() / denom
 }
 
+/// True when the reported triangle's own plane meets the ray where the reference's hit is (within
+/// both bounds): the reported triangle's edge lies on the reference's surface there (coplanar
+/// overlapping faces, a T-junction), so rounding at that one edge is the whole difference.
+fn same_point(bg: &KernelBound, tw: f64, dw: f64) -> bool {
+    (bg.t - tw).abs() <= bg.delta_t + dw
+}
+
 /// Compares `got` with the reference hit `want` for `ray`; returns the verdict and the relative
 /// t error (0 for misses).
 pub fn compare(frame: &Frame, ray: &Ray, got: Option<&Hit>, want: Option<&Hit>) -> (Verdict, f64) {
@@ -381,7 +391,7 @@ pub fn compare(frame: &Frame, ray: &Ray, got: Option<&Hit>, want: Option<&Hit>) 
             let [a, b, c] = frame.tri(g.tri);
             if crate::geom::watertight::intersect_f64(&p, a, b, c).is_some() {
                 (Verdict::Tie, rel)
-            } else if bg.grazes() && bw.grazes() {
+            } else if bg.grazes() && (bw.grazes() || same_point(&bg, tw, bw.delta_t)) {
                 (Verdict::EdgeAmbiguous, rel)
             } else {
                 (Verdict::WrongTriangle, rel)

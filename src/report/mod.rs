@@ -443,7 +443,6 @@ impl Report {
         config: &BenchConfig,
         started: &mut dyn FnMut(AccelKind),
     ) -> Result<Report> {
-        let fixture = fixture;
         let mut report = Report::empty(scene.triangle_count(), config.clone());
         let work = scene.triangle_count() as u64 * config.width as u64 * config.height as u64;
         for &kind in kinds {
