@@ -3,6 +3,7 @@
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
 use super::kdtree::{KdMode, KdTreeAccel};
+use super::GridKernel;
 use super::{
     Accel, BruteF32, Grid, Kernel, Plan, Reference, SpaceTimeKd, SpaceTimeParams, TwoLevel,
 };
@@ -11,6 +12,7 @@ use super::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 #[cfg(feature = "obvhs")]
 use super::{ObvhsBvh, ObvhsMode};
 use crate::error::{Error, Result};
+use crate::geom::kernel::{MollerTrumbore, WatertightNoFallback};
 use crate::scene::Scene;
 
 /// The structures the CLI and the report can run.
@@ -61,7 +63,34 @@ pub enum AccelKind {
     /// once, moving ones in a grid rebuilt per frame, or the flat grid when that does not pay.
     /// Needs [`AccelKind::visit_scene`].
     Auto,
+    /// Inexact knob: the per-frame grid traced per ray with Möller–Trumbore.
+    GridMt,
+    /// Inexact knob: the per-frame grid traced per ray with the f32 watertight test without its
+    /// f64 fallback.
+    GridNoFallback,
+    /// Inexact knob: obvhs Bvh2 rebuilt every frame, Möller–Trumbore.
+    #[cfg(feature = "obvhs")]
+    ObvhsMt,
+    /// Inexact knob: the space-time kd-tree with its bounds sampled at
+    /// [`SPACETIME_COARSE_SAMPLES`] times only, more coarsely than the animation's keys (the
+    /// error of the motion model itself).
+    SpaceTimeCoarse,
+    /// Embree 3 with `RTC_SCENE_FLAG_ROBUST`, rebuilt per frame, `rtcIntersect1`.
+    #[cfg(feature = "embree")]
+    EmbreeRobustLow1,
+    /// Embree 3 with `RTC_SCENE_FLAG_ROBUST`, rebuilt per frame, `rtcIntersect16`.
+    #[cfg(feature = "embree")]
+    EmbreeRobustLow16,
+    /// Embree 3 with `RTC_SCENE_FLAG_ROBUST`, refitted per frame, `rtcIntersect1`.
+    #[cfg(feature = "embree")]
+    EmbreeRobustRefit1,
+    /// Embree 3 with `RTC_SCENE_FLAG_ROBUST`, refitted per frame, `rtcIntersect16`.
+    #[cfg(feature = "embree")]
+    EmbreeRobustRefit16,
 }
+
+/// Samples of the animation the `spacetime-coarse` row bounds its motion with.
+pub const SPACETIME_COARSE_SAMPLES: usize = 4;
 
 impl AccelKind {
     /// Every kind, in report order.
@@ -93,7 +122,44 @@ impl AccelKind {
         AccelKind::EmbreeRefit16,
         AccelKind::SpaceTime,
         AccelKind::Auto,
+        AccelKind::GridMt,
+        AccelKind::GridNoFallback,
+        #[cfg(feature = "obvhs")]
+        AccelKind::ObvhsMt,
+        AccelKind::SpaceTimeCoarse,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeRobustLow1,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeRobustLow16,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeRobustRefit1,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeRobustRefit16,
     ];
+
+    /// True for the structures that must agree with the reference on every ray (the watertight
+    /// kernel with its fallback and a conservative structure); false for the inexact knobs and
+    /// the baselines with their own kernels (Möller–Trumbore, Embree).
+    pub fn is_exact(self) -> bool {
+        match self {
+            AccelKind::BruteMt
+            | AccelKind::GridMt
+            | AccelKind::GridNoFallback
+            | AccelKind::SpaceTimeCoarse => false,
+            #[cfg(feature = "obvhs")]
+            AccelKind::ObvhsMt => false,
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeLow1
+            | AccelKind::EmbreeLow16
+            | AccelKind::EmbreeRefit1
+            | AccelKind::EmbreeRefit16
+            | AccelKind::EmbreeRobustLow1
+            | AccelKind::EmbreeRobustLow16
+            | AccelKind::EmbreeRobustRefit1
+            | AccelKind::EmbreeRobustRefit16 => false,
+            _ => true,
+        }
+    }
 
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
@@ -125,6 +191,19 @@ impl AccelKind {
             AccelKind::EmbreeRefit16 => "embree-refit-16",
             AccelKind::SpaceTime => "spacetime",
             AccelKind::Auto => "auto",
+            AccelKind::GridMt => "grid-mt",
+            AccelKind::GridNoFallback => "grid-nofallback",
+            #[cfg(feature = "obvhs")]
+            AccelKind::ObvhsMt => "obvhs-mt",
+            AccelKind::SpaceTimeCoarse => "spacetime-coarse",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustLow1 => "embree-robust-low-1",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustLow16 => "embree-robust-low-16",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustRefit1 => "embree-robust-refit-1",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustRefit16 => "embree-robust-refit-16",
         }
     }
 
@@ -182,15 +261,40 @@ impl AccelKind {
                 v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Packet16))
             }
             // Not preprocessed: its `update` reports that it needs the scene.
-            AccelKind::SpaceTime => v.visit(SpaceTimeKd::default()),
             AccelKind::Auto => v.visit(TwoLevel::default()),
+            AccelKind::SpaceTime | AccelKind::SpaceTimeCoarse => v.visit(SpaceTimeKd::default()),
+            AccelKind::GridMt => v.visit(GridKernel::<MollerTrumbore>::default()),
+            AccelKind::GridNoFallback => v.visit(GridKernel::<WatertightNoFallback>::default()),
+            #[cfg(feature = "obvhs")]
+            AccelKind::ObvhsMt => {
+                v.visit(ObvhsBvh::<MollerTrumbore>::with_kernel(ObvhsMode::Rebuild))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustLow1 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Single).robust(true))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustLow16 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Packet16).robust(true))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustRefit1 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Single).robust(true))
+            }
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeRobustRefit16 => {
+                v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Packet16).robust(true))
+            }
         }
     }
 
     /// True for the structures built once from the whole animation ([`AccelKind::visit_scene`]
     /// preprocesses them).
     pub fn preprocesses(self) -> bool {
-        matches!(self, AccelKind::SpaceTime | AccelKind::Auto)
+        matches!(
+            self,
+            AccelKind::SpaceTime | AccelKind::SpaceTimeCoarse | AccelKind::Auto
+        )
     }
 
     /// Like [`AccelKind::visit`], but structures that preprocess the whole animation (the
@@ -201,6 +305,13 @@ impl AccelKind {
                 Ok(v.visit(SpaceTimeKd::build(scene, SpaceTimeParams::default())?))
             }
             AccelKind::Auto => Ok(v.visit(TwoLevel::build(scene, &Plan::for_scene(scene))?)),
+            AccelKind::SpaceTimeCoarse => {
+                let params = SpaceTimeParams {
+                    sampled_frames: SPACETIME_COARSE_SAMPLES,
+                    ..SpaceTimeParams::default()
+                };
+                Ok(v.visit(SpaceTimeKd::build(scene, params)?))
+            }
             k => Ok(k.visit(v)),
         }
     }

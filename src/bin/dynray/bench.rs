@@ -26,9 +26,10 @@ pub struct BenchArgs {
     /// Comma-separated structures (default: every structure this build has).
     #[arg(long)]
     pub structures: Option<String>,
-    /// Rays per frame checked against the f64 reference (a fixed-seed sample of the pixels).
-    #[arg(long, default_value_t = 4096)]
-    pub check_rays: usize,
+    /// Rays per frame checked against the f64 reference (a fixed-seed sample of the pixels), or
+    /// `all` for every ray of every frame.
+    #[arg(long, default_value = "4096")]
+    pub check_rays: String,
     /// Time brute-force structures only while triangles x rays per frame stays under this.
     #[arg(long, default_value_t = 200_000_000)]
     pub brute_max_work: u64,
@@ -75,6 +76,16 @@ pub struct Prepared {
     pub config: BenchConfig,
 }
 
+/// `all` (every pixel: `usize::MAX`) or a whole number.
+pub fn parse_check_rays(s: &str) -> Result<usize> {
+    if s.trim() == "all" {
+        return Ok(usize::MAX);
+    }
+    s.trim()
+        .parse()
+        .with_context(|| format!("--check-rays `{s}`: expected a whole number or `all`"))
+}
+
 pub fn run(a: BenchArgs) -> Result<()> {
     if let Some(list) = &a.suite {
         return crate::suite::run(crate::suite::SuiteRun {
@@ -118,6 +129,7 @@ pub fn prepare(a: &BenchArgs) -> Result<Prepared> {
     dynray::render::ShadeMode::parse(&a.shade)
         .map_err(|_| anyhow::anyhow!("--shade `{}`: not one of eye, full", a.shade))?;
     let frames = parse_frames(&a.frames)?;
+    let check_rays = parse_check_rays(&a.check_rays)?;
     if a.threads == Some(0) {
         bail!("--threads 0: need at least one thread");
     }
@@ -144,7 +156,7 @@ pub fn prepare(a: &BenchArgs) -> Result<Prepared> {
         width,
         height,
         frames,
-        check_rays: a.check_rays,
+        check_rays,
         brute_max_work: a.brute_max_work,
         tiles_per_thread: a.tiles_per_thread,
         seed: 1,
