@@ -25,6 +25,16 @@ pub enum Error {
     /// A feature the input needs is not supported (an extension, a primitive mode, ...).
     #[error("unsupported: {0}")]
     Unsupported(String),
+    /// An allocation would exceed the memory budget ([`crate::budget`]).
+    #[error("{what} needs about {} but the memory budget is {} (raise it with --max-memory, or reduce the scene or image)", crate::budget::human(*bytes), crate::budget::human(*budget))]
+    MemoryBudget {
+        /// What would have been allocated (names the scene or the film).
+        what: String,
+        /// The estimate, in bytes.
+        bytes: u64,
+        /// The budget in force, in bytes.
+        budget: u64,
+    },
     /// Writing an image failed.
     #[error("image output {path}: {message}")]
     Image { path: PathBuf, message: String },

@@ -34,6 +34,7 @@
 //! | `force-scalar` | no | scalar lanes everywhere (same images) |
 
 pub mod accel;
+pub mod budget;
 pub mod error;
 pub mod geom;
 pub mod io;

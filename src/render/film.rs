@@ -103,6 +103,16 @@ fn keep<T: Clone>(slot: &mut Option<Vec<T>>, on: bool, n: usize, fill: T) {
 const BACKGROUND: [f32; 4] = [0.05, 0.05, 0.08, 0.0];
 
 impl Film {
+    /// Bytes of one film of `width × height` with the channels of `aovs`.
+    pub fn estimate_bytes(width: u32, height: u32, aovs: &Aovs) -> u64 {
+        let per_pixel = 16 * aovs.color as u64
+            + 4 * aovs.depth as u64
+            + 12 * aovs.normal as u64
+            + 4 * aovs.tri_id as u64
+            + 4 * aovs.mesh_id as u64;
+        width as u64 * height as u64 * per_pixel
+    }
+
     /// Resizes to `width × height` with the channels of `aovs`, reusing buffers.
     pub fn reset(&mut self, width: u32, height: u32, aovs: Aovs) {
         let n = (width * height) as usize;

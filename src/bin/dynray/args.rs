@@ -33,7 +33,8 @@ pub fn parse_frames(s: &str) -> Result<std::ops::Range<u32>> {
         if b < a {
             bail!("--frames `{s}`: the range is reversed ({a} > {b})");
         }
-        a..b + 1
+        a..b.checked_add(1)
+            .with_context(|| format!("--frames `{s}`: frame {b} is beyond the last frame number"))?
     } else if let Some((a, b)) = s.split_once("..") {
         let (a, b) = (num(a)?, num(b)?);
         if b < a {
@@ -45,7 +46,8 @@ pub fn parse_frames(s: &str) -> Result<std::ops::Range<u32>> {
         a..b
     } else {
         let a = num(s)?;
-        a..a + 1
+        a..a.checked_add(1)
+            .with_context(|| format!("--frames `{s}`: frame {a} is beyond the last frame number"))?
     };
     if r.end - r.start > 1_000_000 {
         bail!("--frames `{s}`: more than 1,000,000 frames");
@@ -107,6 +109,8 @@ mod tests {
         assert_eq!(parse_frames("7").unwrap(), 7..8);
         assert!(parse_frames("5..2").is_err());
         assert!(parse_frames("3..3").is_err());
+        assert!(parse_frames("4294967295").is_err());
+        assert!(parse_frames("0..=4294967295").is_err());
     }
 
     #[test]

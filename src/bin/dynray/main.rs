@@ -26,7 +26,35 @@ enum Command {
     Bench(bench::BenchArgs),
 }
 
+/// True when `e` (or its cause) is a write to a closed pipe (`dynray info x.glb | head -1`).
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+/// Output to a closed pipe ends the program quietly, as `print!` would under SIGPIPE in C
+/// tools: `print!` panics on it, so the panic hook exits with status 0 for exactly that panic
+/// and leaves every other panic to the default hook.
+fn quiet_on_closed_pipe() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if msg.starts_with("failed printing to std") && msg.contains("Broken pipe") {
+            std::process::exit(0);
+        }
+        default(info);
+    }));
+}
+
 fn main() {
+    quiet_on_closed_pipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(a) => render::run(a),
@@ -34,6 +62,9 @@ fn main() {
         Command::Bench(a) => bench::run(a),
     };
     if let Err(e) = result {
+        if is_broken_pipe(&e) {
+            std::process::exit(0);
+        }
         eprintln!("dynray: error: {e:#}");
         std::process::exit(1);
     }

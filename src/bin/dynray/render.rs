@@ -4,7 +4,9 @@ use crate::args::{frame_path, parse_frames, parse_shard, parse_size};
 use crate::scene_arg::{self, SceneArgs};
 use anyhow::{bail, Context, Result};
 use dynray::accel::{Accel, AccelKind, AccelVisitor};
-use dynray::io::exr::{write_exr_with, write_png, ExrCompression};
+use dynray::io::exr::{
+    channel_names, check_exr, check_png, write_exr_with, write_png, ExrCompression,
+};
 use dynray::render::{Aovs, Film, RenderSettings, Renderer, DEFAULT_TILES_PER_THREAD};
 use dynray::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -48,24 +50,161 @@ pub struct RenderArgs {
     /// Re-render frames whose output already exists (default: skip them, so reruns resume).
     #[arg(long)]
     pub overwrite: bool,
-    /// Render only frames f with f % N == K (`K/N`). Also read from SLURM_ARRAY_TASK_ID with
-    /// SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX with DYNRAY_SHARDS.
+    /// Render only frames f with f % N == K (`K/N`). Also read from a Slurm array
+    /// (SLURM_ARRAY_TASK_ID with SLURM_ARRAY_TASK_MIN/MAX/STEP: any start, any step) or a
+    /// Kubernetes Indexed Job (JOB_COMPLETION_INDEX with DYNRAY_SHARDS = its completions).
     #[arg(long)]
     pub shard: Option<String>,
+    /// Memory budget, e.g. 8G or 512M (default: 3/4 of the machine's RAM). The film and every
+    /// structure estimate their size first and stop with a clear error past it.
+    #[arg(long)]
+    pub max_memory: Option<String>,
 }
 
+/// Frames a clip may plan without `--frames`.
+const MAX_IMPLICIT_FRAMES: u64 = 10_000;
+
+/// `--threads` beyond this many per core are capped (they only add contention).
+const MAX_THREADS_PER_CORE: usize = 4;
+
+/// Coordinates beyond this magnitude are refused: the watertight test forms products of three
+/// coordinate differences, which overflow f32 (3.4e38) from about 7e12 on.
+const MAX_COORDINATE: f32 = 1e12;
+
 fn env_shard() -> Result<Option<(u32, u32)>> {
-    let pair = |k: &str, n: &str| -> Option<(String, String)> {
-        Some((std::env::var(k).ok()?, std::env::var(n).ok()?))
+    shard_from_env(|k| std::env::var(k).ok())
+}
+
+/// The shard `(K, N)` a scheduler's variables give (`var` reads one):
+/// - a Slurm job array: `K = (ID − MIN) / STEP`, `N = (MAX − MIN) / STEP + 1`, so arrays that
+///   start anywhere and step by any amount cover every frame once (`SLURM_ARRAY_TASK_COUNT`,
+///   when set, must agree: a list like `--array=1,4,9` is refused);
+/// - a Kubernetes Indexed Job: `K = JOB_COMPLETION_INDEX`, `N = DYNRAY_SHARDS` (the Job's
+///   `completions`, which Kubernetes does not export), required.
+pub(crate) fn shard_from_env(var: impl Fn(&str) -> Option<String>) -> Result<Option<(u32, u32)>> {
+    let num = |name: &str| -> Result<Option<u64>> {
+        var(name)
+            .map(|v| {
+                v.trim()
+                    .parse::<u64>()
+                    .with_context(|| format!("{name}=`{v}` is not a whole number"))
+            })
+            .transpose()
     };
-    let Some((k, n)) = pair("SLURM_ARRAY_TASK_ID", "SLURM_ARRAY_TASK_COUNT")
-        .or_else(|| pair("JOB_COMPLETION_INDEX", "DYNRAY_SHARDS"))
-    else {
-        return Ok(None);
+    if let Some(id) = num("SLURM_ARRAY_TASK_ID")? {
+        let (Some(min), Some(max)) = (num("SLURM_ARRAY_TASK_MIN")?, num("SLURM_ARRAY_TASK_MAX")?)
+        else {
+            bail!(
+                "SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_MIN/MAX are not: \
+                 pass --shard K/N instead"
+            );
+        };
+        let step = num("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
+        if !(min..=max).contains(&id) || (id - min) % step != 0 {
+            bail!(
+                "SLURM_ARRAY_TASK_ID {id} is not in the array {min}-{max}:{step} \
+                 (SLURM_ARRAY_TASK_MIN/MAX/STEP)"
+            );
+        }
+        let n = (max - min) / step + 1;
+        if let Some(count) = num("SLURM_ARRAY_TASK_COUNT")? {
+            if count != n {
+                bail!(
+                    "the Slurm array {min}-{max}:{step} has {n} steps but \
+                     SLURM_ARRAY_TASK_COUNT is {count}: use a range (--array=A-B[:S]) \
+                     or pass --shard K/N"
+                );
+            }
+        }
+        let k = (id - min) / step;
+        let n = u32::try_from(n).context("the Slurm array has too many tasks")?;
+        return Ok(Some((k as u32, n)));
+    }
+    if let Some(index) = var("JOB_COMPLETION_INDEX") {
+        let Some(n) = var("DYNRAY_SHARDS") else {
+            bail!(
+                "JOB_COMPLETION_INDEX={index} is set (a Kubernetes Indexed Job) but DYNRAY_SHARDS \
+                 is not: set DYNRAY_SHARDS to the Job's completions, or pass --shard K/N"
+            );
+        };
+        return Ok(Some(
+            parse_shard(&format!("{index}/{n}"))
+                .context("shard from JOB_COMPLETION_INDEX / DYNRAY_SHARDS")?,
+        ));
+    }
+    Ok(None)
+}
+
+/// The number of threads to use: `--threads`, capped at [`MAX_THREADS_PER_CORE`] per core.
+fn thread_count(asked: Option<usize>) -> Result<Option<usize>> {
+    let Some(n) = asked else { return Ok(None) };
+    if n == 0 {
+        bail!("--threads 0: need at least one thread");
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let cap = cores * MAX_THREADS_PER_CORE;
+    if n > cap {
+        eprintln!(
+            "dynray: --threads {n} capped to {cap} ({MAX_THREADS_PER_CORE} per core, {cores} cores)"
+        );
+        return Ok(Some(cap));
+    }
+    Ok(Some(n))
+}
+
+/// Checks the films (two circulate), the encoded file and the PNG against the budget.
+fn check_film_budget(width: u32, height: u32, aovs: &Aovs, png: bool) -> Result<()> {
+    let film = Film::estimate_bytes(width, height, aovs);
+    let png_bytes = if png {
+        width as u64 * height as u64 * 8
+    } else {
+        0
     };
-    Ok(Some(
-        parse_shard(&format!("{k}/{n}")).context("shard from the environment")?,
-    ))
+    let total = film * 3 + png_bytes;
+    dynray::budget::check(
+        || {
+            format!(
+                "a {width}x{height} film with {} channel(s)",
+                channel_names(aovs).len()
+            )
+        },
+        total,
+    )?;
+    Ok(())
+}
+
+/// The frame range a clip plans without `--frames`, refused past [`MAX_IMPLICIT_FRAMES`].
+fn implicit_range(scene: &Scene) -> Result<std::ops::Range<u32>> {
+    let (t0, t1) = scene.time_range;
+    let frames = ((t1 as f64 - t0 as f64) * scene.fps as f64).floor() + 1.0;
+    if !frames.is_finite() || frames > MAX_IMPLICIT_FRAMES as f64 {
+        bail!(
+            "{}: the animation lasts {:.6} s, {} frames at {} fps; more than {MAX_IMPLICIT_FRAMES} \
+             frames need an explicit --frames A..B",
+            scene.name,
+            t1 - t0,
+            frames,
+            scene.fps
+        );
+    }
+    Ok(0..frames.max(1.0) as u32)
+}
+
+/// Refuses a frame with a coordinate beyond [`MAX_COORDINATE`] (where f32 tests overflow).
+fn check_coordinates(scene: &Scene, frame: &dynray::scene::Frame, f: u32) -> Result<()> {
+    let big = frame
+        .positions
+        .iter()
+        .map(|p| p.abs().max_element())
+        .fold(0.0f32, f32::max);
+    if big > MAX_COORDINATE {
+        bail!(
+            "{}: frame {f} has a coordinate of magnitude {big:e}, beyond the {MAX_COORDINATE:e} \
+             that exact f32 ray tests allow; rescale the scene",
+            scene.name
+        );
+    }
+    Ok(())
 }
 
 struct Job {
@@ -75,6 +214,27 @@ struct Job {
     compression: ExrCompression,
     png: bool,
     overwrite: bool,
+}
+
+impl Job {
+    /// The outputs of frame `f`: the EXR, and the PNG with `--png`.
+    fn outputs(&self, f: u32) -> (PathBuf, Option<PathBuf>) {
+        let exr = PathBuf::from(frame_path(&self.out, f));
+        let png = self.png.then(|| exr.with_extension("png"));
+        (exr, png)
+    }
+
+    /// Whether frame `f` is complete: every output parses as this job's (see `check_exr`).
+    fn complete(&self, f: u32) -> Result<(), String> {
+        let (exr, png) = self.outputs(f);
+        let s = &self.settings;
+        check_exr(&exr, s.width, s.height, &s.aovs)
+            .map_err(|e| format!("{}: {e}", exr.display()))?;
+        if let Some(png) = png {
+            check_png(&png, s.width, s.height).map_err(|e| format!("{}: {e}", png.display()))?;
+        }
+        Ok(())
+    }
 }
 
 pub fn run(a: RenderArgs) -> Result<()> {
@@ -88,15 +248,25 @@ pub fn run(a: RenderArgs) -> Result<()> {
             a.compression
         )
     })?;
+    if a.png && !aovs.color {
+        bail!(
+            "--png needs the color channel (--aov `{}` has none): add color to --aov",
+            a.aov
+        );
+    }
+    if let Some(m) = &a.max_memory {
+        let bytes = dynray::budget::parse_bytes(m)
+            .with_context(|| format!("--max-memory `{m}`: expected a size such as 8G or 512M"))?;
+        dynray::budget::set_max_memory(bytes);
+    }
+    check_film_budget(width, height, &aovs, a.png)?;
     if !(1..=1000).contains(&a.tiles_per_thread) {
         bail!(
             "--tiles-per-thread {}: must be within 1..=1000",
             a.tiles_per_thread
         );
     }
-    if a.threads == Some(0) {
-        bail!("--threads 0: need at least one thread");
-    }
+    let threads = thread_count(a.threads)?;
     let range = a.frames.as_deref().map(parse_frames).transpose()?;
     let shard = match a.shard.as_deref() {
         Some(s) => Some(parse_shard(s)?),
@@ -106,7 +276,10 @@ pub fn run(a: RenderArgs) -> Result<()> {
         bail!("--out `{}`: the output pattern must end in .exr", a.out);
     }
     let scene = scene_arg::load(&a.scene)?;
-    let range = range.unwrap_or(0..scene.frame_count());
+    let range = match range {
+        Some(r) => r,
+        None => implicit_range(&scene)?,
+    };
     if range.len() > 1 && !a.out.contains('#') {
         bail!(
             "--out `{}`: several frames need a `#` run for the frame number, e.g. out/frame_####.exr",
@@ -129,8 +302,20 @@ pub fn run(a: RenderArgs) -> Result<()> {
         png: a.png,
         overwrite: a.overwrite,
     };
+    let all: Vec<PathBuf> = job
+        .frames
+        .iter()
+        .flat_map(|&f| {
+            let (e, p) = job.outputs(f);
+            std::iter::once(e).chain(p)
+        })
+        .collect();
+    let cleaned = dynray::io::clean_stale_temps(&all);
+    if cleaned > 0 {
+        eprintln!("dynray: removed {cleaned} temporary file(s) left by runs that died");
+    }
     let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = a.threads {
+    if let Some(n) = threads {
         pool = pool.num_threads(n);
     }
     let pool = pool.build().context("starting the thread pool")?;
@@ -159,6 +344,7 @@ impl AccelVisitor for RenderJob<'_> {
         let bar = progress(job.frames.len() as u64);
         let mut written = 0usize;
         let mut skipped = 0usize;
+        let mut redone = 0usize;
         let start = Instant::now();
         // Frame f+1 is traced while frame f is encoded and written on a writer thread; two films
         // circulate between them, so memory stays at two frames and nothing is allocated per frame.
@@ -182,12 +368,19 @@ impl AccelVisitor for RenderJob<'_> {
             let traced = (|| -> Result<()> {
                 for &f in &job.frames {
                     let path = PathBuf::from(frame_path(&job.out, f));
-                    if !job.overwrite && path.exists() {
-                        skipped += 1;
-                        bar.inc(1);
-                        continue;
+                    if !job.overwrite {
+                        match job.complete(f) {
+                            Ok(()) => {
+                                skipped += 1;
+                                bar.inc(1);
+                                continue;
+                            }
+                            Err(_) if !path.exists() => {}
+                            Err(_) => redone += 1,
+                        }
                     }
                     scene.evaluate(scene.frame_time(f), &mut frame);
+                    check_coordinates(scene, &frame, f)?;
                     accel
                         .update(&frame)
                         .with_context(|| format!("frame {f}: updating {}", accel.name()))?;
@@ -212,14 +405,18 @@ impl AccelVisitor for RenderJob<'_> {
         })?;
         bar.finish_and_clear();
         eprintln!(
-            "dynray: {} frame(s) written, {} already complete, {} ({} triangles, {}) in {:.2} s -> {}",
+            "dynray: {} frame(s) written ({} of them replacing incomplete output), {} already \
+             complete, {} ({} triangles, {}) in {:.2} s -> {}",
             written,
+            redone,
             skipped,
             scene.name,
             scene.triangle_count(),
             accel.name(),
             start.elapsed().as_secs_f64(),
-            Path::new(&job.out).parent().map_or(".".into(), |p| p.display().to_string())
+            Path::new(&job.out)
+                .parent()
+                .map_or(".".into(), |p| p.display().to_string())
         );
         Ok(())
     }
