@@ -98,13 +98,16 @@ fn renders_three_complete_frames_of_the_default_scene() {
             .unwrap();
         assert!(matches!(ids.sample_data, exr::prelude::FlatSamples::U32(_)));
     }
-    // A rerun skips complete frames.
+    // A rerun of the same job skips complete frames.
     let again = dynray(&[
         "render",
         "--frames",
         "0..3",
         "--size",
         "40x24",
+        "--aov",
+        "all",
+        "--png",
         "--out",
         pattern.to_str().unwrap(),
     ]);

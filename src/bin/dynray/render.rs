@@ -405,11 +405,15 @@ impl AccelVisitor for RenderJob<'_> {
         })?;
         bar.finish_and_clear();
         eprintln!(
-            "dynray: {} frame(s) written ({} of them replacing incomplete output), {} already \
-             complete, {} ({} triangles, {}) in {:.2} s -> {}",
+            "dynray: {} frame(s) written, {} already complete{}, {} ({} triangles, {}) in {:.2} s \
+             -> {}",
             written,
-            redone,
             skipped,
+            if redone > 0 {
+                format!(" ({redone} incomplete frame(s) found and re-rendered)")
+            } else {
+                String::new()
+            },
             scene.name,
             scene.triangle_count(),
             accel.name(),

@@ -120,12 +120,19 @@ pub(crate) fn load_buffers(
     ctx: &Ctx,
     doc: &gltf::Document,
     mut blob: Option<Vec<u8>>,
+    glb: bool,
 ) -> Result<Vec<Vec<u8>>> {
     let dir = ctx.path.parent().unwrap_or(Path::new(""));
     let mut out = Vec::new();
     for b in doc.buffers() {
         let what = format!("buffer {}", b.index());
         let data = match b.source() {
+            gltf::buffer::Source::Bin if !glb => {
+                return Err(ctx.err(format!(
+                    "{what} has no uri (only the first buffer of a GLB file may omit it, to \
+                     refer to the BIN chunk)"
+                )))
+            }
             gltf::buffer::Source::Bin => blob.take().ok_or_else(|| {
                 ctx.err(format!(
                     "{what} refers to the GLB BIN chunk, which is missing (or used twice)"
@@ -140,10 +147,7 @@ pub(crate) fn load_buffers(
                         .ok_or_else(|| ctx.err(format!("{what}: invalid base64 in data: URI")))?
                 } else {
                     let rel = safe_relative_uri(ctx, &what, uri)?;
-                    let full = dir.join(&rel);
-                    std::fs::read(&full).map_err(|e| {
-                        ctx.err(format!("{what}: cannot read `{}`: {e}", full.display()))
-                    })?
+                    read_confined(ctx, &what, dir, &rel, b.length())?
                 }
             }
         };
@@ -157,6 +161,46 @@ pub(crate) fn load_buffers(
         out.push(data);
     }
     Ok(out)
+}
+
+/// Reads exactly `len` bytes of the file `rel` inside `dir`: symlinks are resolved and refused
+/// when they leave the folder, only regular files are opened (no FIFO, device or folder), and
+/// the size is checked before reading, so `/dev/zero` or a 2 GB sparse file costs nothing and
+/// no byte of a refused file reaches an error message.
+fn read_confined(ctx: &Ctx, what: &str, dir: &Path, rel: &Path, len: usize) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let full = dir.join(rel);
+    let cant = |why: String| ctx.err(format!("{what}: cannot read `{}`: {why}", rel.display()));
+    let base = std::fs::canonicalize(if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    })
+    .map_err(|e| cant(format!("the scene folder: {e}")))?;
+    let real = std::fs::canonicalize(&full).map_err(|e| cant(e.to_string()))?;
+    if !real.starts_with(&base) {
+        return Err(ctx.err(format!(
+            "{what} URI `{}` refused: it resolves (through a symbolic link) outside the scene \
+             folder",
+            rel.display()
+        )));
+    }
+    let meta = std::fs::metadata(&real).map_err(|e| cant(e.to_string()))?;
+    if !meta.is_file() {
+        return Err(cant("not a regular file".into()));
+    }
+    if meta.len() < len as u64 {
+        return Err(ctx.err(format!(
+            "{what} is truncated: {} bytes, byteLength says {len}",
+            meta.len()
+        )));
+    }
+    crate::budget::check(|| format!("{what} of {}", ctx.path.display()), len as u64)?;
+    let mut data = vec![0u8; len];
+    std::fs::File::open(&real)
+        .and_then(|mut f| f.read_exact(&mut data))
+        .map_err(|e| cant(e.to_string()))?;
+    Ok(data)
 }
 
 /// Refuses image URIs that leave the scene folder (images are never read).

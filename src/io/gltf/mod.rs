@@ -10,6 +10,7 @@
 //! geometric normals and a per-mesh colour).
 
 mod anim;
+mod container;
 mod data;
 
 pub use anim::GltfAnimation;
@@ -53,7 +54,7 @@ const IGNORABLE_EXTENSIONS: &[&str] = &[
 
 /// Loads a `.gltf` or `.glb` file.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = container::read_file(path)?;
     load_bytes(path, &bytes, opts)
 }
 
@@ -77,10 +78,7 @@ pub fn load_bytes(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Loade
 
 fn load_bytes_unguarded(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Loaded> {
     let ctx = Ctx { path };
-    let g = gltf::Gltf::from_slice_without_validation(bytes)
-        .map_err(|e| ctx.err(format!("not a valid glTF/GLB file: {e}")))?;
-    let gltf::Gltf { document, blob } = g;
-    let root = document.into_json();
+    let container::Container { root, blob, glb } = container::parse(&ctx, bytes)?;
     for ext in &root.extensions_required {
         if !IGNORABLE_EXTENSIONS.contains(&ext.as_str()) {
             return Err(Error::Unsupported(format!(
@@ -113,9 +111,14 @@ fn load_bytes_unguarded(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result
     root.validate(&root, gltf::json::Path::new, &mut |p, e| {
         let p = p();
         // Accessor min/max are only needed by GPU loaders; extensions were checked above.
-        let ignorable = p.as_str().starts_with("extensionsRequired")
-            || ((p.as_str().ends_with(".min") || p.as_str().ends_with(".max"))
-                && e == gltf::json::validation::Error::Missing);
+        // An accessor without bufferView is zeros (sparse may fill it, §3.6.2.3); a texture
+        // without source is valid (§5.29) and textures are not read.
+        let missing = e == gltf::json::validation::Error::Missing;
+        let s = p.as_str();
+        let ignorable = s.starts_with("extensionsRequired")
+            || ((s.ends_with(".min") || s.ends_with(".max")) && missing)
+            || (missing && s.starts_with("accessors[") && s.ends_with("].bufferView"))
+            || (missing && s.starts_with("textures[") && s.ends_with("].source"));
         if !ignorable {
             errors.push(format!("{}: {e}", p.as_str()));
         }
@@ -147,7 +150,7 @@ fn load_bytes_unguarded(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result
     }
     let doc = gltf::Document::from_json_without_validation(root);
     data::check_image_uris(&ctx, &doc)?;
-    let buffers = data::load_buffers(&ctx, &doc, blob)?;
+    let buffers = data::load_buffers(&ctx, &doc, blob, glb)?;
     build(&ctx, &doc, &buffers, opts)
 }
 
