@@ -36,6 +36,10 @@ pub const MAX_RES: u32 = 4096;
 /// Largest number of cells (64 MiB of offsets).
 pub const MAX_CELLS: usize = 1 << 24;
 
+/// References a chunk's large triangles (past the 2×2×2 path) may add per triangle of the chunk
+/// (plus one grid's cells) before the grid is coarsened; normal scenes stay far below it.
+const REFS_PER_TRIANGLE: usize = 16;
+
 /// Triangles per parallel chunk of the box pass; below it the build runs on one thread.
 #[cfg(feature = "parallel")]
 const PAR_MIN_TRIS: usize = 8192;
@@ -379,7 +383,8 @@ fn bin_triangles<const O: usize, M: CellMap>(
     (first, tris): (usize, &[[u32; 3]]),
     (cell_bounds, plane_slab): (&[usize], &[u32]),
     bins: &mut [Bin],
-) -> (usize, bool) {
+    cap: usize,
+) -> (usize, bool, bool) {
     const _: () = assert!(MAX_RES as usize <= u16::MAX as usize + 1);
     const _: () = assert!(MAX_CELLS <= u32::MAX as usize);
     for b in bins.iter_mut() {
@@ -389,6 +394,8 @@ fn bin_triangles<const O: usize, M: CellMap>(
     let (sa, sb) = (l.stride[a] as u32, l.stride[b] as u32);
     let so = l.stride[O];
     let (mut kept, mut bad) = (0usize, false);
+    // References of triangles past the 2×2×2 fast path, an upper bound (their boxes' cells).
+    let mut big = 0usize;
     let pos = &frame.positions;
     for (j, t) in tris.iter().enumerate() {
         let (Some(&p), Some(&q), Some(&w)) = (
@@ -429,21 +436,27 @@ fn bin_triangles<const O: usize, M: CellMap>(
                 bins[s_lo].push_small(c as u32, w, st, i);
                 bins[s_hi].push_small(d as u32, w, st, i);
             }
-        } else if s_lo == s_hi {
-            let (bin, base) = (&mut bins[s_lo], cell_bounds[s_lo]);
-            cells_of::<O>(l, frame, exact, i, &r, |c| bin.push((c - base) as u32, i));
         } else {
-            // Cells come in ascending order, so the slab only moves forward.
-            let mut s = s_lo;
-            cells_of::<O>(l, frame, exact, i, &r, |c| {
-                while c >= cell_bounds[s + 1] {
-                    s += 1;
-                }
-                bins[s].push((c - cell_bounds[s]) as u32, i);
-            });
+            big += (w[0] as usize + 1) * (w[1] as usize + 1) * (w[2] as usize + 1);
+            if big > cap {
+                return (kept, bad, true);
+            }
+            if s_lo == s_hi {
+                let (bin, base) = (&mut bins[s_lo], cell_bounds[s_lo]);
+                cells_of::<O>(l, frame, exact, i, &r, |c| bin.push((c - base) as u32, i));
+            } else {
+                // Cells come in ascending order, so the slab only moves forward.
+                let mut s = s_lo;
+                cells_of::<O>(l, frame, exact, i, &r, |c| {
+                    while c >= cell_bounds[s + 1] {
+                        s += 1;
+                    }
+                    bins[s].push((c - cell_bounds[s]) as u32, i);
+                });
+            }
         }
     }
-    (kept, bad)
+    (kept, bad, false)
 }
 
 /// Tasks per thread in each parallel pass: more than one, so a thread that gets less of its
@@ -703,53 +716,67 @@ impl Grid {
         }
         // N in the resolution formula: all triangles of the frame (degenerate ones are found in
         // the same pass that needs the layout).
-        let l = layout_for(
-            &bounds,
-            frame.len(),
-            self.config.lambda as f64,
-            self.config.fixed_res,
-        );
-        let so = l.stride[l.outer];
-        let fast = FastMap::new(&l);
         let exact = self.config.exact_overlap;
         let n = frame.len();
-        let cells = l.cells();
-
-        // Slabs of the fill pass: outer coordinates `slab_bounds[s]..slab_bounds[s + 1]`, cells
-        // `cell_bounds[s]..cell_bounds[s + 1]`.
-        let outer_res = l.res[l.outer];
-        let slabs = slab_count(n, outer_res);
-        let slab_bounds: Vec<u32> = (0..=slabs)
-            .map(|s| (outer_res as usize * s / slabs) as u32)
-            .collect();
-        let cell_bounds: Vec<usize> = slab_bounds.iter().map(|&z| z as usize * so).collect();
-        let plane_slab: Vec<u32> = (0..slabs)
-            .flat_map(|s| (slab_bounds[s]..slab_bounds[s + 1]).map(move |_| s as u32))
-            .collect();
-
-        // Pass 1: per-(chunk, slab) references.
         let chunks = chunk_count(n);
         let size = n.div_ceil(chunks);
-        self.bins.resize_with(chunks * slabs, Bin::default);
-        let parts: Vec<_> = frame
-            .triangles
-            .chunks(size)
-            .zip(self.bins.chunks_mut(slabs))
-            .enumerate()
-            .map(|(j, (t, b))| ((j * size, t), b))
-            .collect();
-        let cb = (&cell_bounds[..], &plane_slab[..]);
-        let done = run(parts, |(t, b)| {
-            let slow = F64Map(&l);
-            match (l.outer, &fast) {
-                (0, Some(f)) => bin_triangles::<0, _>(&l, f, frame, exact, t, cb, b),
-                (1, Some(f)) => bin_triangles::<1, _>(&l, f, frame, exact, t, cb, b),
-                (_, Some(f)) => bin_triangles::<2, _>(&l, f, frame, exact, t, cb, b),
-                (0, None) => bin_triangles::<0, _>(&l, &slow, frame, exact, t, cb, b),
-                (1, None) => bin_triangles::<1, _>(&l, &slow, frame, exact, t, cb, b),
-                (_, None) => bin_triangles::<2, _>(&l, &slow, frame, exact, t, cb, b),
+        let (mut lambda, mut fixed) = (self.config.lambda as f64, self.config.fixed_res);
+        // Pass 1 with a reference cap: triangles past the 2×2×2 path may add at most
+        // `REFS_PER_TRIANGLE` per triangle of their chunk plus one grid's cells; past it (many
+        // large or coincident triangles: O(N²) references otherwise) the grid is coarsened
+        // 8-fold and pass 1 runs again, so memory stays O(N) and every cell list stays exact.
+        let (l, slabs, slab_bounds, cell_bounds, done) = loop {
+            let l = layout_for(&bounds, n, lambda, fixed);
+            let so = l.stride[l.outer];
+            let fast = FastMap::new(&l);
+            let cells = l.cells();
+            let cap = REFS_PER_TRIANGLE * size + cells;
+            let per_chunk = (cap + 8 * size) as u64 * 8;
+            crate::budget::check(
+                || format!("the grid of {n} triangles ({} cells)", cells),
+                per_chunk * chunks as u64 + cells as u64 * 4,
+            )?;
+            // Slabs of the fill pass: outer coordinates `slab_bounds[s]..slab_bounds[s + 1]`,
+            // cells `cell_bounds[s]..cell_bounds[s + 1]`.
+            let outer_res = l.res[l.outer];
+            let slabs = slab_count(n, outer_res);
+            let slab_bounds: Vec<u32> = (0..=slabs)
+                .map(|s| (outer_res as usize * s / slabs) as u32)
+                .collect();
+            let cell_bounds: Vec<usize> = slab_bounds.iter().map(|&z| z as usize * so).collect();
+            let plane_slab: Vec<u32> = (0..slabs)
+                .flat_map(|s| (slab_bounds[s]..slab_bounds[s + 1]).map(move |_| s as u32))
+                .collect();
+
+            // Pass 1: per-(chunk, slab) references.
+            self.bins.resize_with(chunks * slabs, Bin::default);
+            let parts: Vec<_> = frame
+                .triangles
+                .chunks(size)
+                .zip(self.bins.chunks_mut(slabs))
+                .enumerate()
+                .map(|(j, (t, b))| ((j * size, t), b))
+                .collect();
+            let cb = (&cell_bounds[..], &plane_slab[..]);
+            let done = run(parts, |(t, b)| {
+                let slow = F64Map(&l);
+                match (l.outer, &fast) {
+                    (0, Some(f)) => bin_triangles::<0, _>(&l, f, frame, exact, t, cb, b, cap),
+                    (1, Some(f)) => bin_triangles::<1, _>(&l, f, frame, exact, t, cb, b, cap),
+                    (_, Some(f)) => bin_triangles::<2, _>(&l, f, frame, exact, t, cb, b, cap),
+                    (0, None) => bin_triangles::<0, _>(&l, &slow, frame, exact, t, cb, b, cap),
+                    (1, None) => bin_triangles::<1, _>(&l, &slow, frame, exact, t, cb, b, cap),
+                    (_, None) => bin_triangles::<2, _>(&l, &slow, frame, exact, t, cb, b, cap),
+                }
+            });
+            if done.iter().any(|d| d.2) && cells > 1 && !done.iter().any(|d| d.1) {
+                lambda /= 8.0;
+                fixed = None;
+                continue;
             }
-        });
+            break (l, slabs, slab_bounds, cell_bounds, done);
+        };
+        let cells = l.cells();
         if done.iter().any(|d| d.1) {
             return Err(bad_index());
         }
