@@ -398,3 +398,44 @@ fn output_to_a_closed_pipe_ends_quietly() {
     assert!(out.status.success(), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn coincident_triangles_keep_the_grid_linear_and_exact() {
+    use dynray::accel::{Accel, AccelKind, AccelVisitor, Reference};
+    use dynray::math::Ray;
+    use dynray::scene::Frame;
+    use glam::Vec3A;
+    let n = 3000u32;
+    let pos = vec![Vec3A::ZERO, Vec3A::X, Vec3A::Y];
+    let frame = Frame::from_triangles(pos, (0..n).map(|_| [0, 1, 2]).collect());
+    let rays: Vec<Ray> = (0..64)
+        .map(|i| {
+            let (x, y) = ((i % 8) as f32 / 8.0 + 0.03, (i / 8) as f32 / 8.0 + 0.02);
+            Ray::new(Vec3A::new(x, y, 1.0), Vec3A::new(0.01, -0.02, -1.0))
+        })
+        .collect();
+    struct Check<'a>(&'a Frame, &'a [Ray], u32);
+    impl AccelVisitor for Check<'_> {
+        type Output = ();
+        fn visit<A: Accel + 'static>(self, mut a: A) {
+            let stats = a.update(self.0).unwrap();
+            assert!(
+                stats.refs <= 40 * self.2 as usize,
+                "{}: {} references for {} coincident triangles",
+                a.name(),
+                stats.refs,
+                self.2
+            );
+            let (mut s, mut rs) = (A::Scratch::default(), Default::default());
+            for r in self.1 {
+                let want = Reference.intersect(self.0, r, &mut rs).map(|h| h.tri);
+                assert_eq!(a.intersect(self.0, r, &mut s).map(|h| h.tri), want, "{r:?}");
+            }
+        }
+    }
+    for kind in ["grid", "grid-cgt"] {
+        AccelKind::parse(kind)
+            .unwrap()
+            .visit(Check(&frame, &rays, n));
+    }
+}

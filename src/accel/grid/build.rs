@@ -37,8 +37,11 @@ pub const MAX_RES: u32 = 4096;
 pub const MAX_CELLS: usize = 1 << 24;
 
 /// References a chunk's large triangles (past the 2×2×2 path) may add per triangle of the chunk
-/// (plus one grid's cells) before the grid is coarsened; normal scenes stay far below it.
+/// (plus [`REFS_PER_CELL`] per cell) before the grid is coarsened; normal scenes stay far below.
 const REFS_PER_TRIANGLE: usize = 16;
+/// References per cell allowed besides [`REFS_PER_TRIANGLE`] (a few large triangles, e.g. a
+/// floor, may cross every cell of a slice several times over).
+const REFS_PER_CELL: usize = 8;
 
 /// Triangles per parallel chunk of the box pass; below it the build runs on one thread.
 #[cfg(feature = "parallel")]
@@ -439,7 +442,8 @@ fn bin_triangles<const O: usize, M: CellMap>(
         } else {
             big += (w[0] as usize + 1) * (w[1] as usize + 1) * (w[2] as usize + 1);
             if big > cap {
-                return (kept, bad, true);
+                // Over the cap: the caller coarsens the grid and reruns pass 1.
+                continue;
             }
             if s_lo == s_hi {
                 let (bin, base) = (&mut bins[s_lo], cell_bounds[s_lo]);
@@ -456,7 +460,7 @@ fn bin_triangles<const O: usize, M: CellMap>(
             }
         }
     }
-    (kept, bad, false)
+    (kept, bad, big > cap)
 }
 
 /// Tasks per thread in each parallel pass: more than one, so a thread that gets less of its
@@ -722,7 +726,7 @@ impl Grid {
         let size = n.div_ceil(chunks);
         let (mut lambda, mut fixed) = (self.config.lambda as f64, self.config.fixed_res);
         // Pass 1 with a reference cap: triangles past the 2×2×2 path may add at most
-        // `REFS_PER_TRIANGLE` per triangle of their chunk plus one grid's cells; past it (many
+        // `REFS_PER_TRIANGLE` per triangle of their chunk plus `REFS_PER_CELL` per cell; past it (many
         // large or coincident triangles: O(N²) references otherwise) the grid is coarsened
         // 8-fold and pass 1 runs again, so memory stays O(N) and every cell list stays exact.
         let (l, slabs, slab_bounds, cell_bounds, done) = loop {
@@ -730,7 +734,12 @@ impl Grid {
             let so = l.stride[l.outer];
             let fast = FastMap::new(&l);
             let cells = l.cells();
-            let cap = REFS_PER_TRIANGLE * size + cells;
+            // A resolution the caller fixed is kept while the budget allows it.
+            let standard = REFS_PER_TRIANGLE * size + REFS_PER_CELL * cells;
+            let cap = match fixed {
+                Some(_) => (crate::budget::max_memory() as usize / 16 / chunks).max(standard),
+                None => standard,
+            };
             let per_chunk = (cap + 8 * size) as u64 * 8;
             crate::budget::check(
                 || format!("the grid of {n} triangles ({} cells)", cells),
