@@ -105,8 +105,8 @@ fn resume_rerenders_every_incomplete_frame() {
     std::fs::remove_dir(frame(3)).unwrap();
     let err = ok(&render_args(p, &[]));
     assert_eq!(written(&err), 1, "{err}");
-    for f in 0..4 {
-        assert_eq!(std::fs::read(frame(f)).unwrap(), reference[f], "frame {f}");
+    for (f, want) in reference.iter().enumerate() {
+        assert_eq!(&std::fs::read(frame(f)).unwrap(), want, "frame {f}");
     }
     // Complete frames of another size or other channels are not this job's.
     assert_eq!(written(&ok(&render_args(p, &[]))), 0);
@@ -438,4 +438,31 @@ fn coincident_triangles_keep_the_grid_linear_and_exact() {
             .unwrap()
             .visit(Check(&frame, &rays, n));
     }
+}
+
+#[test]
+fn tiny_scenes_fill_the_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t_####.exr");
+    let tiny = obj_with(
+        dir.path(),
+        "tiny.obj",
+        "v 0 0 0\nv 2e-5 0 0\nv 0 2e-5 0\nv 2e-5 2e-5 0\nf 1 2 4\nf 1 4 3\n",
+    );
+    ok(&[
+        "render",
+        tiny.to_str().unwrap(),
+        "--size",
+        "16x16",
+        "--aov",
+        "tri",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let img = exr::prelude::read_all_flat_layers_from_file(dir.path().join("t_0000.exr")).unwrap();
+    let ch = &img.layer_data[0].channel_data.list[0];
+    let hits = (0..256)
+        .filter(|&i| ch.sample_data.value_by_flat_index(i).to_u32() != u32::MAX)
+        .count();
+    assert!(hits > 32, "a 2e-5 square covers {hits} of 256 pixels");
 }

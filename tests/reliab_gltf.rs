@@ -161,7 +161,7 @@ fn wrong_versions_images_and_buffers_are_refused_by_name() {
 
 fn glb(version: u32, declared_extra: u32, json: &str) -> Vec<u8> {
     let mut j = json.as_bytes().to_vec();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let mut out = b"glTF".to_vec();

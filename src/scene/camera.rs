@@ -34,7 +34,14 @@ impl Camera {
             Vec3A::ZERO
         };
         let r = if bounds.is_valid() {
-            (bounds.extent().length() * 0.5).max(1e-3)
+            // Any positive size is framed (tiny scenes are not shrunk to a speck); a point gets a
+            // radius relative to its position.
+            let r = bounds.extent().length() * 0.5;
+            if r > 0.0 && r.is_finite() {
+                r
+            } else {
+                (c.abs().max_element() * 1e-3).max(1e-3)
+            }
         } else {
             1.0
         };
