@@ -39,8 +39,8 @@ pub const MAX_CELLS: usize = 1 << 24;
 /// References a chunk's large triangles (past the 2×2×2 path) may add per triangle of the chunk
 /// (plus [`REFS_PER_CELL`] per cell) before the grid is coarsened; normal scenes stay far below.
 const REFS_PER_TRIANGLE: usize = 16;
-/// References per cell allowed besides [`REFS_PER_TRIANGLE`] (a few large triangles, e.g. a
-/// floor, may cross every cell of a slice several times over).
+/// References per cell allowed besides [`REFS_PER_TRIANGLE`], shared by the chunks (a few large
+/// triangles, e.g. a floor, may cross every cell of a slice several times over).
 const REFS_PER_CELL: usize = 8;
 
 /// Triangles per parallel chunk of the box pass; below it the build runs on one thread.
@@ -735,7 +735,7 @@ impl Grid {
             let fast = FastMap::new(&l);
             let cells = l.cells();
             // A resolution the caller fixed is kept while the budget allows it.
-            let standard = REFS_PER_TRIANGLE * size + REFS_PER_CELL * cells;
+            let standard = REFS_PER_TRIANGLE * size + REFS_PER_CELL * cells / chunks;
             let cap = match fixed {
                 Some(_) => (crate::budget::max_memory() as usize / 16 / chunks).max(standard),
                 None => standard,

@@ -381,9 +381,9 @@ impl AccelVisitor for RenderJob<'_> {
                     }
                     scene.evaluate(scene.frame_time(f), &mut frame);
                     check_coordinates(scene, &frame, f)?;
-                    accel
-                        .update(&frame)
-                        .with_context(|| format!("frame {f}: updating {}", accel.name()))?;
+                    accel.update(&frame).with_context(|| {
+                        format!("{}: frame {f}: updating {}", scene.name, accel.name())
+                    })?;
                     // A closed channel means the writer failed: its error is reported below.
                     let Ok(mut film) = returned.recv() else {
                         return Ok(());
