@@ -4,7 +4,8 @@
 
 use super::kdtree::{KdMode, KdTreeAccel};
 use super::{
-    Accel, BruteF32, Grid, Kernel, ObvhsBvh, ObvhsMode, Reference, SpaceTimeKd, SpaceTimeParams,
+    Accel, BruteF32, BvhAccel, BvhMode, Grid, Kernel, ObvhsBvh, ObvhsMode, Reference, SpaceTimeKd,
+    SpaceTimeParams,
 };
 #[cfg(feature = "embree")]
 use super::{EmbreeAccel, EmbreeBuild, EmbreePacket};
@@ -49,6 +50,11 @@ pub enum AccelKind {
     /// Embree 3, refitted per frame, coherent `rtcIntersect16` packets.
     #[cfg(feature = "embree")]
     EmbreeRefit16,
+    /// Our 4-wide BVH: refitted per frame, rebuilt when its SAH cost has grown past the
+    /// threshold; tiles as large frustum-culled packets.
+    Bvh,
+    /// Our 4-wide BVH rebuilt every frame.
+    BvhRebuild,
     /// Space-time kd-tree by motion decomposition: built once from the whole scene, so it needs
     /// [`AccelKind::visit_scene`].
     SpaceTime,
@@ -71,6 +77,8 @@ impl AccelKind {
         AccelKind::ObvhsRebuild,
         AccelKind::ObvhsRefit,
         AccelKind::ObvhsCwbvh,
+        AccelKind::Bvh,
+        AccelKind::BvhRebuild,
         #[cfg(feature = "embree")]
         AccelKind::EmbreeLow1,
         #[cfg(feature = "embree")]
@@ -99,6 +107,8 @@ impl AccelKind {
             AccelKind::ObvhsRebuild => "obvhs-rebuild",
             AccelKind::ObvhsRefit => "obvhs-refit",
             AccelKind::ObvhsCwbvh => "obvhs-cwbvh",
+            AccelKind::Bvh => "bvh",
+            AccelKind::BvhRebuild => "bvh-rebuild",
             #[cfg(feature = "embree")]
             AccelKind::EmbreeLow1 => "embree-low-1",
             #[cfg(feature = "embree")]
@@ -145,6 +155,8 @@ impl AccelKind {
             AccelKind::ObvhsRebuild => v.visit(ObvhsBvh::new(ObvhsMode::Rebuild)),
             AccelKind::ObvhsRefit => v.visit(ObvhsBvh::new(ObvhsMode::Refit)),
             AccelKind::ObvhsCwbvh => v.visit(ObvhsBvh::new(ObvhsMode::Cwbvh)),
+            AccelKind::Bvh => v.visit(BvhAccel::new(BvhMode::Refit)),
+            AccelKind::BvhRebuild => v.visit(BvhAccel::new(BvhMode::Rebuild)),
             #[cfg(feature = "embree")]
             AccelKind::EmbreeLow1 => {
                 v.visit(EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Single))

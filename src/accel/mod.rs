@@ -5,6 +5,7 @@
 //! same closest hits as the f64 [`Reference`] (tie rule: [`Hit::closer_than`]).
 
 mod brute;
+pub mod bvh;
 mod bvh_obvhs;
 mod counters;
 #[cfg(feature = "embree")]
@@ -16,6 +17,7 @@ mod reference;
 pub mod spacetime;
 
 pub use brute::{BruteF32, Kernel};
+pub use bvh::{Bvh, BvhAccel, BvhMode};
 pub use bvh_obvhs::{ObvhsBvh, ObvhsMode};
 pub use counters::{Counters, Scratch};
 #[cfg(feature = "embree")]

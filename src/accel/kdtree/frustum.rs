@@ -369,7 +369,7 @@ impl KdTree {
 /// as a wide packet, their indices in the tile and their number `k`. Lanes from `k` on repeat
 /// lane 0's direction but are inactive (`t_max = -1`), so per-lane extrema over all lanes are
 /// those of the `k` rays. Equal lane by lane to `RayN::from_rays` of `tile.ray(i)`.
-fn block_rays(
+pub(crate) fn block_rays(
     tile: &TileRays,
     (x0, y0, w, h): (u32, u32, u32, u32),
 ) -> (RayN<PACKET>, [usize; PACKET], usize) {

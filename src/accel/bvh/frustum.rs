@@ -1,0 +1,127 @@
+//! Interval-arithmetic culling of a node's four children for a whole packet of rays with a
+//! common origin (Wald, Boulos, Shirley 2007, §3.2, "interval arithmetic" frustum test; the
+//! same bound as the kd-tree's [`Beam`](crate::accel::kdtree::Beam), algorithms.md §3.3).
+//!
+//! Over rays `o + t·d_r` whose `1/d_r,k` lie in `[imin_k, imax_k]` (one sign per axis), the
+//! slab distances to a box are bounded by products of the coordinate differences with the ends
+//! of the interval, so a box is missed by every ray when
+//!
+//! `max_k min_r (near_k − o_k)/d_r,k  >  min(t_max, min_k max_r (far_k − o_k)/d_r,k)`
+//!
+//! compared with a relative margin `CULL_PAD` that covers the rays' own slab rounding (exit
+//! scale `1 + 2γ(3)`). An axis on which the rays' signs differ gives no bound (the test only
+//! loosens); NaN from `0·inf` is swallowed by the running interval. The four children are
+//! tested at once, one per lane ([`PacketFrustum::cull4`]); [`PacketFrustum::cull_scalar`] is
+//! the scalar twin.
+
+use super::node::Node4;
+use crate::math::Aabb;
+use crate::simd::F32x4;
+use glam::Vec3A;
+
+/// Relative margin of the cull comparison.
+const CULL_PAD: f32 = 1e-6;
+
+/// The interval bounds of a packet's directions (common origin).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PacketFrustum {
+    origin: Vec3A,
+    inv_min: [f32; 3],
+    inv_max: [f32; 3],
+    /// Sign bit of every ray's `1/d` on the axis.
+    neg: [bool; 3],
+    /// The rays' signs differ on the axis: it gives no bound.
+    mixed: [bool; 3],
+}
+
+impl PacketFrustum {
+    /// The bounds of the valid directions among `dirs` (finite, non-zero) from `origin`; `None`
+    /// when the origin is not finite or no direction is valid.
+    pub fn new(origin: Vec3A, dirs: impl IntoIterator<Item = Vec3A>) -> Option<Self> {
+        if !origin.is_finite() {
+            return None;
+        }
+        let mut lo = [f32::INFINITY; 3];
+        let mut hi = [f32::NEG_INFINITY; 3];
+        let (mut any_neg, mut all_neg) = ([false; 3], [true; 3]);
+        let mut any = false;
+        for d in dirs {
+            if !d.is_finite() || d == Vec3A::ZERO {
+                continue;
+            }
+            any = true;
+            let inv = Vec3A::ONE / d;
+            for k in 0..3 {
+                lo[k] = lo[k].min(inv[k]);
+                hi[k] = hi[k].max(inv[k]);
+                let n = inv[k].is_sign_negative();
+                any_neg[k] |= n;
+                all_neg[k] &= n;
+            }
+        }
+        any.then(|| PacketFrustum {
+            origin,
+            inv_min: lo,
+            inv_max: hi,
+            neg: all_neg,
+            mixed: [0, 1, 2].map(|k| any_neg[k] != all_neg[k]),
+        })
+    }
+
+    /// The four children of `n` against the packet within `[0, t_max]`: bit `j` set when some
+    /// ray may meet child `j`'s box, and a lower bound of the rays' entry distances per child.
+    /// Empty slots are not masked here (callers AND with [`Node4::occupied`]).
+    #[inline(always)]
+    pub(crate) fn cull4(&self, n: &Node4, t_max: f32) -> (u32, F32x4) {
+        let zero = F32x4::splat(0.0);
+        let mut enter = zero;
+        let mut exit = F32x4::splat(t_max);
+        for k in 0..3 {
+            if self.mixed[k] {
+                continue;
+            }
+            let o = F32x4::splat(self.origin[k]);
+            let lo = F32x4::from_array(n.bmin[k]) - o;
+            let hi = F32x4::from_array(n.bmax[k]) - o;
+            let (xn, xf) = if self.neg[k] { (hi, lo) } else { (lo, hi) };
+            let imin = F32x4::splat(self.inv_min[k]);
+            let imax = F32x4::splat(self.inv_max[k]);
+            let tn = F32x4::select(xn.cmpge(zero), xn * imin, xn * imax);
+            let tf = F32x4::select(xf.cmpge(zero), xf * imax, xf * imin);
+            enter = tn.max(enter);
+            exit = tf.min(exit);
+        }
+        let pad = (enter.abs() + exit.abs()) * F32x4::splat(CULL_PAD);
+        (enter.cmple(exit + pad).bitmask(), enter)
+    }
+
+    /// Scalar twin of [`PacketFrustum::cull4`] for one box: `Some(entry bound)` when some ray
+    /// may meet `b` within `[0, t_max]`.
+    pub fn cull_scalar(&self, b: &Aabb, t_max: f32) -> Option<f32> {
+        let mut enter = 0.0f32;
+        let mut exit = t_max;
+        for k in 0..3 {
+            if self.mixed[k] {
+                continue;
+            }
+            let lo = b.min[k] - self.origin[k];
+            let hi = b.max[k] - self.origin[k];
+            let (xn, xf) = if self.neg[k] { (hi, lo) } else { (lo, hi) };
+            let tn = if xn >= 0.0 {
+                xn * self.inv_min[k]
+            } else {
+                xn * self.inv_max[k]
+            };
+            let tf = if xf >= 0.0 {
+                xf * self.inv_max[k]
+            } else {
+                xf * self.inv_min[k]
+            };
+            // `if a > b { a } else { b }`: NaN keeps the running value, as in the lanes.
+            enter = if tn > enter { tn } else { enter };
+            exit = if tf < exit { tf } else { exit };
+        }
+        let pad = (enter.abs() + exit.abs()) * CULL_PAD;
+        (enter <= exit + pad).then_some(enter)
+    }
+}
