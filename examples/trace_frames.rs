@@ -3,7 +3,8 @@
 //! (no reference check, no image output; `dynray bench` is the measured, checked report).
 //!
 //! `cargo run --release --example trace_frames -- [SCENE] [TRIANGLES] [STRUCTURE] [SIZE] [FRAMES]`
-//! e.g. `... -- twister 16000 grid-cgt 1024 4`; the rayon pool has `RAYON_NUM_THREADS` threads.
+//! e.g. `... -- twister 16000 grid-cgt 1024 4` (SCENE may be a scene file, TRIANGLES then
+//! ignored; its own camera or the loader's default); the rayon pool has `RAYON_NUM_THREADS` threads.
 
 use dynray::accel::{Accel, AccelKind, AccelVisitor};
 use dynray::render::{Aovs, RenderSettings, Renderer, DEFAULT_TILES_PER_THREAD};
@@ -63,9 +64,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let kind = AccelKind::parse(&args.next().unwrap_or_else(|| "grid-cgt".into()))?;
     let size: u32 = args.next().map_or(Ok(1024), |s| s.parse())?;
     let frames: u32 = args.next().map_or(Ok(4), |s| s.parse())?;
-    let scene = Procedural::from_name(&name)
-        .ok_or_else(|| format!("unknown scene `{name}`"))?
-        .build(tris, 1)?;
+    let scene = match Procedural::from_name(&name) {
+        Some(p) => p.build(tris, 1)?,
+        // A scene file (glTF, OBJ or an OBJ sequence folder); TRIANGLES is ignored.
+        None => dynray::io::load_scene(&name, &dynray::io::LoadOptions::default())?,
+    };
     kind.visit_scene(
         &scene,
         Run {

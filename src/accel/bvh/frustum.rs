@@ -41,30 +41,32 @@ impl PacketFrustum {
         if !origin.is_finite() {
             return None;
         }
-        let mut lo = [f32::INFINITY; 3];
-        let mut hi = [f32::NEG_INFINITY; 3];
-        let (mut any_neg, mut all_neg) = ([false; 3], [true; 3]);
+        // No division per ray: `1/d` is decreasing on each sign's half-line and rounding is
+        // monotonic, so over rays of one sign `min fl(1/d) = fl(1/max d)` and
+        // `max fl(1/d) = fl(1/min d)` (as the kd-tree's `Beam::of_block`).
+        let mut lo = Vec3A::INFINITY;
+        let mut hi = Vec3A::NEG_INFINITY;
+        let (mut all_neg, mut any_neg) = (7u32, 0u32);
         let mut any = false;
         for d in dirs {
             if !d.is_finite() || d == Vec3A::ZERO {
                 continue;
             }
             any = true;
-            let inv = Vec3A::ONE / d;
-            for k in 0..3 {
-                lo[k] = lo[k].min(inv[k]);
-                hi[k] = hi[k].max(inv[k]);
-                let n = inv[k].is_sign_negative();
-                any_neg[k] |= n;
-                all_neg[k] &= n;
-            }
+            lo = lo.min(d);
+            hi = hi.max(d);
+            // Sign of `1/d`: the sign bit of `d` (±0 gives ±inf).
+            let m = d.is_negative_bitmask();
+            all_neg &= m;
+            any_neg |= m;
         }
+        let (imin, imax) = (Vec3A::ONE / hi, Vec3A::ONE / lo);
         any.then(|| PacketFrustum {
             origin,
-            inv_min: lo,
-            inv_max: hi,
-            neg: all_neg,
-            mixed: [0, 1, 2].map(|k| any_neg[k] != all_neg[k]),
+            inv_min: imin.to_array(),
+            inv_max: imax.to_array(),
+            neg: [0, 1, 2].map(|k| all_neg >> k & 1 != 0),
+            mixed: [0, 1, 2].map(|k| (any_neg ^ all_neg) >> k & 1 != 0),
         })
     }
 

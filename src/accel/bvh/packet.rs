@@ -23,12 +23,13 @@ use crate::accel::kdtree::block_rays;
 use crate::accel::{Counters, TileRays};
 use crate::math::Hit;
 use crate::scene::Frame;
-use crate::simd::{intersect_tri_n, slab_n, RayN, RayPreN};
+use crate::simd::{intersect_tri_n, slab_n, F32x4, RayN, RayPreN};
 
 /// Lanes of a chunk (a 4×4 block of rays).
 const LANES: usize = 16;
-/// Edge of a packet in rays.
-const PACKET_EDGE: u32 = 16;
+/// Edge of a packet in rays. Measured (composite_stage, 1 thread, callgrind, trace Ir): 256²
+/// 4: 56.6M, 8: 48.9M, 16: 62.6M; 1024² 8: 460M, 16: 436M.
+const PACKET_EDGE: u32 = 8;
 /// Chunks of a full packet.
 const MAX_CHUNKS: usize = ((PACKET_EDGE / 4) * (PACKET_EDGE / 4)) as usize;
 
@@ -48,31 +49,32 @@ struct Chunk {
 }
 
 impl Chunk {
-    fn new(tile: &TileRays, rect: (u32, u32, u32, u32)) -> Self {
-        let (rays, idx, k) = block_rays(tile, rect);
-        let t = std::array::from_fn(|i| {
-            if rays.active >> i & 1 != 0 {
-                rays.t_max[i]
+    /// Sets the chunk to the rays of `rect` of `tile`, in place (a chunk is 2 KB).
+    fn fill(&mut self, tile: &TileRays, rect: (u32, u32, u32, u32)) {
+        (self.rays, self.idx, self.k) = block_rays(tile, rect);
+        self.pre = RayPreN::new(&self.rays);
+        for i in 0..LANES {
+            self.t[i] = if self.rays.active >> i & 1 != 0 {
+                self.rays.t_max[i]
             } else {
                 f32::NEG_INFINITY
-            }
-        });
-        Self {
-            pre: RayPreN::new(&rays),
-            rays,
-            t,
-            tri: [u32::MAX; LANES],
-            u: [0.0; LANES],
-            v: [0.0; LANES],
-            idx,
-            k,
+            };
         }
+        self.tri = [u32::MAX; LANES];
     }
 
     /// The largest `t` any lane still accepts.
     #[inline]
     fn max_t(&self) -> f32 {
-        self.t.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b))
+        let q = |c: usize| {
+            F32x4::from_array([
+                self.t[4 * c],
+                self.t[4 * c + 1],
+                self.t[4 * c + 2],
+                self.t[4 * c + 3],
+            ])
+        };
+        q(0).max(q(1)).max(q(2).max(q(3))).hmax()
     }
 }
 
@@ -105,26 +107,39 @@ impl Bvh {
         }
         let w = tile.width;
         let h = (n / w as usize) as u32;
-        let mut chunks: Vec<Chunk> = Vec::with_capacity(MAX_CHUNKS);
+        let mut store: Vec<Chunk> = Vec::with_capacity(MAX_CHUNKS);
+        let blank = Chunk {
+            rays: RayN::from_rays(&[]),
+            pre: RayPreN::new(&RayN::from_rays(&[])),
+            t: [f32::NEG_INFINITY; LANES],
+            tri: [u32::MAX; LANES],
+            u: [0.0; LANES],
+            v: [0.0; LANES],
+            idx: [0; LANES],
+            k: 0,
+        };
+        store.resize(MAX_CHUNKS, blank);
         for py in (0..h).step_by(PACKET_EDGE as usize) {
             for px in (0..w).step_by(PACKET_EDGE as usize) {
                 let pw = PACKET_EDGE.min(w - px);
                 let ph = PACKET_EDGE.min(h - py);
-                chunks.clear();
+                let mut nc = 0;
                 for by in (py..py + ph).step_by(4) {
                     for bx in (px..px + pw).step_by(4) {
                         let rect = (bx, by, 4.min(px + pw - bx), 4.min(py + ph - by));
-                        chunks.push(Chunk::new(tile, rect));
+                        store[nc].fill(tile, rect);
+                        nc += 1;
                     }
                 }
+                let chunks = &mut store[..nc];
                 let dirs = (py..py + ph).flat_map(|y| {
                     let r = (y * w + px) as usize;
                     tile.dirs[r..r + pw as usize].iter().copied()
                 });
                 let fr = PacketFrustum::new(tile.origin, dirs);
                 crate::count!(s, rays += pw * ph);
-                self.trace_packet(&mut chunks, fr.as_ref(), s);
-                for c in &chunks {
+                self.trace_packet(chunks, fr.as_ref(), s);
+                for c in chunks.iter() {
                     for i in 0..c.k {
                         if c.tri[i] != u32::MAX {
                             out[c.idx[i]] = Some(Hit {
@@ -147,7 +162,11 @@ impl Bvh {
     /// One packet through the tree.
     fn trace_packet(&self, ch: &mut [Chunk], fr: Option<&PacketFrustum>, s: &mut Counters) {
         let nc = ch.len();
-        let mut max_t = ch.iter().fold(f32::NEG_INFINITY, |a, c| a.max(c.max_t()));
+        let mut cmax = [f32::NEG_INFINITY; MAX_CHUNKS];
+        for (m, c) in cmax.iter_mut().zip(ch.iter()) {
+            *m = c.max_t();
+        }
+        let mut max_t = cmax.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
         if nc == 0 || max_t.is_nan() || max_t < 0.0 {
             return;
         }
@@ -166,8 +185,8 @@ impl Bvh {
                 continue;
             }
             if e.slot != NODE {
-                if self.leaf(ch, e) {
-                    max_t = ch.iter().fold(f32::NEG_INFINITY, |a, c| a.max(c.max_t()));
+                if self.leaf(ch, e, &mut cmax) {
+                    max_t = cmax.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
                 }
                 continue;
             }
@@ -220,8 +239,8 @@ impl Bvh {
     }
 
     /// The leaf of entry `e` against the chunks from its first active one; true when a hit
-    /// changed.
-    fn leaf(&self, ch: &mut [Chunk], e: Entry) -> bool {
+    /// changed (`cmax` keeps each chunk's largest `t`).
+    fn leaf(&self, ch: &mut [Chunk], e: Entry, cmax: &mut [f32; MAX_CHUNKS]) -> bool {
         let n = &self.nodes[e.node as usize];
         let j = e.slot as usize;
         let b = n.child_box(j);
@@ -229,11 +248,13 @@ impl Bvh {
         let tris = &self.verts[r.clone()];
         let ids = &self.ids[r];
         let mut changed = false;
-        for c in ch[e.first as usize..].iter_mut() {
+        let first = e.first as usize;
+        for (c, cm) in ch[first..].iter_mut().zip(cmax[first..].iter_mut()) {
             let m = slab_n(&c.rays, &b, &c.t).hit;
             if m == 0 {
                 continue;
             }
+            let mut hit_here = false;
             let mut tmax: [f32; LANES] = std::array::from_fn(|i| {
                 if m >> i & 1 != 0 {
                     c.t[i]
@@ -254,9 +275,13 @@ impl Bvh {
                         c.u[i] = h.u[i];
                         c.v[i] = h.v[i];
                         tmax[i] = t;
-                        changed = true;
+                        hit_here = true;
                     }
                 }
+            }
+            if hit_here {
+                *cm = c.max_t();
+                changed = true;
             }
         }
         changed
