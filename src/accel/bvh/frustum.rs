@@ -127,3 +127,101 @@ impl PacketFrustum {
         (enter <= exit + pad).then_some(enter)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Ray;
+    use crate::scene::procedural::Rng;
+
+    fn random_node(rng: &mut Rng) -> Node4 {
+        let mut n = Node4::default();
+        for j in 0..4 {
+            let c = Vec3A::new(
+                rng.range(-4.0, 4.0),
+                rng.range(-4.0, 4.0),
+                rng.range(-4.0, 4.0),
+            );
+            let e = Vec3A::new(
+                rng.range(0.0, 1.0),
+                rng.range(0.0, 1.0),
+                rng.range(0.0, 1.0),
+            );
+            // Some flat boxes, and boxes through the origin's planes.
+            let e = if rng.f32() < 0.2 {
+                e * Vec3A::new(1.0, 0.0, 1.0)
+            } else {
+                e
+            };
+            let c = if rng.f32() < 0.1 {
+                c * Vec3A::new(0.0, 1.0, 1.0)
+            } else {
+                c
+            };
+            n.set_box(j, &Aabb::new(c - e, c + e));
+            n.link[j] = j as u32;
+        }
+        n
+    }
+
+    /// `cull4` equals its scalar twin lane by lane, and is conservative: a child culled for the
+    /// packet is missed by every ray of the packet (robust scalar slab test), including
+    /// packets with zero direction components and mixed signs.
+    #[test]
+    fn cull4_matches_twin_and_never_culls_a_hit() {
+        let mut rng = Rng::new(23);
+        for it in 0..4000 {
+            let origin = if it % 7 == 0 {
+                Vec3A::ZERO
+            } else {
+                Vec3A::new(
+                    rng.range(-3.0, 3.0),
+                    rng.range(-3.0, 3.0),
+                    rng.range(-3.0, 3.0),
+                )
+            };
+            let base = rng.unit_vec();
+            let spread = if it % 3 == 0 { 1.0 } else { 0.05 };
+            let dirs: Vec<Vec3A> = (0..16)
+                .map(|i| {
+                    let mut d = base + rng.unit_vec() * spread;
+                    if it % 5 == 0 {
+                        d[i % 3] = if i % 2 == 0 { 0.0 } else { -0.0 };
+                    }
+                    d
+                })
+                .collect();
+            let Some(f) = PacketFrustum::new(origin, dirs.iter().copied()) else {
+                continue;
+            };
+            let n = random_node(&mut rng);
+            let t_max = if it % 2 == 0 {
+                f32::INFINITY
+            } else {
+                rng.range(0.0, 6.0)
+            };
+            let (mask, enter) = f.cull4(&n, t_max);
+            for j in 0..4 {
+                let b = n.child_box(j);
+                let want = f.cull_scalar(&b, t_max);
+                assert_eq!(mask >> j & 1 != 0, want.is_some(), "child {j} {f:?}");
+                if let Some(w) = want {
+                    assert_eq!(enter.lane(j).to_bits(), w.to_bits(), "child {j}");
+                }
+                for d in &dirs {
+                    let ray = Ray::new(origin, *d).with_range(0.0, t_max);
+                    if let Some((t0, _)) = b.intersect_ray(&ray) {
+                        let e = want.unwrap_or_else(|| panic!("culled a hit: {ray:?} {b:?}"));
+                        assert!(e <= t0 * (1.0 + 1e-5) + 1e-30, "entry bound {e} > {t0}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn no_valid_direction_gives_none() {
+        assert!(PacketFrustum::new(Vec3A::ZERO, [Vec3A::ZERO, Vec3A::NAN]).is_none());
+        assert!(PacketFrustum::new(Vec3A::INFINITY, [Vec3A::X]).is_none());
+    }
+}

@@ -263,7 +263,7 @@ impl Accel for BvhAccel {
         self.bvh.intersect(frame, ray, s)
     }
 
-    fn occluded(&self, frame: &Frame, ray: &Ray, s: &mut Counters) -> bool {
+    fn occluded(&self, _frame: &Frame, ray: &Ray, s: &mut Counters) -> bool {
         self.bvh.occluded(ray, s)
     }
 

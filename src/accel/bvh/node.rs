@@ -132,6 +132,7 @@ impl SlabRay {
 
 /// Scalar twin of [`SlabRay::test`] for one child: [`Aabb::intersect_ray`] of `ray` over
 /// `[t_min, t_max]` (equal on every valid box; an empty slot is missed).
+#[cfg(test)]
 pub(crate) fn slab_scalar(n: &Node4, j: usize, ray: &Ray, t_max: f32) -> Option<f32> {
     if n.link[j] == EMPTY {
         return None;
@@ -139,4 +140,113 @@ pub(crate) fn slab_scalar(n: &Node4, j: usize, ray: &Ray, t_max: f32) -> Option<
     n.child_box(j)
         .intersect_ray(&ray.with_range(ray.t_min, t_max))
         .map(|(t0, _)| t0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::procedural::Rng;
+    use glam::Vec3A;
+
+    /// Coordinates that stress the test: ±0, ±inf, NaN, denormals, huge and ordinary values.
+    fn adversarial(rng: &mut Rng) -> f32 {
+        const SPECIAL: [f32; 9] = [
+            0.0,
+            -0.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            1e-40,
+            -1e-40,
+            1e30,
+            1.0,
+            -1.0,
+        ];
+        if rng.f32() < 0.3 {
+            SPECIAL[rng.below(SPECIAL.len() as u64) as usize]
+        } else {
+            rng.range(-3.0, 3.0)
+        }
+    }
+
+    fn node(rng: &mut Rng, special: bool) -> Node4 {
+        let mut n = Node4::default();
+        for j in 0..4 {
+            if rng.f32() < 0.15 {
+                continue; // empty slot
+            }
+            let mut p = [0.0f32; 6];
+            for x in &mut p {
+                *x = if special {
+                    adversarial(rng).clamp(-1e30, 1e30)
+                } else {
+                    rng.range(-2.0, 2.0)
+                };
+            }
+            let a = Vec3A::new(p[0], p[1], p[2]);
+            let b = Vec3A::new(p[3], p[4], p[5]);
+            n.set_box(j, &Aabb::new(a.min(b), a.max(b)));
+            n.link[j] = j as u32;
+            n.count[j] = (j % 2) as u32;
+        }
+        n
+    }
+
+    /// The 4-wide slab test equals the scalar `Aabb::intersect_ray` child by child: the same
+    /// hit bits and entry distances, on random and adversarial rays and boxes.
+    #[test]
+    fn slab4_matches_scalar_twin() {
+        let mut rng = Rng::new(17);
+        for i in 0..20_000 {
+            let special = i % 2 == 1;
+            let n = node(&mut rng, special);
+            let v = |rng: &mut Rng| {
+                if special {
+                    Vec3A::new(adversarial(rng), adversarial(rng), adversarial(rng))
+                } else {
+                    Vec3A::new(
+                        rng.range(-4.0, 4.0),
+                        rng.range(-4.0, 4.0),
+                        rng.range(-4.0, 4.0),
+                    )
+                }
+            };
+            let ray = Ray::new(v(&mut rng), v(&mut rng));
+            if !ray.is_valid() {
+                continue;
+            }
+            let t_max = if rng.f32() < 0.5 {
+                f32::INFINITY
+            } else {
+                rng.range(0.0, 5.0)
+            };
+            let (mask, t0) = SlabRay::new(&ray).test(&n, t_max);
+            let mask = mask & n.occupied();
+            for j in 0..4 {
+                let want = slab_scalar(&n, j, &ray, t_max);
+                assert_eq!(
+                    mask >> j & 1 != 0,
+                    want.is_some(),
+                    "{ray:?} {n:?} child {j}"
+                );
+                if let Some(w) = want {
+                    assert_eq!(t0.lane(j), w, "{ray:?} child {j}");
+                }
+            }
+        }
+    }
+
+    /// Empty slots are missed by every ray, even without the occupancy mask.
+    #[test]
+    fn empty_slots_never_hit() {
+        let n = Node4::default();
+        let mut rng = Rng::new(4);
+        for _ in 0..1000 {
+            let o = Vec3A::new(adversarial(&mut rng), adversarial(&mut rng), 0.5);
+            let d = Vec3A::new(adversarial(&mut rng), adversarial(&mut rng), -1.0);
+            let ray = Ray::new(o, d);
+            if ray.is_valid() {
+                assert_eq!(SlabRay::new(&ray).test(&n, f32::INFINITY).0, 0);
+            }
+        }
+    }
 }

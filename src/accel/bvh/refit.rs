@@ -95,21 +95,3 @@ fn refit_nodes(nodes: &mut [Node4], verts: &[[Vec3A; 3]]) -> f32 {
         0.0
     }
 }
-
-/// The SAH cost of the tree as it stands (the same sum as the refit's, without changing boxes).
-pub(crate) fn sah_cost(nodes: &[Node4]) -> f32 {
-    let mut sum = 0.0f64;
-    for n in nodes {
-        for j in 0..4 {
-            if n.link[j] != EMPTY {
-                sum += n.child_box(j).surface_area() as f64 * n.count[j].max(1) as f64;
-            }
-        }
-    }
-    let root = nodes.first().map_or(0.0, |n| n.bounds().surface_area()) as f64;
-    if root > 0.0 {
-        (sum / root) as f32
-    } else {
-        0.0
-    }
-}
