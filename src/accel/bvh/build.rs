@@ -21,7 +21,7 @@ use glam::Vec3A;
 /// Largest leaf.
 pub(crate) const LEAF_MAX: usize = 4;
 /// Bins per axis.
-const BINS: usize = 16;
+const BINS: usize = 32;
 /// Subtrees of at least this many triangles are built in parallel.
 const PAR_MIN: usize = 8192;
 /// From this node depth on, sets are split in the middle of their order (halving them), so the

@@ -35,7 +35,7 @@ use node::Node4;
 
 /// Refitted SAH cost over the cost at the last build past which [`BvhAccel`] rebuilds (measured
 /// over long clips: docs/bvh.md).
-pub const DEFAULT_REBUILD_RATIO: f32 = 1.3;
+pub const DEFAULT_REBUILD_RATIO: f32 = 1.5;
 
 /// A 4-wide BVH over a set of a frame's triangles.
 #[derive(Debug, Default)]
