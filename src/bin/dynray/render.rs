@@ -29,7 +29,8 @@ pub struct RenderArgs {
     pub aov: String,
     /// Acceleration structure (`dynray bench --help` and README list them): grid-cgt (per-frame
     /// grid, coherent grid traversal), grid, kdtree, kdtree-packet, kdtree-frustum, spacetime,
-    /// obvhs-rebuild, obvhs-refit, obvhs-cwbvh, brute, brute-mt, reference.
+    /// obvhs-rebuild, obvhs-refit, obvhs-cwbvh, bvh (our 4-wide BVH, refit, frustum packets), bvh-rebuild,
+    /// brute, brute-mt, reference.
     #[arg(long, default_value = "grid-cgt")]
     pub accel: String,
     /// Worker threads (default: all cores).
