@@ -598,3 +598,53 @@ fn tiles_equal_single_rays() {
         }
     }
 }
+
+/// Triangles that become collinear in a later frame (the tree is refitted, not rebuilt): the
+/// raw f32 kernel hits some of them, the reference never does, and neither may the BVH.
+#[test]
+fn triangles_degenerate_after_refit() {
+    let mut rng = Rng::new(0xde9);
+    let (mut p, mut t, mut segs) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..150 {
+        let a = Vec3A::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        );
+        let mut step = || rng.below(7) as f32 - 3.0;
+        let d = Vec3A::new(step(), step(), step()) * 0.125;
+        if d == Vec3A::ZERO {
+            continue;
+        }
+        let i = p.len() as u32;
+        // Frame 0: a proper triangle; frame 1: collinear a, a + d, a + 2d.
+        p.extend([a, a + d, a + d * 2.0 + Vec3A::new(0.05, -0.05, 0.02)]);
+        t.push([i, i + 1, i + 2]);
+        segs.push((a, d));
+    }
+    let mut frame = Frame::from_triangles(p, t);
+    let mut acc = BvhAccel::new(BvhMode::Refit);
+    acc.update(&frame).expect("build");
+    for (k, &(a, d)) in segs.iter().enumerate() {
+        frame.positions[3 * k + 2] = a + d * 2.0;
+    }
+    acc.update(&frame).expect("refit");
+    assert_eq!(acc.rebuilds, 1, "refitted, not rebuilt");
+    let eye = Vec3A::new(0.3, 0.2, 4.0);
+    let mut rays = Vec::new();
+    let mut raw = 0;
+    for &(a, d) in &segs {
+        for j in 0..16 {
+            let r = Ray::new(eye, a + d * (j as f32 / 8.0) - eye);
+            let pre = dynray::geom::RayPre::new(&r);
+            raw += segs.iter().enumerate().any(|(k, _)| {
+                let [v0, v1, v2] = frame.tri(k as u32);
+                dynray::geom::intersect_f32(&pre, v0, v1, v2).is_some()
+            }) as usize;
+            rays.push(r);
+        }
+    }
+    assert!(raw > 50, "the raw kernel hits collinear triangles: {raw}");
+    let want = reference_hits(&frame, &rays);
+    check_acc("collinear after refit", &acc, &frame, &rays, &want);
+}

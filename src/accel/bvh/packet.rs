@@ -21,6 +21,7 @@ use super::frustum::PacketFrustum;
 use super::Bvh;
 use crate::accel::kdtree::block_rays;
 use crate::accel::{Counters, TileRays};
+use crate::geom::is_degenerate;
 use crate::math::Hit;
 use crate::scene::Frame;
 use crate::simd::{intersect_tri_n, slab_n, F32x4, RayN, RayPreN};
@@ -265,6 +266,10 @@ impl Bvh {
             for (tv, &id) in tris.iter().zip(ids) {
                 let h = intersect_tri_n(&c.pre, tv[0], tv[1], tv[2], &tmax);
                 let mut hm = h.hit;
+                // Degenerate in this frame (the tree is refitted): the reference never hits it.
+                if hm != 0 && is_degenerate(tv[0], tv[1], tv[2]) {
+                    continue;
+                }
                 while hm != 0 {
                     let i = hm.trailing_zeros() as usize;
                     hm &= hm - 1;

@@ -2,12 +2,14 @@
 //! ([`SlabRay::test`]), children pushed far to near on a fixed stack, a popped entry skipped when
 //! its entry distance lies beyond the closest hit so far (`t0 > t_best`; equal is kept, for the
 //! tie rule), leaves tested with the watertight kernel (Woop, Benthin, Wald 2013,
-//! [`intersect_f32`]) and hits kept by [`Hit::closer_than`].
+//! [`intersect_f32`]) and hits kept by [`Hit::closer_than`]; a hit on a triangle that is
+//! degenerate in this frame ([`is_degenerate`]) is dropped, as the reference never hits one.
 
 use super::build::STACK;
 use super::node::SlabRay;
 use super::Bvh;
 use crate::accel::Counters;
+use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f32, RayPre};
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
@@ -42,7 +44,11 @@ impl Bvh {
                 for k in r {
                     pre.t_max = best_t;
                     let [a, b, c] = self.verts[k];
-                    if let Some(h) = intersect_f32(&pre, a, b, c) {
+                    // A triangle may be degenerate in this frame only (the tree is refitted):
+                    // checked on a hit, as the reference never hits one.
+                    if let Some(h) =
+                        intersect_f32(&pre, a, b, c).filter(|_| !is_degenerate(a, b, c))
+                    {
                         let cand = h.hit(self.ids[k], 0);
                         if best.is_none_or(|b| cand.closer_than(&b)) {
                             best_t = cand.t;
@@ -80,7 +86,7 @@ impl Bvh {
                 let r = link as usize..(link + count) as usize;
                 for k in r {
                     let [a, b, c] = self.verts[k];
-                    if intersect_f32(&pre, a, b, c).is_some() {
+                    if intersect_f32(&pre, a, b, c).is_some() && !is_degenerate(a, b, c) {
                         return true;
                     }
                 }
