@@ -67,8 +67,70 @@ fn leaf_box(tris: &[[Vec3A; 3]]) -> Aabb {
 }
 
 /// Refits the nodes (children have larger indices than parents, so a backward pass sees every
-/// child before its parent) and returns the SAH cost.
+/// child before its parent) and returns the SAH cost. The root's subtrees are contiguous
+/// ranges of the pre-order array and are refitted in parallel.
 fn refit_nodes(nodes: &mut [Node4], verts: &[[Vec3A; 3]]) -> f32 {
+    let Some(root) = nodes.first().copied() else {
+        return 0.0;
+    };
+    // The root's inner children, by position: subtree `k` spans `starts[k]..starts[k + 1]`.
+    let mut starts: Vec<usize> = (0..4)
+        .filter(|&j| root.link[j] != EMPTY && root.count[j] == 0)
+        .map(|j| root.link[j] as usize)
+        .collect();
+    starts.sort_unstable();
+    let mut sum = 0.0f64;
+    if nodes.len() >= PAR_NODES && starts.len() > 1 && starts[0] == 1 {
+        let mut slices = Vec::with_capacity(starts.len());
+        let mut rest = &mut nodes[1..];
+        for k in 0..starts.len() {
+            let len = match starts.get(k + 1) {
+                Some(&next) => next - starts[k],
+                None => rest.len(),
+            };
+            let (head, tail) = std::mem::take(&mut rest).split_at_mut(len);
+            slices.push((starts[k], head));
+            rest = tail;
+        }
+        sum += slices
+            .par_iter_mut()
+            .map(|(base, sub)| refit_range(sub, *base, verts))
+            .sum::<f64>();
+        // The root last, from its subtrees' boxes.
+        let (head, tail) = nodes.split_at_mut(1);
+        let node = &mut head[0];
+        for j in 0..4 {
+            let link = node.link[j];
+            if link == EMPTY {
+                continue;
+            }
+            let c = node.count[j] as usize;
+            let b = if c > 0 {
+                leaf_box(&verts[link as usize..link as usize + c])
+            } else {
+                tail[link as usize - 1].bounds()
+            };
+            node.set_box(j, &b);
+            sum += b.surface_area() as f64 * c.max(1) as f64;
+        }
+    } else {
+        sum = refit_range(nodes, 0, verts);
+    }
+    let root = nodes[0].bounds().surface_area() as f64;
+    if root > 0.0 {
+        (sum / root) as f32
+    } else {
+        0.0
+    }
+}
+
+/// Trees of at least this many nodes refit their root's subtrees in parallel.
+const PAR_NODES: usize = 4096;
+
+/// The backward refit pass over `nodes`, the nodes `base..base + nodes.len()` of the tree (a
+/// whole subtree: every inner child link points into the range); returns its share of the SAH
+/// sum.
+fn refit_range(nodes: &mut [Node4], base: usize, verts: &[[Vec3A; 3]]) -> f64 {
     let mut sum = 0.0f64;
     for i in (0..nodes.len()).rev() {
         let (head, tail) = nodes.split_at_mut(i + 1);
@@ -82,16 +144,11 @@ fn refit_nodes(nodes: &mut [Node4], verts: &[[Vec3A; 3]]) -> f32 {
             let b = if c > 0 {
                 leaf_box(&verts[link as usize..link as usize + c])
             } else {
-                tail[link as usize - i - 1].bounds()
+                tail[link as usize - base - i - 1].bounds()
             };
             node.set_box(j, &b);
             sum += b.surface_area() as f64 * c.max(1) as f64;
         }
     }
-    let root = nodes.first().map_or(0.0, |n| n.bounds().surface_area()) as f64;
-    if root > 0.0 {
-        (sum / root) as f32
-    } else {
-        0.0
-    }
+    sum
 }
