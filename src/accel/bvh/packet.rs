@@ -47,13 +47,15 @@ struct Chunk {
     v: [f32; LANES],
     idx: [usize; LANES],
     k: usize,
+    /// `pre` is computed on the chunk's first leaf (rays that reach none never need it).
+    pre_ready: bool,
 }
 
 impl Chunk {
     /// Sets the chunk to the rays of `rect` of `tile`, in place (a chunk is 2 KB).
     fn fill(&mut self, tile: &TileRays, rect: (u32, u32, u32, u32)) {
         (self.rays, self.idx, self.k) = block_rays(tile, rect);
-        self.pre = RayPreN::new(&self.rays);
+        self.pre_ready = false;
         for i in 0..LANES {
             self.t[i] = if self.rays.active >> i & 1 != 0 {
                 self.rays.t_max[i]
@@ -118,12 +120,27 @@ impl Bvh {
             v: [0.0; LANES],
             idx: [0; LANES],
             k: 0,
+            pre_ready: false,
         };
         store.resize(MAX_CHUNKS, blank);
         for py in (0..h).step_by(PACKET_EDGE as usize) {
             for px in (0..w).step_by(PACKET_EDGE as usize) {
                 let pw = PACKET_EDGE.min(w - px);
                 let ph = PACKET_EDGE.min(h - py);
+                let dirs = (py..py + ph).flat_map(|y| {
+                    let r = (y * w + px) as usize;
+                    tile.dirs[r..r + pw as usize].iter().copied()
+                });
+                let fr = PacketFrustum::new(tile.origin, dirs);
+                crate::count!(s, rays += pw * ph);
+                // A packet whose frustum misses all of the root's children misses everything
+                // (`out` is cleared): no ray set-up at all.
+                if let Some(f) = &fr {
+                    let root = &self.nodes[0];
+                    if f.cull4(root, tile.t_max).0 & root.occupied() == 0 {
+                        continue;
+                    }
+                }
                 let mut nc = 0;
                 for by in (py..py + ph).step_by(4) {
                     for bx in (px..px + pw).step_by(4) {
@@ -133,12 +150,6 @@ impl Bvh {
                     }
                 }
                 let chunks = &mut store[..nc];
-                let dirs = (py..py + ph).flat_map(|y| {
-                    let r = (y * w + px) as usize;
-                    tile.dirs[r..r + pw as usize].iter().copied()
-                });
-                let fr = PacketFrustum::new(tile.origin, dirs);
-                crate::count!(s, rays += pw * ph);
                 self.trace_packet(chunks, fr.as_ref(), s);
                 for c in chunks.iter() {
                     for i in 0..c.k {
@@ -254,6 +265,10 @@ impl Bvh {
             let m = slab_n(&c.rays, &b, &c.t).hit;
             if m == 0 {
                 continue;
+            }
+            if !c.pre_ready {
+                c.pre = RayPreN::new(&c.rays);
+                c.pre_ready = true;
             }
             let mut hit_here = false;
             let mut tmax: [f32; LANES] = std::array::from_fn(|i| {
