@@ -10,6 +10,8 @@
 //!   AVX-512 register); a surviving child is searched for the first chunk, from the parent's
 //!   first active one, that has a ray meeting its box (robust slab test [`slab_n`] with each
 //!   lane's closest hit as `t_max`). Chunks before it never see the subtree.
+//! * **Misses**: a packet whose frustum misses the root's four children costs only its bounds;
+//!   a chunk's watertight precomputation is made when it reaches its first leaf.
 //! * **Leaves**: each chunk from the first active one is slab-tested against the leaf's box, and
 //!   only the chunks with a ray inside test the leaf's triangles (watertight kernel
 //!   [`intersect_tri_n`], bit for bit the scalar kernel), keeping hits by the tie rule of
