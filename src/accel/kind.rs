@@ -5,7 +5,8 @@
 use super::kdtree::{KdMode, KdTreeAccel};
 use super::GridKernel;
 use super::{
-    Accel, BruteF32, Grid, Kernel, Plan, Reference, SpaceTimeKd, SpaceTimeParams, TwoLevel,
+    Accel, BruteF32, BvhAccel, BvhMode, Grid, Kernel, Plan, Reference, SpaceTimeKd,
+    SpaceTimeParams, TwoLevel,
 };
 #[cfg(feature = "embree")]
 use super::{EmbreeAccel, EmbreeBuild, EmbreePacket};
@@ -56,6 +57,11 @@ pub enum AccelKind {
     /// Embree 3, refitted per frame, coherent `rtcIntersect16` packets.
     #[cfg(feature = "embree")]
     EmbreeRefit16,
+    /// Our 4-wide BVH: refitted per frame, rebuilt when its SAH cost has grown past the
+    /// threshold; tiles as large frustum-culled packets.
+    Bvh,
+    /// Our 4-wide BVH rebuilt every frame.
+    BvhRebuild,
     /// Space-time kd-tree by motion decomposition: built once from the whole scene, so it needs
     /// [`AccelKind::visit_scene`].
     SpaceTime,
@@ -112,6 +118,8 @@ impl AccelKind {
         AccelKind::ObvhsRefit,
         #[cfg(feature = "obvhs")]
         AccelKind::ObvhsCwbvh,
+        AccelKind::Bvh,
+        AccelKind::BvhRebuild,
         #[cfg(feature = "embree")]
         AccelKind::EmbreeLow1,
         #[cfg(feature = "embree")]
@@ -181,6 +189,8 @@ impl AccelKind {
             AccelKind::ObvhsRefit => "obvhs-refit",
             #[cfg(feature = "obvhs")]
             AccelKind::ObvhsCwbvh => "obvhs-cwbvh",
+            AccelKind::Bvh => "bvh",
+            AccelKind::BvhRebuild => "bvh-rebuild",
             #[cfg(feature = "embree")]
             AccelKind::EmbreeLow1 => "embree-low-1",
             #[cfg(feature = "embree")]
@@ -244,6 +254,8 @@ impl AccelKind {
             AccelKind::ObvhsRefit => v.visit(ObvhsBvh::new(ObvhsMode::Refit)),
             #[cfg(feature = "obvhs")]
             AccelKind::ObvhsCwbvh => v.visit(ObvhsBvh::new(ObvhsMode::Cwbvh)),
+            AccelKind::Bvh => v.visit(BvhAccel::new(BvhMode::Refit)),
+            AccelKind::BvhRebuild => v.visit(BvhAccel::new(BvhMode::Rebuild)),
             #[cfg(feature = "embree")]
             AccelKind::EmbreeLow1 => {
                 v.visit(EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Single))

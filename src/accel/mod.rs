@@ -5,6 +5,7 @@
 //! same closest hits as the f64 [`Reference`] (tie rule: [`Hit::closer_than`]).
 
 mod brute;
+pub mod bvh;
 #[cfg(feature = "obvhs")]
 mod bvh_obvhs;
 mod counters;
@@ -18,6 +19,7 @@ pub mod spacetime;
 pub mod twolevel;
 
 pub use brute::{BruteF32, Kernel};
+pub use bvh::{Bvh, BvhAccel, BvhMode};
 #[cfg(feature = "obvhs")]
 pub use bvh_obvhs::{ObvhsBvh, ObvhsMode};
 pub use counters::{Counters, Scratch};

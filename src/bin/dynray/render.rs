@@ -40,7 +40,8 @@ pub struct RenderArgs {
     /// Acceleration structure (`dynray bench --help` and README list them): auto (per part by
     /// motion class, the plan `dynray info` prints), grid-cgt (per-frame grid, coherent grid
     /// traversal), grid, kdtree, kdtree-packet, kdtree-frustum, spacetime,
-    /// obvhs-rebuild, obvhs-refit, obvhs-cwbvh, brute, brute-mt, reference.
+    /// obvhs-rebuild, obvhs-refit, obvhs-cwbvh, bvh (our 4-wide BVH: refit, rebuild on SAH
+    /// growth, frustum packets), bvh-rebuild, brute, brute-mt, reference.
     #[arg(long, default_value = "auto")]
     pub accel: String,
     /// Worker threads (default: all cores).

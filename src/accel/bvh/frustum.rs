@@ -1,0 +1,227 @@
+//! Interval-arithmetic culling of a node's four children for a whole packet of rays with a
+//! common origin (Wald, Boulos, Shirley 2007, §3.2, "interval arithmetic" frustum test; the
+//! same bound as the kd-tree's [`Beam`](crate::accel::kdtree::Beam), algorithms.md §3.3).
+//!
+//! Over rays `o + t·d_r` whose `1/d_r,k` lie in `[imin_k, imax_k]` (one sign per axis), the
+//! slab distances to a box are bounded by products of the coordinate differences with the ends
+//! of the interval, so a box is missed by every ray when
+//!
+//! `max_k min_r (near_k − o_k)/d_r,k  >  min(t_max, min_k max_r (far_k − o_k)/d_r,k)`
+//!
+//! compared with a relative margin `CULL_PAD` that covers the rays' own slab rounding (exit
+//! scale `1 + 2γ(3)`). An axis on which the rays' signs differ gives no bound (the test only
+//! loosens); NaN from `0·inf` is swallowed by the running interval. The four children are
+//! tested at once, one per lane ([`PacketFrustum::cull4`]); [`PacketFrustum::cull_scalar`] is
+//! the scalar twin.
+
+use super::node::Node4;
+use crate::math::Aabb;
+use crate::simd::F32x4;
+use glam::Vec3A;
+
+/// Relative margin of the cull comparison.
+const CULL_PAD: f32 = 1e-6;
+
+/// The interval bounds of a packet's directions (common origin).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PacketFrustum {
+    origin: Vec3A,
+    inv_min: [f32; 3],
+    inv_max: [f32; 3],
+    /// Sign bit of every ray's `1/d` on the axis.
+    neg: [bool; 3],
+    /// The rays' signs differ on the axis: it gives no bound.
+    mixed: [bool; 3],
+}
+
+impl PacketFrustum {
+    /// The bounds of the valid directions among `dirs` (finite, non-zero) from `origin`; `None`
+    /// when the origin is not finite or no direction is valid.
+    pub fn new(origin: Vec3A, dirs: impl IntoIterator<Item = Vec3A>) -> Option<Self> {
+        if !origin.is_finite() {
+            return None;
+        }
+        // No division per ray: `1/d` is decreasing on each sign's half-line and rounding is
+        // monotonic, so over rays of one sign `min fl(1/d) = fl(1/max d)` and
+        // `max fl(1/d) = fl(1/min d)` (as the kd-tree's `Beam::of_block`).
+        let mut lo = Vec3A::INFINITY;
+        let mut hi = Vec3A::NEG_INFINITY;
+        let (mut all_neg, mut any_neg) = (7u32, 0u32);
+        let mut any = false;
+        for d in dirs {
+            if !d.is_finite() || d == Vec3A::ZERO {
+                continue;
+            }
+            any = true;
+            lo = lo.min(d);
+            hi = hi.max(d);
+            // Sign of `1/d`: the sign bit of `d` (±0 gives ±inf).
+            let m = d.is_negative_bitmask();
+            all_neg &= m;
+            any_neg |= m;
+        }
+        let (imin, imax) = (Vec3A::ONE / hi, Vec3A::ONE / lo);
+        any.then(|| PacketFrustum {
+            origin,
+            inv_min: imin.to_array(),
+            inv_max: imax.to_array(),
+            neg: [0, 1, 2].map(|k| all_neg >> k & 1 != 0),
+            mixed: [0, 1, 2].map(|k| (any_neg ^ all_neg) >> k & 1 != 0),
+        })
+    }
+
+    /// The four children of `n` against the packet within `[0, t_max]`: bit `j` set when some
+    /// ray may meet child `j`'s box, and a lower bound of the rays' entry distances per child.
+    /// Empty slots are not masked here (callers AND with [`Node4::occupied`]).
+    #[inline(always)]
+    pub(crate) fn cull4(&self, n: &Node4, t_max: f32) -> (u32, F32x4) {
+        let zero = F32x4::splat(0.0);
+        let mut enter = zero;
+        let mut exit = F32x4::splat(t_max);
+        for k in 0..3 {
+            if self.mixed[k] {
+                continue;
+            }
+            let o = F32x4::splat(self.origin[k]);
+            let lo = F32x4::from_array(n.bmin[k]) - o;
+            let hi = F32x4::from_array(n.bmax[k]) - o;
+            let (xn, xf) = if self.neg[k] { (hi, lo) } else { (lo, hi) };
+            let imin = F32x4::splat(self.inv_min[k]);
+            let imax = F32x4::splat(self.inv_max[k]);
+            let tn = F32x4::select(xn.cmpge(zero), xn * imin, xn * imax);
+            let tf = F32x4::select(xf.cmpge(zero), xf * imax, xf * imin);
+            enter = tn.max(enter);
+            exit = tf.min(exit);
+        }
+        let pad = (enter.abs() + exit.abs()) * F32x4::splat(CULL_PAD);
+        (enter.cmple(exit + pad).bitmask(), enter)
+    }
+
+    /// Scalar twin of [`PacketFrustum::cull4`] for one box: `Some(entry bound)` when some ray
+    /// may meet `b` within `[0, t_max]`.
+    pub fn cull_scalar(&self, b: &Aabb, t_max: f32) -> Option<f32> {
+        let mut enter = 0.0f32;
+        let mut exit = t_max;
+        for k in 0..3 {
+            if self.mixed[k] {
+                continue;
+            }
+            let lo = b.min[k] - self.origin[k];
+            let hi = b.max[k] - self.origin[k];
+            let (xn, xf) = if self.neg[k] { (hi, lo) } else { (lo, hi) };
+            let tn = if xn >= 0.0 {
+                xn * self.inv_min[k]
+            } else {
+                xn * self.inv_max[k]
+            };
+            let tf = if xf >= 0.0 {
+                xf * self.inv_max[k]
+            } else {
+                xf * self.inv_min[k]
+            };
+            // `if a > b { a } else { b }`: NaN keeps the running value, as in the lanes.
+            enter = if tn > enter { tn } else { enter };
+            exit = if tf < exit { tf } else { exit };
+        }
+        let pad = (enter.abs() + exit.abs()) * CULL_PAD;
+        (enter <= exit + pad).then_some(enter)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Ray;
+    use crate::scene::procedural::Rng;
+
+    fn random_node(rng: &mut Rng) -> Node4 {
+        let mut n = Node4::default();
+        for j in 0..4 {
+            let c = Vec3A::new(
+                rng.range(-4.0, 4.0),
+                rng.range(-4.0, 4.0),
+                rng.range(-4.0, 4.0),
+            );
+            let e = Vec3A::new(
+                rng.range(0.0, 1.0),
+                rng.range(0.0, 1.0),
+                rng.range(0.0, 1.0),
+            );
+            // Some flat boxes, and boxes through the origin's planes.
+            let e = if rng.f32() < 0.2 {
+                e * Vec3A::new(1.0, 0.0, 1.0)
+            } else {
+                e
+            };
+            let c = if rng.f32() < 0.1 {
+                c * Vec3A::new(0.0, 1.0, 1.0)
+            } else {
+                c
+            };
+            n.set_box(j, &Aabb::new(c - e, c + e));
+            n.link[j] = j as u32;
+        }
+        n
+    }
+
+    /// `cull4` equals its scalar twin lane by lane, and is conservative: a child culled for the
+    /// packet is missed by every ray of the packet (robust scalar slab test), including
+    /// packets with zero direction components and mixed signs.
+    #[test]
+    fn cull4_matches_twin_and_never_culls_a_hit() {
+        let mut rng = Rng::new(23);
+        for it in 0..4000 {
+            let origin = if it % 7 == 0 {
+                Vec3A::ZERO
+            } else {
+                Vec3A::new(
+                    rng.range(-3.0, 3.0),
+                    rng.range(-3.0, 3.0),
+                    rng.range(-3.0, 3.0),
+                )
+            };
+            let base = rng.unit_vec();
+            let spread = if it % 3 == 0 { 1.0 } else { 0.05 };
+            let dirs: Vec<Vec3A> = (0..16)
+                .map(|i| {
+                    let mut d = base + rng.unit_vec() * spread;
+                    if it % 5 == 0 {
+                        d[i % 3] = if i % 2 == 0 { 0.0 } else { -0.0 };
+                    }
+                    d
+                })
+                .collect();
+            let Some(f) = PacketFrustum::new(origin, dirs.iter().copied()) else {
+                continue;
+            };
+            let n = random_node(&mut rng);
+            let t_max = if it % 2 == 0 {
+                f32::INFINITY
+            } else {
+                rng.range(0.0, 6.0)
+            };
+            let (mask, enter) = f.cull4(&n, t_max);
+            for j in 0..4 {
+                let b = n.child_box(j);
+                let want = f.cull_scalar(&b, t_max);
+                assert_eq!(mask >> j & 1 != 0, want.is_some(), "child {j} {f:?}");
+                if let Some(w) = want {
+                    assert_eq!(enter.lane(j).to_bits(), w.to_bits(), "child {j}");
+                }
+                for d in &dirs {
+                    let ray = Ray::new(origin, *d).with_range(0.0, t_max);
+                    if let Some((t0, _)) = b.intersect_ray(&ray) {
+                        let e = want.unwrap_or_else(|| panic!("culled a hit: {ray:?} {b:?}"));
+                        assert!(e <= t0 * (1.0 + 1e-5) + 1e-30, "entry bound {e} > {t0}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn no_valid_direction_gives_none() {
+        assert!(PacketFrustum::new(Vec3A::ZERO, [Vec3A::ZERO, Vec3A::NAN]).is_none());
+        assert!(PacketFrustum::new(Vec3A::INFINITY, [Vec3A::X]).is_none());
+    }
+}

@@ -1,0 +1,311 @@
+//! Tiles as large coherent packets (Wald, Boulos, Shirley, "Ray Tracing Deformable Scenes Using
+//! Dynamic Bounding Volume Hierarchies", ACM TOG 26(1), 2007, §3): a packet of up to
+//! `PACKET_EDGE × PACKET_EDGE` rays with a common origin walks the tree once.
+//!
+//! * **Frustum culling**: at each node the four children are first tested against the packet's
+//!   interval bounds ([`PacketFrustum::cull4`], conservative), which also gives each child's
+//!   entry bound, the key of the front-to-back order; a popped entry whose bound lies beyond
+//!   every ray's closest hit is skipped.
+//! * **First-active-ray tracking**: the packet is a list of 4×4-ray chunks (16 lanes, one
+//!   AVX-512 register); a surviving child is searched for the first chunk, from the parent's
+//!   first active one, that has a ray meeting its box (robust slab test [`slab_n`] with each
+//!   lane's closest hit as `t_max`). Chunks before it never see the subtree.
+//! * **Misses**: a packet whose frustum misses the root's four children costs only its bounds;
+//!   a chunk's watertight precomputation is made when it reaches its first leaf.
+//! * **Leaves**: each chunk from the first active one is slab-tested against the leaf's box, and
+//!   only the chunks with a ray inside test the leaf's triangles (watertight kernel
+//!   [`intersect_tri_n`], bit for bit the scalar kernel), keeping hits by the tie rule of
+//!   [`Hit::closer_than`]. SIMD runs over the packet's rays; divergent rays simply drop out of
+//!   chunks (their lanes' intervals miss), so no explicit sub-packets are formed.
+
+use super::build::STACK;
+use super::frustum::PacketFrustum;
+use super::Bvh;
+use crate::accel::kdtree::block_rays;
+use crate::accel::{Counters, TileRays};
+use crate::geom::is_degenerate;
+use crate::math::Hit;
+use crate::scene::Frame;
+use crate::simd::{intersect_tri_n, slab_n, F32x4, RayN, RayPreN};
+
+/// Lanes of a chunk (a 4×4 block of rays).
+const LANES: usize = 16;
+/// Edge of a packet in rays. Measured (composite_stage, 1 thread, callgrind, trace Ir): 256²
+/// 4: 56.6M, 8: 48.9M, 16: 62.6M; 1024² 8: 460M, 16: 436M.
+const PACKET_EDGE: u32 = 8;
+/// Chunks of a full packet.
+const MAX_CHUNKS: usize = ((PACKET_EDGE / 4) * (PACKET_EDGE / 4)) as usize;
+
+/// A chunk of a packet: its rays, the watertight precomputation, the closest hits so far
+/// (`t` starts at the lane's `t_max`, `-inf` in inactive lanes; `tri == u32::MAX`: none) and
+/// the lanes' indices in the tile.
+#[derive(Clone, Copy, Debug)]
+struct Chunk {
+    rays: RayN<LANES>,
+    pre: RayPreN<LANES>,
+    t: [f32; LANES],
+    tri: [u32; LANES],
+    u: [f32; LANES],
+    v: [f32; LANES],
+    idx: [usize; LANES],
+    k: usize,
+    /// `pre` is computed on the chunk's first leaf (rays that reach none never need it).
+    pre_ready: bool,
+}
+
+impl Chunk {
+    /// Sets the chunk to the rays of `rect` of `tile`, in place (a chunk is 2 KB).
+    fn fill(&mut self, tile: &TileRays, rect: (u32, u32, u32, u32)) {
+        (self.rays, self.idx, self.k) = block_rays(tile, rect);
+        self.pre_ready = false;
+        for i in 0..LANES {
+            self.t[i] = if self.rays.active >> i & 1 != 0 {
+                self.rays.t_max[i]
+            } else {
+                f32::NEG_INFINITY
+            };
+        }
+        self.tri = [u32::MAX; LANES];
+    }
+
+    /// The largest `t` any lane still accepts.
+    #[inline]
+    fn max_t(&self) -> f32 {
+        let q = |c: usize| {
+            F32x4::from_array([
+                self.t[4 * c],
+                self.t[4 * c + 1],
+                self.t[4 * c + 2],
+                self.t[4 * c + 3],
+            ])
+        };
+        q(0).max(q(1)).max(q(2).max(q(3))).hmax()
+    }
+}
+
+/// A stack entry: an inner node (`slot == NODE`) or the leaf in slot `slot` of node `node`,
+/// with the first chunk that meets it and its entry bound.
+#[derive(Clone, Copy, Debug, Default)]
+struct Entry {
+    node: u32,
+    slot: u8,
+    first: u8,
+    enter: f32,
+}
+
+const NODE: u8 = u8::MAX;
+
+impl Bvh {
+    /// Closest hits of a tile of rays with a common origin; `out[i]` is the hit of
+    /// `tile.dirs[i]`. Rays of an incomplete last row are traced one by one.
+    pub fn trace_tile(
+        &self,
+        frame: &Frame,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut Counters,
+    ) {
+        let n = tile.dirs.len().min(out.len());
+        out[..n].fill(None);
+        if self.nodes.is_empty() || n == 0 || tile.width == 0 {
+            return;
+        }
+        let w = tile.width;
+        let h = (n / w as usize) as u32;
+        let mut store: Vec<Chunk> = Vec::with_capacity(MAX_CHUNKS);
+        let blank = Chunk {
+            rays: RayN::from_rays(&[]),
+            pre: RayPreN::new(&RayN::from_rays(&[])),
+            t: [f32::NEG_INFINITY; LANES],
+            tri: [u32::MAX; LANES],
+            u: [0.0; LANES],
+            v: [0.0; LANES],
+            idx: [0; LANES],
+            k: 0,
+            pre_ready: false,
+        };
+        store.resize(MAX_CHUNKS, blank);
+        for py in (0..h).step_by(PACKET_EDGE as usize) {
+            for px in (0..w).step_by(PACKET_EDGE as usize) {
+                let pw = PACKET_EDGE.min(w - px);
+                let ph = PACKET_EDGE.min(h - py);
+                let dirs = (py..py + ph).flat_map(|y| {
+                    let r = (y * w + px) as usize;
+                    tile.dirs[r..r + pw as usize].iter().copied()
+                });
+                let fr = PacketFrustum::new(tile.origin, dirs);
+                crate::count!(s, rays += pw * ph);
+                // A packet whose frustum misses all of the root's children misses everything
+                // (`out` is cleared): no ray set-up at all.
+                if let Some(f) = &fr {
+                    let root = &self.nodes[0];
+                    if f.cull4(root, tile.t_max).0 & root.occupied() == 0 {
+                        continue;
+                    }
+                }
+                let mut nc = 0;
+                for by in (py..py + ph).step_by(4) {
+                    for bx in (px..px + pw).step_by(4) {
+                        let rect = (bx, by, 4.min(px + pw - bx), 4.min(py + ph - by));
+                        store[nc].fill(tile, rect);
+                        nc += 1;
+                    }
+                }
+                let chunks = &mut store[..nc];
+                self.trace_packet(chunks, fr.as_ref(), s);
+                for c in chunks.iter() {
+                    for i in 0..c.k {
+                        if c.tri[i] != u32::MAX {
+                            out[c.idx[i]] = Some(Hit {
+                                t: c.t[i],
+                                tri: c.tri[i],
+                                mesh: frame.mesh_of(c.tri[i]),
+                                u: c.u[i],
+                                v: c.v[i],
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        for (i, o) in out.iter_mut().enumerate().take(n).skip((w * h) as usize) {
+            *o = self.intersect(frame, &tile.ray(i), s);
+        }
+    }
+
+    /// One packet through the tree.
+    fn trace_packet(&self, ch: &mut [Chunk], fr: Option<&PacketFrustum>, s: &mut Counters) {
+        let nc = ch.len();
+        let mut cmax = [f32::NEG_INFINITY; MAX_CHUNKS];
+        for (m, c) in cmax.iter_mut().zip(ch.iter()) {
+            *m = c.max_t();
+        }
+        let mut max_t = cmax.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
+        if nc == 0 || max_t.is_nan() || max_t < 0.0 {
+            return;
+        }
+        let mut stack = [Entry::default(); STACK];
+        stack[0] = Entry {
+            node: 0,
+            slot: NODE,
+            first: 0,
+            enter: 0.0,
+        };
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let e = stack[sp];
+            if e.enter > max_t {
+                continue;
+            }
+            if e.slot != NODE {
+                if self.leaf(ch, e, &mut cmax) {
+                    max_t = cmax.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
+                }
+                continue;
+            }
+            crate::count!(s, steps += 1);
+            let n = &self.nodes[e.node as usize];
+            let (mut mask, enter) = match fr {
+                Some(f) => f.cull4(n, max_t),
+                None => (0xf, crate::simd::F32x4::splat(0.0)),
+            };
+            mask &= n.occupied();
+            let enter = enter.to_array();
+            let mut items = [Entry::default(); 4];
+            let mut k = 0;
+            while mask != 0 {
+                let j = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let b = n.child_box(j);
+                let Some(first) =
+                    (e.first as usize..nc).find(|&c| slab_n(&ch[c].rays, &b, &ch[c].t).hit != 0)
+                else {
+                    continue;
+                };
+                let item = if n.is_leaf(j) {
+                    Entry {
+                        node: e.node,
+                        slot: j as u8,
+                        first: first as u8,
+                        enter: enter[j],
+                    }
+                } else {
+                    Entry {
+                        node: n.link[j],
+                        slot: NODE,
+                        first: first as u8,
+                        enter: enter[j],
+                    }
+                };
+                // Insertion by decreasing entry bound: the nearest child is popped first.
+                let mut i = k;
+                while i > 0 && items[i - 1].enter < item.enter {
+                    items[i] = items[i - 1];
+                    i -= 1;
+                }
+                items[i] = item;
+                k += 1;
+            }
+            stack[sp..sp + k].copy_from_slice(&items[..k]);
+            sp += k;
+        }
+    }
+
+    /// The leaf of entry `e` against the chunks from its first active one; true when a hit
+    /// changed (`cmax` keeps each chunk's largest `t`).
+    fn leaf(&self, ch: &mut [Chunk], e: Entry, cmax: &mut [f32; MAX_CHUNKS]) -> bool {
+        let n = &self.nodes[e.node as usize];
+        let j = e.slot as usize;
+        let b = n.child_box(j);
+        let r = n.link[j] as usize..(n.link[j] + n.count[j]) as usize;
+        let tris = &self.verts[r.clone()];
+        let ids = &self.ids[r];
+        let mut changed = false;
+        let first = e.first as usize;
+        for (c, cm) in ch[first..].iter_mut().zip(cmax[first..].iter_mut()) {
+            let m = slab_n(&c.rays, &b, &c.t).hit;
+            if m == 0 {
+                continue;
+            }
+            if !c.pre_ready {
+                c.pre = RayPreN::new(&c.rays);
+                c.pre_ready = true;
+            }
+            let mut hit_here = false;
+            let mut tmax: [f32; LANES] = std::array::from_fn(|i| {
+                if m >> i & 1 != 0 {
+                    c.t[i]
+                } else {
+                    f32::NEG_INFINITY
+                }
+            });
+            for (tv, &id) in tris.iter().zip(ids) {
+                let h = intersect_tri_n(&c.pre, tv[0], tv[1], tv[2], &tmax);
+                let mut hm = h.hit;
+                // Degenerate in this frame (the tree is refitted): the reference never hits it.
+                if hm != 0 && is_degenerate(tv[0], tv[1], tv[2]) {
+                    continue;
+                }
+                while hm != 0 {
+                    let i = hm.trailing_zeros() as usize;
+                    hm &= hm - 1;
+                    let t = h.t[i];
+                    if t < c.t[i] || (t == c.t[i] && id < c.tri[i]) {
+                        c.t[i] = t;
+                        c.tri[i] = id;
+                        c.u[i] = h.u[i];
+                        c.v[i] = h.v[i];
+                        tmax[i] = t;
+                        hit_here = true;
+                    }
+                }
+            }
+            if hit_here {
+                *cm = c.max_t();
+                changed = true;
+            }
+        }
+        changed
+    }
+}
