@@ -131,6 +131,32 @@ const GLTF: &[(&str, usize, usize, f32, f32, bool)] = &[
         9.333,
         true,
     ),
+    (
+        "godot_mannequiny/mannequiny.glb",
+        13832,
+        10,
+        0.242,
+        1.492,
+        true,
+    ),
+    // The composites' INDEX.md counts triangles as drawn (instanced meshes once per node: the
+    // stage draws 134,690); the loader's document count takes each mesh primitive once.
+    (
+        "composite_stage/composite_stage.glb",
+        133154,
+        1,
+        3.708,
+        3.708,
+        true,
+    ),
+    (
+        "composite_crowd/composite_crowd.glb",
+        204830,
+        1,
+        3.333,
+        3.333,
+        true,
+    ),
 ];
 
 fn gltf_files(dir: &Path, out: &mut Vec<PathBuf>) {
