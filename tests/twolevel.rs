@@ -411,19 +411,29 @@ fn mirrored_and_scaled_instances_are_exact() {
     assert!(hits > 48 * 48, "{hits}");
 }
 
-/// The rule: composite_stage (80K static triangles of 135K) is split; the fully deforming
-/// scenes and the small ones stay flat.
+/// The rule: composite_stage (80K static triangles of 135K) gets the flat BVH, the fully
+/// deforming scenes and the small ones the flat grid; the split of the stage puts its 55K moving
+/// triangles in per-frame parts.
 #[test]
 fn auto_plan_splits_only_where_it_pays() {
-    let stage = Plan::for_scene(&load("composite_stage/composite_stage.glb", None));
-    assert!(!stage.is_flat(), "{}", stage.describe());
-    assert_eq!(stage.moving_triangles(), 134690 - 79883);
+    let stage_scene = load("composite_stage/composite_stage.glb", None);
+    let stage = Plan::for_scene(&stage_scene);
+    assert!(stage.is_flat(), "{}", stage.describe());
+    assert_eq!(stage.parts[0].bottom, dynray::accel::BottomKind::Bvh);
+    let split = Plan::split(&stage_scene);
+    assert!(!split.is_flat(), "{}", split.describe());
+    assert_eq!(split.moving_triangles(), 134690 - 79883);
     for file in [
         "khronos_BoxAnimated/BoxAnimated.glb",
         "composite_crowd/composite_crowd.glb",
     ] {
         let p = Plan::for_scene(&load(file, None));
         assert!(p.is_flat(), "{file}: {}", p.describe());
+        assert_eq!(
+            p.parts[0].bottom,
+            dynray::accel::BottomKind::GridCgt,
+            "{file}"
+        );
     }
     let twister = dynray::scene::procedural::Procedural::Twister
         .build(4000, 1)

@@ -29,7 +29,7 @@ pub use grid::{Grid, GridConfig, GridKernel, GridScratch, Traversal};
 pub use kind::{AccelKind, AccelVisitor, SPACETIME_COARSE_SAMPLES};
 pub use reference::{RefHit, Reference};
 pub use spacetime::{SpaceTimeKd, SpaceTimeParams};
-pub use twolevel::{Plan, TwoLevel, UpdateSplit};
+pub use twolevel::{BottomKind, Plan, TwoLevel, UpdateSplit};
 
 use crate::error::Result;
 use crate::math::{Hit, Ray};

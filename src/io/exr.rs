@@ -202,6 +202,15 @@ pub fn channel_names(aovs: &Aovs) -> Vec<&'static str> {
     if aovs.mesh_id {
         v.push("mesh_id");
     }
+    if aovs.albedo {
+        v.extend(["albedo.R", "albedo.G", "albedo.B"]);
+    }
+    if aovs.shading_normal {
+        v.extend(["Ns.X", "Ns.Y", "Ns.Z"]);
+    }
+    if aovs.visibility {
+        v.push("visibility");
+    }
     v.sort_unstable();
     v
 }

@@ -129,7 +129,10 @@ impl Film {
             + 4 * aovs.depth as u64
             + 12 * aovs.normal as u64
             + 4 * aovs.tri_id as u64
-            + 4 * aovs.mesh_id as u64;
+            + 4 * aovs.mesh_id as u64
+            + 12 * aovs.albedo as u64
+            + 12 * aovs.shading_normal as u64
+            + 4 * aovs.visibility as u64;
         width as u64 * height as u64 * per_pixel
     }
 

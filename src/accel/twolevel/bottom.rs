@@ -4,19 +4,23 @@
 
 use super::TwoLevelScratch;
 use crate::accel::kdtree::{KdMode, KdParams, KdTreeAccel};
-use crate::accel::{Accel, Grid, TileRays, UpdateStats};
+use crate::accel::{Accel, BvhAccel, BvhMode, Grid, TileRays, UpdateStats};
 use crate::error::Result;
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
 
 /// Which bottom level a part gets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum BottomKind {
     /// SAH kd-tree at full quality (Wald–Havran constants, perfect splits), built once; tiles by
     /// frustum traversal.
     KdFull,
     /// Uniform grid with 16×16 coherent grid traversal, rebuilt every frame.
     GridCgt,
+    /// The 4-wide BVH (`bvh`): built once for a static part; refitted per frame (rebuilt when
+    /// its SAH cost has grown 1.5×) for a moving one; tiles as 8×8-ray frustum packets.
+    Bvh,
 }
 
 impl BottomKind {
@@ -25,6 +29,7 @@ impl BottomKind {
         match self {
             BottomKind::KdFull => "kdtree-frustum (SAH, full quality, built once)",
             BottomKind::GridCgt => "grid-cgt (rebuilt per frame)",
+            BottomKind::Bvh => "bvh (built once, refitted per frame when moving)",
         }
     }
 }
@@ -33,6 +38,7 @@ impl BottomKind {
 pub(crate) enum Bottom {
     Kd(Box<KdTreeAccel>),
     Grid(Box<Grid>),
+    Bvh(Box<BvhAccel>),
 }
 
 impl Bottom {
@@ -44,6 +50,7 @@ impl Bottom {
                 ..KdTreeAccel::new(KdMode::Frustum)
             })),
             BottomKind::GridCgt => Bottom::Grid(Box::new(Grid::cgt(16).unwrap_or_default())),
+            BottomKind::Bvh => Bottom::Bvh(Box::new(BvhAccel::new(BvhMode::Refit))),
         }
     }
 
@@ -51,6 +58,7 @@ impl Bottom {
         match self {
             Bottom::Kd(k) => k.update(frame),
             Bottom::Grid(g) => g.update(frame),
+            Bottom::Bvh(b) => b.update(frame),
         }
     }
 
@@ -59,6 +67,7 @@ impl Bottom {
         match self {
             Bottom::Kd(k) => k.intersect(frame, ray, &mut s.kd),
             Bottom::Grid(g) => g.intersect(frame, ray, &mut s.grid),
+            Bottom::Bvh(b) => b.intersect(frame, ray, &mut s.kd),
         }
     }
 
@@ -72,6 +81,7 @@ impl Bottom {
         match self {
             Bottom::Kd(k) => k.trace_tile(frame, tile, out, &mut s.kd),
             Bottom::Grid(g) => g.trace_tile(frame, tile, out, &mut s.grid),
+            Bottom::Bvh(b) => b.trace_tile(frame, tile, out, &mut s.kd),
         }
     }
 }

@@ -1,16 +1,23 @@
-//! What `--accel auto` builds for a scene: a partition of its meshes by motion class into parts,
-//! each with a bottom-level kind, or the flat per-frame grid when a partition does not pay.
+//! What `--accel auto` builds for a scene: one flat structure chosen by how the scene moves and
+//! how large and uneven it is, or (with [`Plan::split`]) a partition of its meshes by motion class
+//! into parts, each with a bottom-level kind.
 //!
-//! The rule (measured with `dynray bench`, figures in README's `--accel auto` section):
-//! * static meshes (the loader's class, [`MotionKind::Static`]) form one part with an SAH
-//!   kd-tree at full quality built once before the first frame;
-//! * the moving meshes (rigid, skinned, morph, per-vertex) form parts by clusters of
-//!   overlapping animation bounds, each with the 16×16 coherent grid rebuilt per frame over its
-//!   triangles only (one grid over moving objects spread over a large stage is mostly empty
-//!   cells; a grid per cluster adapts to each);
-//! * the partition is used when the static part holds at least [`MIN_STATIC_TRIANGLES`]
-//!   triangles and at least [`MIN_STATIC_SHARE`] of the scene; otherwise a second structure to
-//!   trace costs more than the rebuild it saves and `auto` is the flat `grid-cgt`.
+//! The rule (measured with the real-scene suite, `dynray bench --suite benches/real-scenes.txt`;
+//! figures in README's `--accel auto` section):
+//! * a scene with a large static part (at least [`MIN_STATIC_TRIANGLES`] static triangles and
+//!   [`MIN_STATIC_SHARE`] of the scene: a stage, a city, a scanned prop) or with at least
+//!   [`LARGE_SCENE`] triangles gets the flat `bvh`, refitted per frame: its refit touches every
+//!   triangle but costs less than a grid rebuild, and it traces uneven scenes (a 200 m ground
+//!   under metre-sized characters) far faster than a uniform grid (composite_stage 1024²: frame
+//!   41.6 ms against `grid-cgt`'s 69.6 and the split's 71.4);
+//! * every other scene (characters, evenly spread deforming scenes) gets the flat `grid-cgt`,
+//!   which traces many coherent rays per triangle best (the horse 1024²: 14.2 ms against the
+//!   BVH's 18.6);
+//! * the split (static meshes in one `bvh` built once, moving meshes in clusters of overlapping
+//!   animation bounds, each a `grid-cgt` rebuilt per frame over its own triangles) is kept as a
+//!   tested alternative but not chosen: with a refitting BVH beside it, tracing two levels cost
+//!   more than the update it saved on every measured scene (composite_stage 1024²: 1.23× the flat
+//!   `bvh`'s frame).
 
 use super::bottom::BottomKind;
 use crate::math::Aabb;
@@ -21,6 +28,9 @@ use std::fmt::Write as _;
 pub const MIN_STATIC_TRIANGLES: usize = 4096;
 /// Smallest share of the scene's triangles in the static part for which the partition pays.
 pub const MIN_STATIC_SHARE: f64 = 0.25;
+/// Triangles from which a scene gets the flat `bvh` whatever its motion (the twister at 1M:
+/// frame 26 / 63 ms at 256² / 1024² against `grid-cgt`'s 45 / 69).
+pub const LARGE_SCENE: usize = 500_000;
 
 /// One part of a plan.
 #[derive(Clone, Debug, PartialEq)]
@@ -59,24 +69,42 @@ impl Plan {
             .map(|p| p.triangles)
             .sum();
         let share = nf as f64 / scene.triangle_count().max(1) as f64;
-        if nf >= MIN_STATIC_TRIANGLES && share >= MIN_STATIC_SHARE {
-            return split;
-        }
+        let large_static = nf >= MIN_STATIC_TRIANGLES && share >= MIN_STATIC_SHARE;
+        let large = scene.triangle_count() >= LARGE_SCENE;
+        let (bottom, reason) = if large_static || large {
+            (
+                BottomKind::Bvh,
+                format!(
+                    "flat bvh (refitted per frame): {nf} static triangles ({:.0} %){}",
+                    share * 100.0,
+                    if large {
+                        format!(", at least {LARGE_SCENE} triangles")
+                    } else {
+                        String::new()
+                    }
+                ),
+            )
+        } else {
+            (
+                BottomKind::GridCgt,
+                format!(
+                    "flat grid-cgt: {nf} static triangles ({:.0} %), below {MIN_STATIC_TRIANGLES} \
+                     and {:.0} %, and fewer than {LARGE_SCENE} triangles",
+                    share * 100.0,
+                    MIN_STATIC_SHARE * 100.0
+                ),
+            )
+        };
         Plan {
             parts: vec![PlanPart {
                 label: "moving",
                 meshes: (0..scene.meshes.len()).collect(),
                 triangles: scene.triangle_count(),
-                bottom: BottomKind::GridCgt,
+                bottom,
                 per_frame: true,
             }],
             counts: split.counts,
-            reason: format!(
-                "flat grid-cgt: {nf} static triangles ({:.0} %), a static part needs at least \
-                 {MIN_STATIC_TRIANGLES} and {:.0} %",
-                share * 100.0,
-                MIN_STATIC_SHARE * 100.0
-            ),
+            reason,
         }
     }
 
@@ -103,7 +131,7 @@ impl Plan {
                 label: "static",
                 meshes: fixed,
                 triangles: nf,
-                bottom: BottomKind::KdFull,
+                bottom: BottomKind::Bvh,
                 per_frame: false,
             });
         }
