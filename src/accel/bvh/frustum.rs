@@ -97,7 +97,7 @@ impl PacketFrustum {
         (enter.cmple(exit + pad).bitmask(), enter)
     }
 
-    /// Scalar twin of [`PacketFrustum::cull4`] for one box: `Some(entry bound)` when some ray
+    /// Scalar twin of `PacketFrustum::cull4` for one box: `Some(entry bound)` when some ray
     /// may meet `b` within `[0, t_max]`.
     pub fn cull_scalar(&self, b: &Aabb, t_max: f32) -> Option<f32> {
         let mut enter = 0.0f32;

@@ -4,7 +4,7 @@
 //! first-active-ray tracking (Wald, Boulos, Shirley, "Ray Tracing Deformable Scenes Using
 //! Dynamic Bounding Volume Hierarchies", ACM TOG 26(1), 2007; docs/bvh.md).
 //!
-//! * `node.rs`: [`Node4`](node::Node4), four child boxes in SoA, and the 4-wide slab test with
+//! * `node.rs`: `Node4`, four child boxes in SoA, and the 4-wide slab test with
 //!   its scalar twin;
 //! * `build.rs`: binned-SAH build into 4-wide nodes, parallel for large subtrees;
 //! * `refit.rs`: bottom-up refit, the leaf-ordered vertex copy and the SAH cost;

@@ -110,7 +110,7 @@ impl Plan {
 
     /// The static / moving partition whatever the sizes (what [`Plan::for_scene`] picks when it
     /// pays; tests use it to exercise the two-level path on small scenes): one static part, and
-    /// the moving meshes in clusters of overlapping animation bounds ([`moving_clusters`]), so
+    /// the moving meshes in clusters of overlapping animation bounds (`moving_clusters`), so
     /// each grid is compact and a tile skips the clusters its beam misses.
     pub fn split(scene: &Scene) -> Plan {
         let (mut fixed, mut moving) = (Vec::new(), Vec::new());
