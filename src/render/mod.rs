@@ -15,7 +15,7 @@ pub use tiles::{TileLayout, DEFAULT_TILES_PER_THREAD};
 use crate::accel::{Accel, Counters, Scratch, TileRays};
 use crate::error::{Error, Result};
 use crate::math::Hit;
-use crate::scene::{Camera, Frame, Scene};
+use crate::scene::{Camera, CameraBasis, Frame, Scene};
 use glam::Vec3A;
 use rayon::prelude::*;
 use std::sync::Mutex;
@@ -125,13 +125,7 @@ impl<A: Accel> Renderer<A> {
         settings: &RenderSettings,
     ) -> Result<TileLayout> {
         settings.validate()?;
-        let threads = rayon::current_num_threads().max(1);
-        let layout = TileLayout::new(
-            settings.width,
-            settings.height,
-            threads as u32 * settings.tiles_per_thread,
-        );
-        self.ensure_slots(threads);
+        let layout = self.layout_for(settings);
         let per = layout.tile_pixels();
         self.hits.resize(layout.tiles() * per, None);
         let basis = camera.basis(settings.width, settings.height);
@@ -144,29 +138,50 @@ impl<A: Accel> Renderer<A> {
                 let slot_i = rayon::current_thread_index().unwrap_or(0) % slots.len();
                 // A poisoned slot only means another tile panicked; its scratch is still usable.
                 let mut slot = slots[slot_i].lock().unwrap_or_else(|e| e.into_inner());
-                let slot = &mut *slot;
-                let (x0, y0, w, h) = layout.tile_rect(ti);
-                slot.dirs.clear();
-                for y in y0..y0 + h {
-                    slot.dirs.extend((x0..x0 + w).map(|x| basis.dir(x, y)));
-                }
-                let tile = TileRays {
-                    origin: basis.eye,
-                    dirs: &slot.dirs,
-                    width: w,
-                    t_max: f32::INFINITY,
-                };
-                let n = (w * h) as usize;
-                accel.trace_tile(frame, &tile, &mut out[..n], &mut slot.scratch);
+                Self::camera_tile(accel, frame, &basis, &layout, ti, &mut slot, out);
             });
         self.layout = Some(layout);
         Ok(layout)
     }
 
-    fn ensure_slots(&mut self, threads: usize) {
+    /// The tile layout of `settings` on the current pool, with a slot per thread.
+    fn layout_for(&mut self, settings: &RenderSettings) -> TileLayout {
+        let threads = rayon::current_num_threads().max(1);
         while self.slots.len() < threads {
             self.slots.push(Mutex::new(Slot::new()));
         }
+        TileLayout::new(
+            settings.width,
+            settings.height,
+            threads as u32 * settings.tiles_per_thread,
+        )
+    }
+
+    /// Traces the camera rays of tile `ti` into `out` (the slot's directions hold them after);
+    /// returns the tile's width and ray count.
+    fn camera_tile(
+        accel: &A,
+        frame: &Frame,
+        basis: &CameraBasis,
+        layout: &TileLayout,
+        ti: usize,
+        slot: &mut Slot<A::Scratch>,
+        out: &mut [Option<Hit>],
+    ) -> (u32, usize) {
+        let (x0, y0, w, h) = layout.tile_rect(ti);
+        slot.dirs.clear();
+        for y in y0..y0 + h {
+            slot.dirs.extend((x0..x0 + w).map(|x| basis.dir(x, y)));
+        }
+        let tile = TileRays {
+            origin: basis.eye,
+            dirs: &slot.dirs,
+            width: w,
+            t_max: f32::INFINITY,
+        };
+        let n = (w * h) as usize;
+        accel.trace_tile(frame, &tile, &mut out[..n], &mut slot.scratch);
+        (w, n)
     }
 
     /// Bytes the renderer holds between frames (the hit buffer and the per-thread direction
@@ -261,13 +276,7 @@ impl<A: Accel> Renderer<A> {
             ));
         }
         let camera = scene.camera.at(frame.time);
-        let threads = rayon::current_num_threads().max(1);
-        let layout = TileLayout::new(
-            settings.width,
-            settings.height,
-            threads as u32 * settings.tiles_per_thread,
-        );
-        self.ensure_slots(threads);
+        let layout = self.layout_for(settings);
         let per = layout.tile_pixels();
         let n = layout.tiles() * per;
         self.hits.resize(n, None);
@@ -288,19 +297,7 @@ impl<A: Accel> Renderer<A> {
                 let slot_i = rayon::current_thread_index().unwrap_or(0) % slots.len();
                 let mut slot = slots[slot_i].lock().unwrap_or_else(|e| e.into_inner());
                 let slot = &mut *slot;
-                let (x0, y0, w, h) = layout.tile_rect(ti);
-                slot.dirs.clear();
-                for y in y0..y0 + h {
-                    slot.dirs.extend((x0..x0 + w).map(|x| basis.dir(x, y)));
-                }
-                let n = (w * h) as usize;
-                let tile = TileRays {
-                    origin: basis.eye,
-                    dirs: &slot.dirs,
-                    width: w,
-                    t_max: f32::INFINITY,
-                };
-                accel.trace_tile(frame, &tile, &mut out[..n], &mut slot.scratch);
+                let (w, n) = Self::camera_tile(accel, frame, &basis, &layout, ti, slot, out);
                 vis[..n].fill(0);
                 let mut cast = 0;
                 for (l, light) in fs.lights.iter().enumerate() {
