@@ -98,21 +98,7 @@ fn refit_nodes(nodes: &mut [Node4], verts: &[[Vec3A; 3]]) -> f32 {
             .sum::<f64>();
         // The root last, from its subtrees' boxes.
         let (head, tail) = nodes.split_at_mut(1);
-        let node = &mut head[0];
-        for j in 0..4 {
-            let link = node.link[j];
-            if link == EMPTY {
-                continue;
-            }
-            let c = node.count[j] as usize;
-            let b = if c > 0 {
-                leaf_box(&verts[link as usize..link as usize + c])
-            } else {
-                tail[link as usize - 1].bounds()
-            };
-            node.set_box(j, &b);
-            sum += b.surface_area() as f64 * c.max(1) as f64;
-        }
+        refit_node(&mut head[0], tail, 1, verts, &mut sum);
     } else {
         sum = refit_range(nodes, 0, verts);
     }
@@ -121,6 +107,27 @@ fn refit_nodes(nodes: &mut [Node4], verts: &[[Vec3A; 3]]) -> f32 {
         (sum / root) as f32
     } else {
         0.0
+    }
+}
+
+/// Refits the four child boxes of `node` from its leaves' vertices and from `tail`, the nodes
+/// after it (node `link` of the tree is `tail[link - first]`, `first` being the tree index of
+/// `tail[0]`); adds its share of the SAH sum to `sum`, child by child.
+#[inline]
+fn refit_node(node: &mut Node4, tail: &[Node4], first: usize, verts: &[[Vec3A; 3]], sum: &mut f64) {
+    for j in 0..4 {
+        let link = node.link[j];
+        if link == EMPTY {
+            continue;
+        }
+        let c = node.count[j] as usize;
+        let b = if c > 0 {
+            leaf_box(&verts[link as usize..link as usize + c])
+        } else {
+            tail[link as usize - first].bounds()
+        };
+        node.set_box(j, &b);
+        *sum += b.surface_area() as f64 * c.max(1) as f64;
     }
 }
 
@@ -134,21 +141,7 @@ fn refit_range(nodes: &mut [Node4], base: usize, verts: &[[Vec3A; 3]]) -> f64 {
     let mut sum = 0.0f64;
     for i in (0..nodes.len()).rev() {
         let (head, tail) = nodes.split_at_mut(i + 1);
-        let node = &mut head[i];
-        for j in 0..4 {
-            let link = node.link[j];
-            if link == EMPTY {
-                continue;
-            }
-            let c = node.count[j] as usize;
-            let b = if c > 0 {
-                leaf_box(&verts[link as usize..link as usize + c])
-            } else {
-                tail[link as usize - base - i - 1].bounds()
-            };
-            node.set_box(j, &b);
-            sum += b.surface_area() as f64 * c.max(1) as f64;
-        }
+        refit_node(&mut head[i], tail, base + i + 1, verts, &mut sum);
     }
     sum
 }
