@@ -32,7 +32,14 @@
 //!   surface in front that is not there): [`Verdict::Leak`];
 //! * a hit where the reference misses: [`Verdict::FalseHit`], edge-ambiguous only when the ray is
 //!   within `δe` of an edge of the hit triangle; a miss where it hits: [`Verdict::Hole`], likewise
-//!   for the reference's triangle.
+//!   for the reference's triangle;
+//! * **the ends of the ray's range** are edges too: the f32 kernel accepts a hit when its own
+//!   `t' ∈ [t_min, t_max]` and `|t' − t| ≤ δt`, the reference when its f64 `t` is, so the two can
+//!   decide differently only when the exact `t` is within `δt` of `t_min` or `t_max` (an origin
+//!   on the triangle, a shadow ray ending on its surface). A hit/miss flip, or a closer triangle
+//!   that one side took and the other cut off, is edge-ambiguous when that triangle's exact `t`
+//!   is within its `δt` of an end of the range and the ray is inside it (within `δe`)
+//!   ([`KernelBound::at_range_end`]).
 
 use crate::accel::Reference;
 use crate::geom::watertight::{barycentrics_f64, RayPre64};
@@ -67,6 +74,20 @@ impl KernelBound {
     /// True when the ray passes within the bound of an edge: an f32 sign flip is possible.
     pub fn grazes(&self) -> bool {
         self.e.iter().any(|e| e.abs() <= self.delta_e)
+    }
+
+    /// True when the exact edge functions put the ray inside the triangle, each sign within
+    /// `δe` of the others' (so the f32 kernel can count it inside).
+    pub fn inside(&self) -> bool {
+        self.e.iter().all(|e| *e >= -self.delta_e) || self.e.iter().all(|e| *e <= self.delta_e)
+    }
+
+    /// True when the ray is inside the triangle (within `δe`) and the exact distance to its plane
+    /// is within `δt` of `t_min` or `t_max`: the f32 kernel's range test can then decide either
+    /// way (derivation in `docs/verify-bounds.md`, "The ends of the range").
+    pub fn at_range_end(&self, t_min: f64, t_max: f64) -> bool {
+        let near = |end: f64| (self.t - end).abs() <= self.delta_t;
+        self.inside() && (!self.delta_t.is_finite() || near(t_min) || near(t_max))
     }
 
     /// Smallest `|e_i|` over `δe` (≤ 1: within the bound of an edge).
@@ -145,7 +166,8 @@ pub enum Verdict {
     /// Another triangle at the same distance that the f64 test also hits (shared edge/vertex).
     Tie,
     /// A flip that f32 rounding of the kernel can explain: distances within the bound and the ray
-    /// within the bound of an edge of both triangles (or, for a hit/miss flip, of the one).
+    /// within the bound of an edge of both triangles (or, for a hit/miss flip, of the one), or
+    /// a triangle whose exact distance is within the bound of an end of the ray's range.
     EdgeAmbiguous,
     /// A miss where the reference hits, not near an edge of its triangle.
     Hole,
@@ -333,6 +355,7 @@ pub fn compare(frame: &Frame, ray: &Ray, got: Option<&Hit>, want: Option<&Hit>) 
         let [a, b, c] = frame.tri(tri);
         kernel_bound(&p, a, b, c)
     };
+    let ambiguous = |b: &KernelBound| b.grazes() || b.at_range_end(p.t_min, p.t_max);
     // A hit on a degenerate triangle (collinear or non-finite) is never right, however close
     // to an "edge" it looks: the reference never hits one (`geom::is_degenerate`).
     if let Some(g) = got {
@@ -355,14 +378,14 @@ pub fn compare(frame: &Frame, ray: &Ray, got: Option<&Hit>, want: Option<&Hit>) 
     match (got, want) {
         (None, None) => (Verdict::Agree, 0.0),
         (Some(g), None) => {
-            if bound(g.tri).grazes() {
+            if ambiguous(&bound(g.tri)) {
                 (Verdict::EdgeAmbiguous, 0.0)
             } else {
                 (Verdict::FalseHit, 0.0)
             }
         }
         (None, Some(w)) => {
-            if bound(w.tri).grazes() {
+            if ambiguous(&bound(w.tri)) {
                 (Verdict::EdgeAmbiguous, 0.0)
             } else {
                 (Verdict::Hole, 0.0)
@@ -386,7 +409,14 @@ pub fn compare(frame: &Frame, ray: &Ray, got: Option<&Hit>, want: Option<&Hit>) 
             // shared edge that separation vanishes.
             let same_t = (tg - tw).abs() <= bg.delta_t + bw.delta_t;
             if !same_t {
-                return (Verdict::Leak, rel);
+                // The closer triangle is one the other side cut off at an end of the range.
+                let near = if tg < tw { &bg } else { &bw };
+                let v = if near.at_range_end(p.t_min, p.t_max) {
+                    Verdict::EdgeAmbiguous
+                } else {
+                    Verdict::Leak
+                };
+                return (v, rel);
             }
             let [a, b, c] = frame.tri(g.tri);
             if crate::geom::watertight::intersect_f64(&p, a, b, c).is_some() {

@@ -277,3 +277,60 @@ fn the_horse_crack_of_issue_18_is_a_leak() {
         Verdict::Leak
     );
 }
+
+/// The `structures` fuzz finding (`fuzz/regressions/structures/brute-f32-t0-origin-on-triangle.bin`):
+/// a ray that starts on a triangle, in its plane, so the exact `t` is `t_min = 0`.
+fn origin_on_triangle() -> (Frame, Vec3A, Vec3A) {
+    let p = vec![
+        Vec3A::new(-8.0, -8.0, -8.0),
+        Vec3A::new(-8.0, 7500.0, 7500.0),
+        Vec3A::new(7500.0, -7.0, -7.0),
+        // A wall farther along the ray.
+        Vec3A::new(-100.0, -100.0, 50.0),
+        Vec3A::new(100.0, -100.0, 50.0),
+        Vec3A::new(0.0, 100.0, 50.0),
+    ];
+    let frame = Frame::from_triangles(p, vec![[0, 1, 2], [3, 4, 5]]);
+    (
+        frame,
+        Vec3A::new(-7.0, -7.0, -7.0),
+        Vec3A::new(-7.0, -7.0, 7500.0),
+    )
+}
+
+#[test]
+fn a_hit_at_t_min_by_an_origin_on_the_triangle_is_edge_ambiguous_within_the_derived_bound() {
+    let (frame, o, d) = origin_on_triangle();
+    let ray = Ray::new(o, d);
+    let [a, b, c] = frame.tri(0);
+    let bound = kernel_bound(&RayPre64::new(&ray), a, b, c);
+    // Exact t is 0 (the origin lies in the plane y = z); the bound is small but not zero.
+    assert!(bound.t.abs() < 1e-12, "{bound:?}");
+    assert!(bound.delta_t > 0.0 && bound.delta_t < 1e-5, "{bound:?}");
+    assert!(bound.inside() && !bound.grazes(), "{bound:?}");
+    assert!(bound.at_range_end(0.0, f64::INFINITY));
+    // What the fuzz target saw: f32 brute force hits at t = 0, the reference cuts it off.
+    let mut s = Default::default();
+    let got = BruteF32::default().intersect(&frame, &ray, &mut s);
+    let want = Reference.intersect64(&frame, &ray).map(|h| h.hit);
+    assert_eq!(got.map(|h| (h.tri, h.t)), Some((0, 0.0)));
+    assert_ne!(want.map(|h| h.tri), Some(0), "{want:?}");
+    let (v, _) = compare(&frame, &ray, got.as_ref(), want.as_ref());
+    assert_eq!(v, Verdict::EdgeAmbiguous, "got {got:?} want {want:?}");
+    // The reverse flips are ambiguous too: a miss, or the wall behind, where the triangle is hit
+    // at t_min.
+    let at_zero = Some(hit(0, 0.0));
+    assert_eq!(compare(&frame, &ray, None, at_zero.as_ref()).0, Verdict::EdgeAmbiguous);
+    let wall = Reference.intersect64(&frame, &ray.with_range(1e-3, f32::INFINITY)).map(|h| h.hit);
+    assert_eq!(wall.map(|h| h.tri), Some(1));
+    let (v, _) = compare(&frame, &ray, wall.as_ref(), at_zero.as_ref());
+    assert_eq!(v, Verdict::EdgeAmbiguous);
+    // Off the plane by 0.5 (exact t ≈ −6.7e-5, far outside δt) the same claims are errors.
+    let off = Ray::new(o + Vec3A::new(0.0, -0.5, 0.0), d);
+    let want = Reference.intersect64(&frame, &off).map(|h| h.hit);
+    assert_eq!(want.map(|h| h.tri), Some(1));
+    let (v, _) = compare(&frame, &off, at_zero.as_ref(), want.as_ref());
+    assert_eq!(v, Verdict::Leak);
+    let (v, _) = compare(&frame, &off, at_zero.as_ref(), None);
+    assert_eq!(v, Verdict::FalseHit);
+}

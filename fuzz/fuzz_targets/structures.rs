@@ -1,9 +1,11 @@
 //! Fuzzes every structure against the f64 reference: the input bytes become a triangle soup
 //! (coordinates on a coarse lattice, so shared edges and vertices, axis-parallel and coincident
 //! triangles and degenerate ones are common) and rays (lattice origins and directions, with zero
-//! components); every structure of `AccelKind::ALL` that builds from one frame must agree with
-//! the reference on every ray (`dynray::verify::compare`: ties and edge-ambiguous grazes allowed)
-//! and `occluded` must agree with `intersect`.
+//! components); every exact structure of `AccelKind::ALL` that builds from one frame must agree
+//! with the reference on every ray (`dynray::verify::compare`: ties and edge-ambiguous grazes and
+//! range ends allowed) and `occluded` must agree with `intersect`. The inexact knobs
+//! (`AccelKind::is_exact` false: Möller–Trumbore, no fallback, Embree) are measured by the report,
+//! not held to agreement.
 #![no_main]
 
 use dynray::accel::{Accel, AccelKind, AccelVisitor, Reference};
@@ -79,7 +81,7 @@ fuzz_target!(|data: &[u8]| {
         })
         .collect();
     for &kind in AccelKind::ALL {
-        if !kind.preprocesses() {
+        if kind.is_exact() && !kind.preprocesses() {
             kind.visit(Check {
                 frame: &frame,
                 rays: &rays,
