@@ -466,3 +466,36 @@ fn tiny_scenes_fill_the_frame() {
         .count();
     assert!(hits > 32, "a 2e-5 square covers {hits} of 256 pixels");
 }
+
+#[test]
+fn structures_over_the_memory_budget_fail_naming_the_scene_and_the_estimate() {
+    let dir = tempfile::tempdir().unwrap();
+    let pattern = dir.path().join("f_####.exr");
+    let p = pattern.to_str().unwrap();
+    for (accel, what) in [
+        ("kdtree-frustum", "the kd-tree of 99400 triangles needs about"),
+        ("obvhs-rebuild", "the obvhs BVH of 99400 triangles needs about"),
+        ("spacetime", "the space-time kd-tree of 99400 triangles over"),
+    ] {
+        let args = [
+            "render",
+            "twister",
+            "--triangles",
+            "100000",
+            "--frames",
+            "0",
+            "--size",
+            "32x32",
+            "--accel",
+            accel,
+            "--max-memory",
+            "4M",
+            "--out",
+            p,
+        ];
+        fails(&args, what);
+        fails(&args, "twister: ");
+        fails(&args, "memory budget is 4.0 MiB");
+    }
+    assert!(files(dir.path()).is_empty());
+}

@@ -167,9 +167,12 @@ impl<K: TriKernel> ObvhsBvh<K> {
 
     fn stats(&self) -> UpdateStats {
         match (&self.mode, &self.cwbvh) {
+            // The CWBVH is converted from the Bvh2, which stays held beside it.
             (ObvhsMode::Cwbvh, Some(c)) => UpdateStats {
                 memory_bytes: c.nodes.len() * c.nodes.first().map_or(0, std::mem::size_of_val)
-                    + c.primitive_indices.len() * 4,
+                    + c.primitive_indices.len() * 4
+                    + self.bvh2.nodes.len() * std::mem::size_of::<obvhs::bvh2::node::Bvh2Node>()
+                    + self.bvh2.primitive_indices.len() * 4,
                 nodes: c.nodes.len(),
                 refs: c.primitive_indices.len(),
             },
@@ -182,6 +185,20 @@ impl<K: TriKernel> ObvhsBvh<K> {
             },
         }
     }
+}
+
+/// Bytes an obvhs build over `n` triangles holds at its peak, checked against the memory budget
+/// before anything is allocated: the padded boxes (24 bytes) and flags, the PLOC builder's
+/// working set (its cluster nodes and Morton codes, bounded here by three copies of the tree's
+/// nodes), and the tree (`2n − 1` [`obvhs::bvh2::node::Bvh2Node`]s and `n` indices); CWBVH adds
+/// its converted copy (80-byte nodes, at most one per triangle, and the indices).
+/// `tests/budget.rs` checks the measured `memory_bytes` against it.
+pub(crate) fn estimate_bytes(n: usize, mode: ObvhsMode) -> u64 {
+    let n = n as u64;
+    let node = std::mem::size_of::<obvhs::bvh2::node::Bvh2Node>() as u64;
+    let tree = 2 * n * node + 4 * n;
+    let cw = if mode == ObvhsMode::Cwbvh { n * 84 } else { 0 };
+    n * (std::mem::size_of::<OAabb>() as u64 + 1) + 3 * 2 * n * node + tree + cw
 }
 
 /// `f32::next_up` for the finite non-negative distances the kernel returns (MSRV 1.85 lacks it).
@@ -227,6 +244,11 @@ impl<K: TriKernel> Accel for ObvhsBvh<K> {
     }
 
     fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
+        let n = frame.len();
+        crate::budget::check(
+            || format!("the obvhs BVH of {n} triangles"),
+            estimate_bytes(n, self.mode),
+        )?;
         self.compute_boxes(frame);
         let key = (frame.len(), frame.triangles.as_ptr() as usize);
         match self.mode {

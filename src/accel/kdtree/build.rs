@@ -794,7 +794,8 @@ fn build_node<P: KdPrimitives>(
 }
 
 impl KdTree {
-    /// Rebuilds the tree over `prims`, reusing the node, reference and event buffers of the
+    /// Rebuilds the tree over `prims`, after checking [`estimate_bytes`] against the memory
+    /// budget (`crate::budget`); reusing the node, reference and event buffers of the
     /// previous build. Primitives whose [`KdPrimitives::bounds`] is `None` are left out.
     /// The result does not depend on the number of threads.
     pub fn rebuild<P: KdPrimitives>(
@@ -805,6 +806,10 @@ impl KdTree {
         params.check()?;
         let n = prims.len();
         to_field(n)?;
+        crate::budget::check(
+            || format!("the kd-tree of {n} triangles"),
+            estimate_bytes(n),
+        )?;
         let mut pool = std::mem::take(&mut self.scratch);
         let mut task = Task {
             prims: pool.words(),
@@ -862,3 +867,16 @@ impl KdTree {
         })
     }
 }
+
+/// Bytes a kd-tree rebuild over `n` primitives holds at its peak, checked against the memory
+/// budget before anything is allocated: the build's scratch (per primitive two events of 8 bytes
+/// on each axis and a 4-byte id, for the root's lists and its children's at once: 2 × 52 bytes)
+/// and the tree, at [`EST_TREE_BYTES_PER_PRIM`] bytes per primitive (references duplicated by
+/// the splits and 8-byte nodes). `tests/budget.rs` checks the tree's measured
+/// [`KdTree::memory_bytes`] against it on real and procedural scenes.
+pub(crate) fn estimate_bytes(n: usize) -> u64 {
+    n as u64 * (2 * 52 + EST_TREE_BYTES_PER_PRIM)
+}
+
+/// The tree's bytes per primitive in [`estimate_bytes`].
+pub(crate) const EST_TREE_BYTES_PER_PRIM: u64 = 40;

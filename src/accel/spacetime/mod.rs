@@ -249,6 +249,20 @@ impl SpaceTimeKd {
                 .collect()
         };
         let mut frame = scene.frame();
+        let (samples_bytes, trees_bytes) =
+            estimate_bytes(scene.triangles.len(), frame.positions.len(), times.len(), &params);
+        crate::budget::check(
+            || {
+                format!(
+                    "the space-time kd-tree of {} triangles over {} sampled frames ({} of samples, {} of trees)",
+                    scene.triangles.len(),
+                    times.len(),
+                    crate::budget::human(samples_bytes),
+                    crate::budget::human(trees_bytes)
+                )
+            },
+            samples_bytes + trees_bytes,
+        )?;
         let samples: Vec<Vec<Vec3A>> = times
             .iter()
             .map(|&t| {
@@ -640,4 +654,37 @@ impl Accel for PerFrameBoxKd {
     ) {
         self.inner.trace_tile(frame, tile, out, s)
     }
+}
+
+/// Triangles per cluster assumed by [`estimate_bytes`] for the cluster transforms.
+const EST_TRIANGLES_PER_CLUSTER: u64 = 16;
+
+/// Bytes [`SpaceTimeKd::build`] from `samples` frames of `vertices` vertices holds at its peak,
+/// checked against the memory budget before the frames are evaluated: the sampled positions (16
+/// bytes per vertex and frame, freed after the build) and, per time segment
+/// ([`SpaceTimeParams::segment_frames`]), the cluster trees (the kd-tree's estimate per
+/// triangle, `crate::accel::kdtree`), the cluster ids and two `Affine64` transforms per cluster
+/// and sample, at one cluster per [`EST_TRIANGLES_PER_CLUSTER`] triangles or more. Returns
+/// `(samples, trees)`; `tests/budget.rs` checks `trees` against [`SpaceTimeKd::memory_bytes`].
+fn estimate_bytes(
+    triangles: usize,
+    vertices: usize,
+    samples: usize,
+    params: &SpaceTimeParams,
+) -> (u64, u64) {
+    let (n, s) = (triangles as u64, samples as u64);
+    let seg = params.segment_frames as u64;
+    let segments = if seg > 0 && s > seg + 1 {
+        (s - 1).div_ceil(seg)
+    } else {
+        1
+    };
+    let per_segment_samples = if segments > 1 { seg + 1 } else { s };
+    let clusters = n.div_ceil(EST_TRIANGLES_PER_CLUSTER);
+    let affine = 2 * std::mem::size_of::<Affine64>() as u64;
+    let trees = segments
+        * (crate::accel::kdtree::estimate_bytes(triangles)
+            + 4 * n
+            + clusters * per_segment_samples * affine);
+    (s * vertices as u64 * 16, trees)
 }

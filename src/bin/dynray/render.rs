@@ -341,7 +341,8 @@ pub fn run(a: RenderArgs) -> Result<()> {
                 scene: &scene,
                 job: &job,
             },
-        )?
+        )
+        .with_context(|| format!("{}: building {}", scene.name, kind.name()))?
     })
 }
 
