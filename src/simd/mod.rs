@@ -48,9 +48,11 @@
 //! assert!(f.cull_box(&Aabb::new(Vec3A::splat(5.0), Vec3A::splat(6.0))));
 //! ```
 
+mod coherent;
 mod frustum;
 mod ray4;
 pub mod scalar;
+mod shear;
 mod wide;
 
 #[cfg(all(target_arch = "aarch64", not(feature = "force-scalar")))]
@@ -68,6 +70,7 @@ pub use scalar::{F32x4, M32x4};
 #[cfg(all(target_arch = "x86_64", not(feature = "force-scalar")))]
 pub use sse::{F32x4, M32x4};
 
+pub(crate) use coherent::{CoPre16, CoRays16, CO_LANES};
 pub use frustum::{Frustum, FRUSTUM_EPS};
 pub use ray4::{
     dirs_soa, intersect_tri4, intersect_tri4_permuted, intersect_tri4_shared, slab4, slab4_signs,

@@ -12,6 +12,7 @@
 //!   [`geom::watertight::intersect_f32`](crate::geom::watertight::intersect_f32), including its
 //!   f64 fallback ([`edge_functions_f64`]) for lanes with an exactly zero edge function.
 
+use super::shear::Shear4;
 use super::{F32x4, M32x4};
 use crate::geom::watertight::{edge_functions_f64, RayPre};
 use crate::math::{Aabb, Ray, SLAB_EXIT_SCALE};
@@ -324,13 +325,15 @@ impl RayPre4 {
     /// docs); inactive lanes hold unspecified values and never hit.
     #[inline]
     pub fn from_soa(o: [F32x4; 3], d: [F32x4; 3], t_min: F32x4, active: M32x4) -> Self {
-        let a = [d[0].abs(), d[1].abs(), d[2].abs()];
-        // `axes`: kz = 0 if a0 >= a1 && a0 >= a2, else 1 if a1 >= a2, else 2.
-        let z0 = a[0].cmpge(a[1]) & a[0].cmpge(a[2]);
-        let z1 = a[1].cmpge(a[2]).andnot(z0);
+        let Shear4 {
+            z0,
+            z1,
+            neg,
+            dz,
+            dx,
+            dy,
+        } = Shear4::new(d);
         let z2 = !(z0 | z1);
-        let dz = F32x4::select(z0, d[0], F32x4::select(z1, d[1], d[2]));
-        let neg = dz.cmplt(F32x4::splat(0.0));
         let pos = !neg;
         let act = active.bitmask();
         let (b0, b1, b2, bn) = (
@@ -356,14 +359,6 @@ impl RayPre4 {
             [(z1 & pos) | (z2 & neg), (z0 & neg) | (z2 & pos)],
             [z0, z1],
         ];
-        let (dx, dy) = match uniform {
-            Some((kx, ky, _)) => (d[kx], d[ky]),
-            None => {
-                let pick =
-                    |m: [M32x4; 2]| F32x4::select(m[0], d[0], F32x4::select(m[1], d[1], d[2]));
-                (pick(sel[0]), pick(sel[1]))
-            }
-        };
         Self {
             org: o,
             org_p: uniform.map_or(o, |q| permute3(o, q)),

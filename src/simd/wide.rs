@@ -10,6 +10,7 @@
 //! `vminps`/`vmaxps` on AVX/AVX-512 have the SSE NaN semantics, compares are ordered and quiet,
 //! and no FMA is used.
 
+use super::shear::ShearN;
 use super::{intersect_tri4, slab4, F32x4, Ray4, RayPre4};
 use crate::geom::watertight::{edge_functions_f64, RayPre};
 use crate::math::{Aabb, Ray};
@@ -250,33 +251,25 @@ pub struct RayPreN<const N: usize> {
     /// Origin components already permuted to (kx, ky, kz) when `perm` is `Some`, in world
     /// order otherwise.
     org: [[f32; N]; 3],
-    sx: [f32; N],
-    sy: [f32; N],
-    sz: [f32; N],
+    /// Shear constants and each lane's axes.
+    shear: ShearN<N>,
     t_min: [f32; N],
     active: u32,
     perm: Option<[usize; 3]>,
-    /// `(kx, ky, kz)` of each lane (for the 4-lane path of mixed packets).
-    lane_perm: [[u8; 3]; N],
 }
 
 impl<const N: usize> RayPreN<N> {
-    /// Precomputes the lanes of `rays`.
+    /// Precomputes the lanes of `rays`, four lanes at a time ([`ShearN`]).
     pub fn new(rays: &RayN<N>) -> Self {
-        let lanes: [RayPre; N] = std::array::from_fn(|i| RayPre::new(&rays.lane(i)));
-        let lane_perm: [[u8; 3]; N] =
-            std::array::from_fn(|i| [lanes[i].kx as u8, lanes[i].ky as u8, lanes[i].kz as u8]);
-        let perm = uniform_perm(&lane_perm, rays.active);
+        let shear = ShearN::new(&rays.d);
+        let perm = shear.uniform_axes(rays.active);
         let k = perm.unwrap_or([0, 1, 2]);
         Self {
-            org: k.map(|a| std::array::from_fn(|i| lanes[i].org[a])),
-            sx: std::array::from_fn(|i| lanes[i].sx),
-            sy: std::array::from_fn(|i| lanes[i].sy),
-            sz: std::array::from_fn(|i| lanes[i].sz),
-            t_min: std::array::from_fn(|i| lanes[i].t_min),
+            org: k.map(|a| rays.o[a]),
+            shear,
+            t_min: rays.t_min,
             active: rays.active,
             perm,
-            lane_perm,
         }
     }
 
@@ -292,35 +285,19 @@ impl<const N: usize> RayPreN<N> {
         for j in 0..3 {
             org[k[j]] = self.org[j][i];
         }
-        let lp = self.lane_perm[i];
+        let [kx, ky, kz] = self.shear.axes(i);
         RayPre {
             org: Vec3A::from_array(org),
-            kx: lp[0] as usize,
-            ky: lp[1] as usize,
-            kz: lp[2] as usize,
-            sx: self.sx[i],
-            sy: self.sy[i],
-            sz: self.sz[i],
+            kx,
+            ky,
+            kz,
+            sx: self.shear.sx[i],
+            sy: self.shear.sy[i],
+            sz: self.shear.sz[i],
             t_min: self.t_min[i],
             t_max: f32::INFINITY,
         }
     }
-}
-
-/// The permutation shared by the active lanes (`[0, 1, 2]` when none is active), or `None`.
-fn uniform_perm<const N: usize>(lane_perm: &[[u8; 3]; N], active: u32) -> Option<[usize; 3]> {
-    let mut perm: Option<[u8; 3]> = None;
-    for (i, k) in lane_perm.iter().enumerate() {
-        if active >> i & 1 == 0 {
-            continue;
-        }
-        match perm {
-            None => perm = Some(*k),
-            Some(q) if q != *k => return None,
-            _ => {}
-        }
-    }
-    Some(perm.map_or([0, 1, 2], |k| k.map(|x| x as usize)))
 }
 
 /// Output of [`intersect_tri_n`]: hit bit mask, `t` and barycentrics `u, v` per lane
@@ -426,7 +403,7 @@ fn fix_lanes(
 }
 
 #[cfg(all(target_arch = "x86_64", not(feature = "force-scalar")))]
-mod x86 {
+pub(super) mod x86 {
     //! The AVX2 and AVX-512F kernels. One body (`kernels!`) is instantiated per ISA over a
     //! small set of `#[target_feature]` helpers with the same names, so both widths run the
     //! identical operation sequence.
@@ -482,12 +459,9 @@ mod x86 {
                 u_out: &mut [f32; N],
                 v_out: &mut [f32; N],
             ) -> u32 {
-                let zero = splat(0.0);
-                let inf = splat(f32::INFINITY);
                 let mut bits = 0u32;
                 let mut c = 0;
                 while c + W <= N {
-                    let active = (p.active >> c) & LANE_BITS;
                     let o = [
                         ld(&p.org[0][c..c + W]),
                         ld(&p.org[1][c..c + W]),
@@ -503,153 +477,181 @@ mod x86 {
                             ]
                         };
                     }
-                    let [a_x, a_y, a_z] = rel!(va);
-                    let [b_x, b_y, b_z] = rel!(vb);
-                    let [c_x, c_y, c_z] = rel!(vc);
-                    let sx = ld(&p.sx[c..c + W]);
-                    let sy = ld(&p.sy[c..c + W]);
-                    let sz = ld(&p.sz[c..c + W]);
-                    let ax = sub(a_x, mul(sx, a_z));
-                    let ay = sub(a_y, mul(sy, a_z));
-                    let bx = sub(b_x, mul(sx, b_z));
-                    let by = sub(b_y, mul(sy, b_z));
-                    let cx = sub(c_x, mul(sx, c_z));
-                    let cy = sub(c_y, mul(sy, c_z));
-                    let mut u = sub(mul(cx, by), mul(cy, bx));
-                    let mut v = sub(mul(ax, cy), mul(ay, cx));
-                    let mut w = sub(mul(bx, ay), mul(by, ax));
-                    let fb = (eq(u, zero) | eq(v, zero) | eq(w, zero)) & active;
-                    if fb != 0 {
-                        let mut e = [[0.0f32; 16]; 6];
-                        for (dst, src) in e.iter_mut().zip([ax, ay, bx, by, cx, cy]) {
-                            st(src, &mut dst[..W]);
-                        }
-                        let (mut uu, mut vv, mut ww) = ([0.0f32; 16], [0.0f32; 16], [0.0f32; 16]);
-                        st(u, &mut uu[..W]);
-                        st(v, &mut vv[..W]);
-                        st(w, &mut ww[..W]);
-                        super::super::fix_lanes(fb, &e, &mut uu, &mut vv, &mut ww);
-                        u = ld(&uu[..W]);
-                        v = ld(&vv[..W]);
-                        w = ld(&ww[..W]);
-                    }
-                    let neg = lt(u, zero) | lt(v, zero) | lt(w, zero);
-                    let pos = gt(u, zero) | gt(v, zero) | gt(w, zero);
-                    let det = add(add(u, v), w);
-                    let inside = active & !(neg & pos) & !eq(det, zero);
-                    if inside & LANE_BITS == 0 {
-                        // Most (packet, triangle) pairs end here, before the division.
-                        c += W;
-                        continue;
-                    }
-                    let t_scaled = add(
-                        add(mul(u, mul(sz, a_z)), mul(v, mul(sz, b_z))),
-                        mul(w, mul(sz, c_z)),
+                    let shear = [
+                        ld(&p.shear.sx[c..c + W]),
+                        ld(&p.shear.sy[c..c + W]),
+                        ld(&p.shear.sz[c..c + W]),
+                    ];
+                    let (ok, t, bu, bv) = tri_core(
+                        [rel!(va), rel!(vb), rel!(vc)],
+                        shear,
+                        ld(&p.t_min[c..c + W]),
+                        ld(&t_max[c..c + W]),
+                        (p.active >> c) & LANE_BITS,
                     );
-                    let rcp = div(splat(1.0), det);
-                    let t = mul(t_scaled, rcp);
-                    let bu = mul(v, rcp);
-                    let bv = mul(w, rcp);
-                    let ok = inside
-                        & ge(t, ld(&p.t_min[c..c + W]))
-                        & le(t, ld(&t_max[c..c + W]))
-                        & lt(abs(t), inf)
-                        & lt(abs(add(bu, bv)), inf);
-                    st(t, &mut t_out[c..c + W]);
-                    st(bu, &mut u_out[c..c + W]);
-                    st(bv, &mut v_out[c..c + W]);
-                    bits |= (ok & LANE_BITS) << c;
+                    if ok != 0 {
+                        st(t, &mut t_out[c..c + W]);
+                        st(bu, &mut u_out[c..c + W]);
+                        st(bv, &mut v_out[c..c + W]);
+                        bits |= ok << c;
+                    }
                     c += W;
                 }
                 bits
             }
+
+            /// The watertight test on `W` lanes ([`intersect_f32`]'s operations in its order):
+            /// `rel` are the vertices relative to each lane's origin, permuted to (kx, ky, kz),
+            /// `shear` = (sx, sy, sz). Returns the hit bits among `active` and `t, u, v`
+            /// (unspecified when no bit is set).
+            ///
+            /// [`intersect_f32`]: crate::geom::watertight::intersect_f32
+            #[inline]
+            #[target_feature(enable = $feat)]
+            pub(in crate::simd) fn tri_core(
+                rel: [[V; 3]; 3],
+                [sx, sy, sz]: [V; 3],
+                t_min: V,
+                t_max: V,
+                active: u32,
+            ) -> (u32, V, V, V) {
+                let zero = splat(0.0);
+                let inf = splat(f32::INFINITY);
+                let [[a_x, a_y, a_z], [b_x, b_y, b_z], [c_x, c_y, c_z]] = rel;
+                let ax = sub(a_x, mul(sx, a_z));
+                let ay = sub(a_y, mul(sy, a_z));
+                let bx = sub(b_x, mul(sx, b_z));
+                let by = sub(b_y, mul(sy, b_z));
+                let cx = sub(c_x, mul(sx, c_z));
+                let cy = sub(c_y, mul(sy, c_z));
+                let mut u = sub(mul(cx, by), mul(cy, bx));
+                let mut v = sub(mul(ax, cy), mul(ay, cx));
+                let mut w = sub(mul(bx, ay), mul(by, ax));
+                let fb = (eq(u, zero) | eq(v, zero) | eq(w, zero)) & active;
+                if fb != 0 {
+                    let mut e = [[0.0f32; 16]; 6];
+                    for (dst, src) in e.iter_mut().zip([ax, ay, bx, by, cx, cy]) {
+                        st(src, &mut dst[..W]);
+                    }
+                    let (mut uu, mut vv, mut ww) = ([0.0f32; 16], [0.0f32; 16], [0.0f32; 16]);
+                    st(u, &mut uu[..W]);
+                    st(v, &mut vv[..W]);
+                    st(w, &mut ww[..W]);
+                    super::super::fix_lanes(fb, &e, &mut uu, &mut vv, &mut ww);
+                    u = ld(&uu[..W]);
+                    v = ld(&vv[..W]);
+                    w = ld(&ww[..W]);
+                }
+                let neg = lt(u, zero) | lt(v, zero) | lt(w, zero);
+                let pos = gt(u, zero) | gt(v, zero) | gt(w, zero);
+                let det = add(add(u, v), w);
+                let inside = active & !(neg & pos) & !eq(det, zero);
+                if inside & LANE_BITS == 0 {
+                    // Most (packet, triangle) pairs end here, before the division.
+                    return (0, zero, zero, zero);
+                }
+                let t_scaled = add(
+                    add(mul(u, mul(sz, a_z)), mul(v, mul(sz, b_z))),
+                    mul(w, mul(sz, c_z)),
+                );
+                let rcp = div(splat(1.0), det);
+                let t = mul(t_scaled, rcp);
+                let bu = mul(v, rcp);
+                let bv = mul(w, rcp);
+                let ok = inside
+                    & ge(t, t_min)
+                    & le(t, t_max)
+                    & lt(abs(t), inf)
+                    & lt(abs(add(bu, bv)), inf);
+                (ok & LANE_BITS, t, bu, bv)
+            }
         };
     }
 
-    pub(super) mod avx2 {
+    pub(in crate::simd) mod avx2 {
         use std::arch::x86_64::*;
-        type V = __m256;
-        const W: usize = 8;
-        const LANE_BITS: u32 = 0xff;
+        pub(in crate::simd) type V = __m256;
+        pub(in crate::simd) const W: usize = 8;
+        pub(in crate::simd) const LANE_BITS: u32 = 0xff;
 
         // Helpers: `#[target_feature]` functions inline into the kernels (same features).
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn ld(s: &[f32]) -> V {
+        pub(in crate::simd) fn ld(s: &[f32]) -> V {
             assert!(s.len() >= W);
             // SAFETY: `s` holds at least W floats (checked above); unaligned load.
             unsafe { _mm256_loadu_ps(s.as_ptr()) }
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn st(v: V, s: &mut [f32]) {
+        pub(in crate::simd) fn st(v: V, s: &mut [f32]) {
             assert!(s.len() >= W);
             // SAFETY: `s` has room for W floats (checked above); unaligned store.
             unsafe { _mm256_storeu_ps(s.as_mut_ptr(), v) }
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn splat(x: f32) -> V {
+        pub(in crate::simd) fn splat(x: f32) -> V {
             _mm256_set1_ps(x)
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn add(a: V, b: V) -> V {
+        pub(in crate::simd) fn add(a: V, b: V) -> V {
             _mm256_add_ps(a, b)
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn sub(a: V, b: V) -> V {
+        pub(in crate::simd) fn sub(a: V, b: V) -> V {
             _mm256_sub_ps(a, b)
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn mul(a: V, b: V) -> V {
+        pub(in crate::simd) fn mul(a: V, b: V) -> V {
             _mm256_mul_ps(a, b)
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn div(a: V, b: V) -> V {
+        pub(in crate::simd) fn div(a: V, b: V) -> V {
             _mm256_div_ps(a, b)
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn min(a: V, b: V) -> V {
+        pub(in crate::simd) fn min(a: V, b: V) -> V {
             _mm256_min_ps(a, b)
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn max(a: V, b: V) -> V {
+        pub(in crate::simd) fn max(a: V, b: V) -> V {
             _mm256_max_ps(a, b)
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn abs(a: V) -> V {
+        pub(in crate::simd) fn abs(a: V) -> V {
             _mm256_and_ps(a, _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff)))
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn le(a: V, b: V) -> u32 {
+        pub(in crate::simd) fn le(a: V, b: V) -> u32 {
             _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(a, b)) as u32
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn lt(a: V, b: V) -> u32 {
+        pub(in crate::simd) fn lt(a: V, b: V) -> u32 {
             _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(a, b)) as u32
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn gt(a: V, b: V) -> u32 {
+        pub(in crate::simd) fn gt(a: V, b: V) -> u32 {
             _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(a, b)) as u32
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn ge(a: V, b: V) -> u32 {
+        pub(in crate::simd) fn ge(a: V, b: V) -> u32 {
             _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(a, b)) as u32
         }
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn eq(a: V, b: V) -> u32 {
+        pub(in crate::simd) fn eq(a: V, b: V) -> u32 {
             _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(a, b)) as u32
         }
 
@@ -657,89 +659,89 @@ mod x86 {
     }
 
     // The AVX-512F intrinsics are stable since Rust 1.89, hence the crate's `rust-version`.
-    pub(super) mod avx512 {
+    pub(in crate::simd) mod avx512 {
         use std::arch::x86_64::*;
-        type V = __m512;
-        const W: usize = 16;
-        const LANE_BITS: u32 = 0xffff;
+        pub(in crate::simd) type V = __m512;
+        pub(in crate::simd) const W: usize = 16;
+        pub(in crate::simd) const LANE_BITS: u32 = 0xffff;
 
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn ld(s: &[f32]) -> V {
+        pub(in crate::simd) fn ld(s: &[f32]) -> V {
             assert!(s.len() >= W);
             // SAFETY: `s` holds at least W floats (checked above); unaligned load.
             unsafe { _mm512_loadu_ps(s.as_ptr()) }
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn st(v: V, s: &mut [f32]) {
+        pub(in crate::simd) fn st(v: V, s: &mut [f32]) {
             assert!(s.len() >= W);
             // SAFETY: `s` has room for W floats (checked above); unaligned store.
             unsafe { _mm512_storeu_ps(s.as_mut_ptr(), v) }
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn splat(x: f32) -> V {
+        pub(in crate::simd) fn splat(x: f32) -> V {
             _mm512_set1_ps(x)
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn add(a: V, b: V) -> V {
+        pub(in crate::simd) fn add(a: V, b: V) -> V {
             _mm512_add_ps(a, b)
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn sub(a: V, b: V) -> V {
+        pub(in crate::simd) fn sub(a: V, b: V) -> V {
             _mm512_sub_ps(a, b)
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn mul(a: V, b: V) -> V {
+        pub(in crate::simd) fn mul(a: V, b: V) -> V {
             _mm512_mul_ps(a, b)
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn div(a: V, b: V) -> V {
+        pub(in crate::simd) fn div(a: V, b: V) -> V {
             _mm512_div_ps(a, b)
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn min(a: V, b: V) -> V {
+        pub(in crate::simd) fn min(a: V, b: V) -> V {
             _mm512_min_ps(a, b)
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn max(a: V, b: V) -> V {
+        pub(in crate::simd) fn max(a: V, b: V) -> V {
             _mm512_max_ps(a, b)
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn abs(a: V) -> V {
+        pub(in crate::simd) fn abs(a: V) -> V {
             _mm512_abs_ps(a)
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn le(a: V, b: V) -> u32 {
+        pub(in crate::simd) fn le(a: V, b: V) -> u32 {
             _mm512_cmp_ps_mask::<_CMP_LE_OQ>(a, b) as u32
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn lt(a: V, b: V) -> u32 {
+        pub(in crate::simd) fn lt(a: V, b: V) -> u32 {
             _mm512_cmp_ps_mask::<_CMP_LT_OQ>(a, b) as u32
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn gt(a: V, b: V) -> u32 {
+        pub(in crate::simd) fn gt(a: V, b: V) -> u32 {
             _mm512_cmp_ps_mask::<_CMP_GT_OQ>(a, b) as u32
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn ge(a: V, b: V) -> u32 {
+        pub(in crate::simd) fn ge(a: V, b: V) -> u32 {
             _mm512_cmp_ps_mask::<_CMP_GE_OQ>(a, b) as u32
         }
         #[inline]
         #[target_feature(enable = "avx512f")]
-        fn eq(a: V, b: V) -> u32 {
+        pub(in crate::simd) fn eq(a: V, b: V) -> u32 {
             _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(a, b) as u32
         }
 

@@ -70,6 +70,48 @@ impl PacketFrustum {
         })
     }
 
+    /// [`PacketFrustum::new`] over the active lanes of chunks of 16 rays (`(d[axis][lane],
+    /// active bits)`; an active lane's direction must be finite and non-zero), four lanes at a
+    /// time: the same bounds and signs.
+    pub(crate) fn from_chunks<'a>(
+        origin: Vec3A,
+        chunks: impl IntoIterator<Item = (&'a [[f32; 16]; 3], u32)>,
+    ) -> Option<Self> {
+        if !origin.is_finite() {
+            return None;
+        }
+        let mut lo = [F32x4::splat(f32::INFINITY); 3];
+        let mut hi = [F32x4::splat(f32::NEG_INFINITY); 3];
+        let (mut all_neg, mut any_neg) = ([true; 3], [false; 3]);
+        let mut any = false;
+        for (d, active) in chunks {
+            for c in (0..4).filter(|&c| active >> (4 * c) & 0xf != 0) {
+                any = true;
+                let act = active >> (4 * c) & 0xf;
+                let m = crate::simd::M32x4::from_bits(act);
+                for a in 0..3 {
+                    let r = &d[a][4 * c..4 * c + 4];
+                    let x = F32x4::new(r[0], r[1], r[2], r[3]);
+                    lo[a] = F32x4::select(m, x, lo[a]).min(lo[a]);
+                    hi[a] = F32x4::select(m, x, hi[a]).max(hi[a]);
+                    let neg = x.sign_mask().bitmask() & act;
+                    all_neg[a] &= neg == act;
+                    any_neg[a] |= neg != 0;
+                }
+            }
+        }
+        let lo = Vec3A::new(lo[0].hmin(), lo[1].hmin(), lo[2].hmin());
+        let hi = Vec3A::new(hi[0].hmax(), hi[1].hmax(), hi[2].hmax());
+        let (imin, imax) = (Vec3A::ONE / hi, Vec3A::ONE / lo);
+        any.then(|| PacketFrustum {
+            origin,
+            inv_min: imin.to_array(),
+            inv_max: imax.to_array(),
+            neg: all_neg,
+            mixed: [0, 1, 2].map(|k| any_neg[k] != all_neg[k]),
+        })
+    }
+
     /// The four children of `n` against the packet within `[0, t_max]`: bit `j` set when some
     /// ray may meet child `j`'s box, and a lower bound of the rays' entry distances per child.
     /// Empty slots are not masked here (callers AND with [`Node4::occupied`]).

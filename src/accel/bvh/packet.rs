@@ -21,50 +21,79 @@
 use super::build::STACK;
 use super::frustum::PacketFrustum;
 use super::Bvh;
-use crate::accel::kdtree::block_rays;
 use crate::accel::{Counters, TileRays};
 use crate::geom::is_degenerate;
 use crate::math::Hit;
 use crate::scene::Frame;
-use crate::simd::{intersect_tri_n, slab_n, F32x4, RayN, RayPreN};
+use crate::simd::{CoPre16, CoRays16, F32x4, TriN, CO_LANES as LANES};
+use glam::Vec3A;
 
-/// Lanes of a chunk (a 4×4 block of rays).
-const LANES: usize = 16;
 /// Edge of a packet in rays. Measured (composite_stage, 1 thread, callgrind, trace Ir): 256²
 /// 4: 56.6M, 8: 48.9M, 16: 62.6M; 1024² 8: 460M, 16: 436M.
 const PACKET_EDGE: u32 = 8;
 /// Chunks of a full packet.
 const MAX_CHUNKS: usize = ((PACKET_EDGE / 4) * (PACKET_EDGE / 4)) as usize;
 
-/// A chunk of a packet: its rays, the watertight precomputation, the closest hits so far
-/// (`t` starts at the lane's `t_max`, `-inf` in inactive lanes; `tri == u32::MAX`: none) and
-/// the lanes' indices in the tile.
+/// A chunk of a packet (a block of at most 4×4 rays): its rays, the watertight precomputation,
+/// the closest hits so far (`t` starts at the lane's `t_max`, `-inf` in inactive lanes;
+/// `tri == u32::MAX`: none) and the lanes' indices in the tile.
 #[derive(Clone, Copy, Debug)]
 struct Chunk {
-    rays: RayN<LANES>,
-    pre: RayPreN<LANES>,
+    rays: CoRays16,
+    pre: CoPre16,
     t: [f32; LANES],
     tri: [u32; LANES],
     u: [f32; LANES],
     v: [f32; LANES],
-    idx: [usize; LANES],
+    idx: [u32; LANES],
     k: usize,
     /// `pre` is computed on the chunk's first leaf (rays that reach none never need it).
     pre_ready: bool,
 }
 
 impl Chunk {
-    /// Sets the chunk to the rays of `rect` of `tile`, in place (a chunk is 2 KB).
-    fn fill(&mut self, tile: &TileRays, rect: (u32, u32, u32, u32)) {
-        (self.rays, self.idx, self.k) = block_rays(tile, rect);
+    fn new() -> Self {
+        Self {
+            rays: CoRays16::new(),
+            pre: CoPre16::new(),
+            t: [f32::NEG_INFINITY; LANES],
+            tri: [u32::MAX; LANES],
+            u: [0.0; LANES],
+            v: [0.0; LANES],
+            idx: [0; LANES],
+            k: 0,
+            pre_ready: false,
+        }
+    }
+
+    /// Sets the chunk to the rays of `rect` `(x, y, w, h)` of `tile` (row-major), in place.
+    fn fill(&mut self, tile: &TileRays, (x0, y0, w, h): (u32, u32, u32, u32)) {
+        let mut dirs = [Vec3A::ZERO; LANES];
+        let mut k = 0;
+        for y in y0..y0 + h {
+            let row = (y * tile.width + x0) as usize;
+            for (i, &d) in tile.dirs[row..row + w as usize].iter().enumerate() {
+                dirs[k] = d;
+                self.idx[k] = (row + i) as u32;
+                k += 1;
+            }
+        }
+        self.k = k;
+        let lanes = if tile.t_max.is_nan() {
+            0
+        } else {
+            (1u32 << k) - 1
+        };
+        self.rays.fill(tile.origin, 0.0, &dirs, lanes);
         self.pre_ready = false;
-        for i in 0..LANES {
-            self.t[i] = if self.rays.active >> i & 1 != 0 {
-                self.rays.t_max[i]
+        let active = self.rays.active;
+        self.t = std::array::from_fn(|i| {
+            if active >> i & 1 != 0 {
+                tile.t_max
             } else {
                 f32::NEG_INFINITY
-            };
-        }
+            }
+        });
         self.tri = [u32::MAX; LANES];
     }
 
@@ -112,37 +141,12 @@ impl Bvh {
         }
         let w = tile.width;
         let h = (n / w as usize) as u32;
-        let mut store: Vec<Chunk> = Vec::with_capacity(MAX_CHUNKS);
-        let blank = Chunk {
-            rays: RayN::from_rays(&[]),
-            pre: RayPreN::new(&RayN::from_rays(&[])),
-            t: [f32::NEG_INFINITY; LANES],
-            tri: [u32::MAX; LANES],
-            u: [0.0; LANES],
-            v: [0.0; LANES],
-            idx: [0; LANES],
-            k: 0,
-            pre_ready: false,
-        };
-        store.resize(MAX_CHUNKS, blank);
+        let mut store = [Chunk::new(); MAX_CHUNKS];
         for py in (0..h).step_by(PACKET_EDGE as usize) {
             for px in (0..w).step_by(PACKET_EDGE as usize) {
                 let pw = PACKET_EDGE.min(w - px);
                 let ph = PACKET_EDGE.min(h - py);
-                let dirs = (py..py + ph).flat_map(|y| {
-                    let r = (y * w + px) as usize;
-                    tile.dirs[r..r + pw as usize].iter().copied()
-                });
-                let fr = PacketFrustum::new(tile.origin, dirs);
                 crate::count!(s, rays += pw * ph);
-                // A packet whose frustum misses all of the root's children misses everything
-                // (`out` is cleared): no ray set-up at all.
-                if let Some(f) = &fr {
-                    let root = &self.nodes[0];
-                    if f.cull4(root, tile.t_max).0 & root.occupied() == 0 {
-                        continue;
-                    }
-                }
                 let mut nc = 0;
                 for by in (py..py + ph).step_by(4) {
                     for bx in (px..px + pw).step_by(4) {
@@ -152,11 +156,23 @@ impl Bvh {
                     }
                 }
                 let chunks = &mut store[..nc];
+                let fr = PacketFrustum::from_chunks(
+                    tile.origin,
+                    chunks.iter().map(|c| (&c.rays.d, c.rays.active)),
+                );
+                // A packet whose frustum misses all of the root's children misses everything
+                // (`out` is cleared): no watertight set-up at all.
+                if let Some(f) = &fr {
+                    let root = &self.nodes[0];
+                    if f.cull4(root, tile.t_max).0 & root.occupied() == 0 {
+                        continue;
+                    }
+                }
                 self.trace_packet(chunks, fr.as_ref(), s);
                 for c in chunks.iter() {
                     for i in 0..c.k {
                         if c.tri[i] != u32::MAX {
-                            out[c.idx[i]] = Some(Hit {
+                            out[c.idx[i] as usize] = Some(Hit {
                                 t: c.t[i],
                                 tri: c.tri[i],
                                 mesh: frame.mesh_of(c.tri[i]),
@@ -219,7 +235,7 @@ impl Bvh {
                 mask &= mask - 1;
                 let b = n.child_box(j);
                 let Some(first) =
-                    (e.first as usize..nc).find(|&c| slab_n(&ch[c].rays, &b, &ch[c].t).hit != 0)
+                    (e.first as usize..nc).find(|&c| ch[c].rays.hits(&b, &ch[c].t) != 0)
                 else {
                     continue;
                 };
@@ -263,26 +279,24 @@ impl Bvh {
         let ids = &self.ids[r];
         let mut changed = false;
         let first = e.first as usize;
+        let mut h = TriN {
+            hit: 0,
+            t: [0.0; LANES],
+            u: [0.0; LANES],
+            v: [0.0; LANES],
+        };
         for (c, cm) in ch[first..].iter_mut().zip(cmax[first..].iter_mut()) {
-            let m = slab_n(&c.rays, &b, &c.t).hit;
+            let m = c.rays.hits(&b, &c.t);
             if m == 0 {
                 continue;
             }
             if !c.pre_ready {
-                c.pre = RayPreN::new(&c.rays);
+                c.pre.set(&c.rays);
                 c.pre_ready = true;
             }
             let mut hit_here = false;
-            let mut tmax: [f32; LANES] = std::array::from_fn(|i| {
-                if m >> i & 1 != 0 {
-                    c.t[i]
-                } else {
-                    f32::NEG_INFINITY
-                }
-            });
             for (tv, &id) in tris.iter().zip(ids) {
-                let h = intersect_tri_n(&c.pre, tv[0], tv[1], tv[2], &tmax);
-                let mut hm = h.hit;
+                let mut hm = c.pre.tri(*tv, &c.t, m, &mut h);
                 // Degenerate in this frame (the tree is refitted): the reference never hits it.
                 if hm != 0 && is_degenerate(tv[0], tv[1], tv[2]) {
                     continue;
@@ -296,7 +310,6 @@ impl Bvh {
                         c.tri[i] = id;
                         c.u[i] = h.u[i];
                         c.v[i] = h.v[i];
-                        tmax[i] = t;
                         hit_here = true;
                     }
                 }

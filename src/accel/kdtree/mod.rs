@@ -25,7 +25,6 @@ pub use build::{
     clip_triangle, BoxPrims, KdBuildStats, KdParams, KdPrimitives, TriangleBoxPrims, TrianglePrims,
     MAX_DEPTH,
 };
-pub(crate) use frustum::block_rays;
 pub use frustum::Beam;
 pub use node::{split_voxel, KdNode, KdTree};
 
