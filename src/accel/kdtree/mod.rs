@@ -26,7 +26,6 @@ pub use build::{
     MAX_DEPTH,
 };
 pub(crate) use build::estimate_bytes;
-pub(crate) use frustum::block_rays;
 pub use frustum::Beam;
 pub use node::{split_voxel, KdNode, KdTree};
 
