@@ -330,6 +330,15 @@ impl Animation for Placed {
     fn mesh_motion(&self) -> Option<&[MeshMotion]> {
         Some(&self.motion)
     }
+    fn object_positions(&self, _mesh: usize) -> Option<&[Vec3A]> {
+        Some(&self.object)
+    }
+    fn mesh_transforms(&self, t: f32, out: &mut [Mat4]) -> bool {
+        for (o, (_, f)) in out.iter_mut().zip(&self.meshes) {
+            *o = f(t);
+        }
+        true
+    }
 }
 
 fn placed_scene() -> Scene {
@@ -360,6 +369,20 @@ fn placed_scene() -> Scene {
         }),
         (MotionKind::Static, |_| {
             Mat4::from_translation(Vec3::new(-1.0, -1.0, 0.25))
+        }),
+        // Mirrored, sheared by a non-uniform scale under a rotation, far from the origin of
+        // its object space.
+        (MotionKind::Rigid, |t| {
+            Mat4::from_translation(Vec3::new(0.2 * t, -0.4, 0.1))
+                * Mat4::from_rotation_z(0.7 + t)
+                * Mat4::from_scale(Vec3::new(1.3, -0.6, 2.0))
+                * Mat4::from_rotation_x(0.4)
+                * Mat4::from_translation(Vec3::new(-0.5, -0.5, 0.0))
+        }),
+        // A second rigid instance of the shape, placed to touch the first along a grid line.
+        (MotionKind::Rigid, |t| {
+            Mat4::from_translation(Vec3::new(-0.5, 0.5 - 0.1 * t, 0.3))
+                * Mat4::from_scale(Vec3::new(0.5, -1.0, 1.0))
         }),
     ];
     let nv = object.len() as u32;
@@ -411,6 +434,106 @@ fn mirrored_and_scaled_instances_are_exact() {
     assert!(hits > 48 * 48, "{hits}");
 }
 
+/// Rigid meshes become instances over object-space trees, and instances of one shape share
+/// one tree: the placed scene's three rigid meshes of one shape, CesiumMilkTruck's two wheels.
+#[test]
+fn rigid_instances_share_object_space_trees() {
+    let scene = placed_scene();
+    let two = TwoLevel::build(&scene, &Plan::split(&scene)).unwrap();
+    assert_eq!(two.instance_counts(), (3, 1));
+    let truck = load("khronos_CesiumMilkTruck/CesiumMilkTruck.glb", None);
+    let plan = Plan::split(&truck);
+    assert_eq!(plan.instanced_triangles(), 1536, "{}", plan.describe());
+    assert_eq!(plan.moving_triangles(), 0, "{}", plan.describe());
+    let two = TwoLevel::build(&truck, &plan).unwrap();
+    let (instances, shapes) = two.instance_counts();
+    assert!(shapes < instances, "{instances} instances, {shapes} trees");
+}
+
+/// Rays aimed at the posed vertices and edge midpoints of every rigid instance's triangles
+/// (the instance silhouettes and their shared edges), and one ulp to either side in each
+/// direction component: the instances' hits equal the flat f32 brute force (the same kernel on
+/// the same world-space vertices) bit for bit, single rays and tiles, at three times.
+#[test]
+fn rays_near_instance_boundaries_are_exact() {
+    let scene = placed_scene();
+    let mut two = TwoLevel::build(&scene, &Plan::split(&scene)).unwrap();
+    let mut brute = BruteF32::default();
+    let mut frame = scene.frame();
+    let eye = Vec3A::new(0.3, -0.2, 4.0);
+    for t in times(&scene) {
+        scene.evaluate(t, &mut frame);
+        two.update(&frame).unwrap();
+        brute.update(&frame).unwrap();
+        let mut dirs = Vec::new();
+        // Rigid meshes only: rays at the static meshes' vertices meet the flat BVH's tie bug
+        // (a tie at a vertex on a box face is lost when the entry distance rounds above it).
+        let rigid =
+            (0..scene.meshes.len()).filter(|&m| scene.mesh_motion(m).kind == MotionKind::Rigid);
+        for m in rigid.map(|m| &scene.meshes[m]) {
+            for tri in m.tris.clone() {
+                let [a, b, c] = frame.tri(tri);
+                for p in [a, b, c, (a + b) * 0.5, (b + c) * 0.5, (c + a) * 0.5] {
+                    let d = p - eye;
+                    dirs.push(d);
+                    for k in 0..3 {
+                        let mut lo = d;
+                        lo[k] = lo[k].next_down();
+                        let mut hi = d;
+                        hi[k] = hi[k].next_up();
+                        dirs.extend([lo, hi]);
+                    }
+                }
+            }
+        }
+        let rays: Vec<Ray> = dirs.iter().map(|&d| Ray::new(eye, d)).collect();
+        let (mut s2, mut sb) = (Default::default(), Default::default());
+        let want: Vec<_> = rays
+            .iter()
+            .map(|r| brute.intersect(&frame, r, &mut sb))
+            .collect();
+        let got: Vec<_> = rays
+            .iter()
+            .map(|r| two.intersect(&frame, r, &mut s2))
+            .collect();
+        let first = |a: &[Option<Hit>]| a.iter().zip(&want).position(|(x, y)| x != y);
+        if let Some(i) = first(&got) {
+            panic!("t={t} ray {i} {:?}: {:?} vs {:?}", rays[i], got[i], want[i]);
+        }
+        let n = dirs.len() - dirs.len() % 21;
+        let tile = TileRays {
+            origin: eye,
+            dirs: &dirs[..n],
+            width: 21,
+            t_max: f32::INFINITY,
+        };
+        let mut out = vec![None; n];
+        two.trace_tile(&frame, &tile, &mut out, &mut s2);
+        if let Some(i) = first(&out) {
+            panic!(
+                "t={t} tile ray {i} {:?}: {:?} vs {:?}",
+                rays[i], out[i], want[i]
+            );
+        }
+        assert!(want.iter().flatten().count() > rays.len() / 2);
+        // No check against the f64 reference here: a ray aimed exactly at a silhouette edge
+        // is where the f32 kernel and the f64 reference part (f32 misses the edge and meets the
+        // surface behind; `verify` calls it a leak), for every flat structure alike; the camera
+        // rays of `check_scene` are checked against the reference.
+    }
+}
+
+/// A frame that is not the scene's evaluation at its time is refused, not traced inexactly.
+#[test]
+fn instances_refuse_a_frame_of_another_time() {
+    let scene = placed_scene();
+    let mut two = TwoLevel::build(&scene, &Plan::split(&scene)).unwrap();
+    let mut frame = scene.frame();
+    scene.evaluate(0.5, &mut frame);
+    frame.time = 0.25;
+    assert!(two.update(&frame).is_err());
+}
+
 /// The rule: composite_stage (80K static triangles of 135K) gets the flat BVH, the fully
 /// deforming scenes and the small ones the flat grid; the split of the stage puts its 55K moving
 /// triangles in per-frame parts.
@@ -422,7 +545,8 @@ fn auto_plan_splits_only_where_it_pays() {
     assert_eq!(stage.parts[0].bottom, dynray::accel::BottomKind::Bvh);
     let split = Plan::split(&stage_scene);
     assert!(!split.is_flat(), "{}", split.describe());
-    assert_eq!(split.moving_triangles(), 134690 - 79883);
+    assert_eq!(split.instanced_triangles(), 8673, "{}", split.describe());
+    assert_eq!(split.moving_triangles(), 134690 - 79883 - 8673);
     for file in [
         "khronos_BoxAnimated/BoxAnimated.glb",
         "composite_crowd/composite_crowd.glb",

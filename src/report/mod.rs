@@ -295,6 +295,7 @@ pub fn run_structure<A: Accel>(
             a.rigid_ms += u.rigid_ms;
             a.deforming_ms += u.deforming_ms;
             a.moving_triangles = u.moving_triangles;
+            a.rigid_triangles = u.rigid_triangles;
         }
         renderer.trace(&accel, frame, camera, &settings)?;
         let t2 = Instant::now();

@@ -11,7 +11,9 @@
 //! * `traverse.rs`: single-ray closest-hit and any-hit traversal;
 //! * `frustum.rs`: the packet's interval bounds and the 4-child frustum cull (with its scalar
 //!   twin);
-//! * `packet.rs`: `trace_tile` as large packets of 16-ray chunks.
+//! * `packet.rs`: `trace_tile` as large packets of 16-ray chunks;
+//! * `placed.rs`: single rays through a tree built in object space and placed by a transform
+//!   (rigid instances), leaves tested in world space.
 //!
 //! [`Bvh`] can be built over all of a frame's triangles or over a given list of triangle ids
 //! (a bottom level of a two-level scene); [`BvhAccel`] wraps it as an [`Accel`].
@@ -20,10 +22,12 @@ mod build;
 mod frustum;
 mod node;
 mod packet;
+mod placed;
 mod refit;
 mod traverse;
 
 pub use frustum::PacketFrustum;
+pub(crate) use placed::PlacedRay;
 
 use super::{Accel, Counters, TileRays, UpdateStats};
 use crate::error::Result;

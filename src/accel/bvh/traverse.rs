@@ -109,7 +109,7 @@ impl Bvh {
 /// Pushes the children of `n` in `mask` so that the nearest (smallest `t0`) is popped first;
 /// returns the new stack size.
 #[inline(always)]
-fn push_sorted(
+pub(super) fn push_sorted(
     stack: &mut [Entry; STACK],
     mut sp: usize,
     n: &super::node::Node4,

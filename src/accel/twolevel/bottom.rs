@@ -21,6 +21,11 @@ pub enum BottomKind {
     /// The 4-wide BVH (`bvh`): built once for a static part; refitted per frame (rebuilt when
     /// its SAH cost has grown 1.5×) for a moving one; tiles as 8×8-ray frustum packets.
     Bvh,
+    /// Rigid instances: one `bvh` per shape built once in object space, shared by the
+    /// instances drawing it, placed per frame by each instance's transform (rays transformed
+    /// for culling, triangles tested in world space). As a part's bottom level (never chosen
+    /// so by a plan) it is the world-space `Bvh`.
+    ObjectBvh,
 }
 
 impl BottomKind {
@@ -30,6 +35,9 @@ impl BottomKind {
             BottomKind::KdFull => "kdtree-frustum (SAH, full quality, built once)",
             BottomKind::GridCgt => "grid-cgt (rebuilt per frame)",
             BottomKind::Bvh => "bvh (built once, refitted per frame when moving)",
+            BottomKind::ObjectBvh => {
+                "bvh per shape in object space (built once, placed per frame by transform)"
+            }
         }
     }
 }
@@ -50,7 +58,9 @@ impl Bottom {
                 ..KdTreeAccel::new(KdMode::Frustum)
             })),
             BottomKind::GridCgt => Bottom::Grid(Box::new(Grid::cgt(16).unwrap_or_default())),
-            BottomKind::Bvh => Bottom::Bvh(Box::new(BvhAccel::new(BvhMode::Refit))),
+            BottomKind::Bvh | BottomKind::ObjectBvh => {
+                Bottom::Bvh(Box::new(BvhAccel::new(BvhMode::Refit)))
+            }
         }
     }
 

@@ -6,14 +6,17 @@
 //! * `bottom.rs`: [`BottomKind`] and the bottom-level enum (kd-tree built once, grid rebuilt
 //!   per frame; one more variant plugs in another structure);
 //! * `part.rs`: a part's compact frame and the map back to flat triangle ids;
+//! * `instance.rs`: rigid instances over shared object-space trees, and their top level;
 //! * this file: [`TwoLevel`] as an [`Accel`].
 //!
-//! Why this shape: static meshes never change, so an SAH kd-tree of the best quality is built
-//! once over their world positions (no transform at all, so exact by construction) and costs
-//! nothing per frame; moving triangles go into grids rebuilt per frame, one per cluster of
-//! overlapping moving meshes, so the update is proportional to the moving triangles. Rigid meshes are in the moving part for now (their
-//! object-space bottom level with a conservatively transformed ray is not built yet, see the
-//! README). The structure needs the scene before the first frame: [`TwoLevel::build`], called
+//! Why this shape: static meshes never change, so a BVH is built once over their world
+//! positions (no transform at all, so exact by construction) and costs nothing per frame; rigid
+//! meshes (node animation only) get one object-space BVH per shape, built once and shared by
+//! every instance drawing the shape, placed per frame by the instance's transform only
+//! (`instance.rs`, `docs/instances.md`: the transformed ray only culls, triangles are tested in
+//! world space); deforming triangles go into structures rebuilt or refitted per frame, one per
+//! cluster of overlapping moving meshes, so the update is proportional to the deforming
+//! triangles. The structure needs the scene before the first frame: [`TwoLevel::build`], called
 //! by [`AccelKind::visit_scene`](crate::accel::AccelKind::visit_scene).
 //!
 //! Exactness: each part traces the flat scene's own world-space vertices (bit-identical
@@ -23,6 +26,7 @@
 //! above the best `t` found so far, which keeps every hit that could win or tie.
 
 mod bottom;
+mod instance;
 mod part;
 mod plan;
 
@@ -35,6 +39,7 @@ use crate::math::{Hit, Ray};
 use crate::scene::{Frame, Scene};
 use crate::simd::Frustum;
 use bottom::Bottom;
+use instance::Instances;
 use part::Part;
 use std::time::Instant;
 
@@ -43,12 +48,15 @@ use std::time::Instant;
 pub struct UpdateSplit {
     /// Top level: copying the moving vertices into the parts and their bounds.
     pub top_ms: f64,
-    /// Bottom levels of rigid-only parts (rebuilt per frame like the others for now).
+    /// Rigid instances: their transforms and world boxes (object-space trees are built once),
+    /// plus rigid-only parts rebuilt per frame (rigid meshes that cannot be instanced).
     pub rigid_ms: f64,
-    /// Bottom levels of parts with deforming (or mixed) meshes, rebuilt per frame.
+    /// Bottom levels of parts with deforming (or mixed) meshes, rebuilt or refitted per frame.
     pub deforming_ms: f64,
-    /// Triangles in parts updated per frame.
+    /// Triangles in parts rebuilt or refitted per frame.
     pub moving_triangles: usize,
+    /// Triangles of rigid instances, placed per frame by their transform only.
+    pub rigid_triangles: usize,
 }
 
 /// Per-thread state of a [`TwoLevel`]: each bottom level's scratch and a hit buffer.
@@ -90,6 +98,8 @@ pub struct TwoLevel {
     /// A flat plan: one bottom level over the caller's frame (no copy, no id map).
     flat: Option<Bottom>,
     parts: Vec<Part>,
+    /// Rigid instances over object-space trees built once.
+    instances: Option<Instances>,
     /// Indices of the parts rebuilt per frame, with true for rigid-only parts.
     per_frame: Vec<(usize, bool)>,
     triangle_count: usize,
@@ -103,6 +113,7 @@ impl TwoLevel {
     pub fn build(scene: &Scene, plan: &Plan) -> Result<TwoLevel> {
         let split = UpdateSplit {
             moving_triangles: plan.moving_triangles(),
+            rigid_triangles: plan.instanced_triangles(),
             ..UpdateSplit::default()
         };
         if plan.is_flat() {
@@ -117,7 +128,13 @@ impl TwoLevel {
         let flat = scene.frame();
         let mut parts = Vec::new();
         let mut per_frame = Vec::new();
-        for (i, p) in plan.parts.iter().enumerate() {
+        let mut instances = None;
+        for p in &plan.parts {
+            if p.bottom == BottomKind::ObjectBvh {
+                instances = Some(Instances::build(scene, &p.meshes)?);
+                continue;
+            }
+            let i = parts.len();
             let mut part = Part::new(scene, &p.meshes, &flat, Bottom::new(p.bottom), p.per_frame);
             if p.per_frame {
                 per_frame.push((i, p.label == "rigid"));
@@ -129,6 +146,7 @@ impl TwoLevel {
         Ok(TwoLevel {
             flat: None,
             parts,
+            instances,
             per_frame,
             triangle_count: scene.triangle_count(),
             split,
@@ -139,6 +157,13 @@ impl TwoLevel {
     /// The plan this structure was built from.
     pub fn plan(&self) -> Option<&Plan> {
         self.plan.as_ref()
+    }
+
+    /// Rigid instances and the object-space trees they share (`(0, 0)` without instances).
+    pub fn instance_counts(&self) -> (usize, usize) {
+        self.instances
+            .as_ref()
+            .map_or((0, 0), |i| (i.instance_count(), i.shape_count()))
     }
 }
 
@@ -186,8 +211,12 @@ impl Accel for TwoLevel {
             self.parts[i].copy_vertices(frame);
         }
         self.split.top_ms = t0.elapsed().as_secs_f64() * 1e3;
-        self.split.rigid_ms = 0.0;
         self.split.deforming_ms = 0.0;
+        let t1 = Instant::now();
+        if let Some(inst) = self.instances.as_mut() {
+            inst.update(frame)?;
+        }
+        self.split.rigid_ms = t1.elapsed().as_secs_f64() * 1e3;
         let mut st = UpdateStats::default();
         for &(i, rigid) in &self.per_frame {
             let t = Instant::now();
@@ -227,6 +256,9 @@ impl Accel for TwoLevel {
                 }
             }
         }
+        if let Some(inst) = &self.instances {
+            inst.intersect(frame, ray, &mut best, &mut s.kd);
+        }
         s.gather();
         best
     }
@@ -256,7 +288,7 @@ impl Accel for TwoLevel {
         for by in (0..h).step_by(BLOCK as usize) {
             for bx in (0..w).step_by(BLOCK as usize) {
                 let rect = (bx, by, BLOCK.min(w - bx), BLOCK.min(h - by));
-                self.trace_block(rest, tile, rect, out, s);
+                self.trace_block(frame, rest, tile, rect, out, s);
             }
         }
         // A ragged last row (tiles are whole rows in practice): ray by ray.
@@ -268,6 +300,9 @@ impl Accel for TwoLevel {
                     }
                 }
             }
+            if let Some(inst) = &self.instances {
+                inst.intersect(frame, &tile.ray(i), o, &mut s.kd);
+            }
         }
         s.gather();
     }
@@ -277,11 +312,13 @@ impl Accel for TwoLevel {
 const BLOCK: u32 = 16;
 
 impl TwoLevel {
-    /// The rays of block `(x0, y0, bw, bh)` of `tile` through the per-frame parts: each part
-    /// whose bounds the block's frustum meets is traced with the block's range cut to the
-    /// farthest hit so far, and its hits merged into `out`.
+    /// The rays of block `(x0, y0, bw, bh)` of `tile` through the per-frame parts and the rigid
+    /// instances: each part whose bounds the block's frustum meets is traced with the block's
+    /// range cut to the farthest hit so far, and its hits merged into `out`; each instance
+    /// whose widened world box the frustum meets, ray by ray.
     fn trace_block(
         &self,
+        frame: &Frame,
         parts: &[Part],
         tile: &TileRays,
         (x0, y0, bw, bh): (u32, u32, u32, u32),
@@ -300,6 +337,16 @@ impl TwoLevel {
         }
         let frustum = Frustum::from_rays(tile.origin, &dirs);
         let mut changed = false;
+        if let Some(inst) = &self.instances {
+            let block = TileRays {
+                origin: tile.origin,
+                dirs: &dirs,
+                width: bw,
+                t_max: tile.t_max,
+            };
+            inst.trace_block(frame, &block, frustum.as_ref(), &mut best, &mut s.kd);
+            changed = true;
+        }
         for p in parts {
             if p.triangles == 0 || frustum.as_ref().is_some_and(|f| f.cull_box(&p.bounds)) {
                 continue;

@@ -115,8 +115,12 @@ impl Plan {
     pub fn split(scene: &Scene) -> Plan {
         let (mut fixed, mut moving) = (Vec::new(), Vec::new());
         let mut nf = 0usize;
+        let mut rigid = Vec::new();
         for (m, mesh) in scene.meshes.iter().enumerate() {
-            if scene.mesh_motion(m).kind.moves() {
+            let kind = scene.mesh_motion(m).kind;
+            if kind == MotionKind::Rigid && super::instance::instanceable(scene, m) {
+                rigid.push(m);
+            } else if kind.moves() {
                 moving.push(m);
             } else {
                 fixed.push(m);
@@ -132,6 +136,16 @@ impl Plan {
                 meshes: fixed,
                 triangles: nf,
                 bottom: BottomKind::Bvh,
+                per_frame: false,
+            });
+        }
+        let nr: usize = rigid.iter().map(|&m| scene.meshes[m].tris.len()).sum();
+        if !rigid.is_empty() {
+            parts.push(PlanPart {
+                label: "rigid",
+                meshes: rigid,
+                triangles: nr,
+                bottom: BottomKind::ObjectBvh,
                 per_frame: false,
             });
         }
@@ -152,9 +166,10 @@ impl Plan {
             parts,
             counts: scene.motion_counts(),
             reason: format!(
-                "two-level: {nf} static triangles ({:.0} %) built once, {nm} moving rebuilt \
-                 per frame in {clusters} clusters",
-                share * 100.0
+                "two-level: {nf} static triangles ({:.0} %) built once, {nr} rigid placed per \
+                 frame by transform, {} deforming rebuilt per frame in {clusters} clusters",
+                share * 100.0,
+                nm - nr
             ),
         }
     }
@@ -162,6 +177,15 @@ impl Plan {
     /// True when the plan is the flat per-frame grid over the whole scene.
     pub fn is_flat(&self) -> bool {
         self.parts.len() == 1 && self.parts[0].per_frame
+    }
+
+    /// Triangles of rigid instances (placed per frame by transform only).
+    pub fn instanced_triangles(&self) -> usize {
+        self.parts
+            .iter()
+            .filter(|p| p.bottom == BottomKind::ObjectBvh)
+            .map(|p| p.triangles)
+            .sum()
     }
 
     /// Triangles rebuilt every frame.
