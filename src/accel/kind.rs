@@ -9,7 +9,7 @@ use super::{
     SpaceTimeParams, TwoLevel,
 };
 #[cfg(feature = "embree")]
-use super::{EmbreeAccel, EmbreeBuild, EmbreePacket};
+use super::{EmbreeAccel, EmbreeBuild, EmbreeInstanced, EmbreePacket};
 #[cfg(feature = "obvhs")]
 use super::{ObvhsBvh, ObvhsMode};
 use crate::error::{Error, Result};
@@ -57,6 +57,11 @@ pub enum AccelKind {
     /// Embree 3, refitted per frame, coherent `rtcIntersect16` packets.
     #[cfg(feature = "embree")]
     EmbreeRefit16,
+    /// Embree 3's two-level instancing for `auto`'s partition: static and rigid meshes in child
+    /// scenes committed once (rigid ones instanced by transform), deforming ones refitted per
+    /// frame, `rtcIntersect16`. Needs [`AccelKind::visit_scene`].
+    #[cfg(feature = "embree")]
+    EmbreeInst16,
     /// Our 4-wide BVH: refitted per frame, rebuilt when its SAH cost has grown past the
     /// threshold; tiles as large frustum-culled packets.
     Bvh,
@@ -69,6 +74,10 @@ pub enum AccelKind {
     /// once, moving ones in a grid rebuilt per frame, or the flat grid when that does not pay.
     /// Needs [`AccelKind::visit_scene`].
     Auto,
+    /// The two-level scene whatever the sizes ([`Plan::split`]): static meshes in a `bvh`
+    /// built once, rigid ones as instances of object-space trees, deforming ones in per-frame
+    /// parts. Needs [`AccelKind::visit_scene`].
+    TwoLevel,
     /// Inexact knob: the per-frame grid traced per ray with Möller–Trumbore.
     GridMt,
     /// Inexact knob: the per-frame grid traced per ray with the f32 watertight test without its
@@ -128,8 +137,11 @@ impl AccelKind {
         AccelKind::EmbreeRefit1,
         #[cfg(feature = "embree")]
         AccelKind::EmbreeRefit16,
+        #[cfg(feature = "embree")]
+        AccelKind::EmbreeInst16,
         AccelKind::SpaceTime,
         AccelKind::Auto,
+        AccelKind::TwoLevel,
         AccelKind::GridMt,
         AccelKind::GridNoFallback,
         #[cfg(feature = "obvhs")]
@@ -161,6 +173,7 @@ impl AccelKind {
             | AccelKind::EmbreeLow16
             | AccelKind::EmbreeRefit1
             | AccelKind::EmbreeRefit16
+            | AccelKind::EmbreeInst16
             | AccelKind::EmbreeRobustLow1
             | AccelKind::EmbreeRobustLow16
             | AccelKind::EmbreeRobustRefit1
@@ -199,8 +212,11 @@ impl AccelKind {
             AccelKind::EmbreeRefit1 => "embree-refit-1",
             #[cfg(feature = "embree")]
             AccelKind::EmbreeRefit16 => "embree-refit-16",
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeInst16 => "embree-inst-16",
             AccelKind::SpaceTime => "spacetime",
             AccelKind::Auto => "auto",
+            AccelKind::TwoLevel => "two-level",
             AccelKind::GridMt => "grid-mt",
             AccelKind::GridNoFallback => "grid-nofallback",
             #[cfg(feature = "obvhs")]
@@ -273,7 +289,9 @@ impl AccelKind {
                 v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Packet16))
             }
             // Not preprocessed: its `update` reports that it needs the scene.
-            AccelKind::Auto => v.visit(TwoLevel::default()),
+            AccelKind::Auto | AccelKind::TwoLevel => v.visit(TwoLevel::default()),
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeInst16 => v.visit(EmbreeInstanced::default()),
             AccelKind::SpaceTime | AccelKind::SpaceTimeCoarse => v.visit(SpaceTimeKd::default()),
             AccelKind::GridMt => v.visit(GridKernel::<MollerTrumbore>::default()),
             AccelKind::GridNoFallback => v.visit(GridKernel::<WatertightNoFallback>::default()),
@@ -303,9 +321,16 @@ impl AccelKind {
     /// True for the structures built once from the whole animation ([`AccelKind::visit_scene`]
     /// preprocesses them).
     pub fn preprocesses(self) -> bool {
+        #[cfg(feature = "embree")]
+        if self == AccelKind::EmbreeInst16 {
+            return true;
+        }
         matches!(
             self,
-            AccelKind::SpaceTime | AccelKind::SpaceTimeCoarse | AccelKind::Auto
+            AccelKind::SpaceTime
+                | AccelKind::SpaceTimeCoarse
+                | AccelKind::Auto
+                | AccelKind::TwoLevel
         )
     }
 
@@ -317,6 +342,9 @@ impl AccelKind {
                 Ok(v.visit(SpaceTimeKd::build(scene, SpaceTimeParams::default())?))
             }
             AccelKind::Auto => Ok(v.visit(TwoLevel::build(scene, &Plan::for_scene(scene))?)),
+            AccelKind::TwoLevel => Ok(v.visit(TwoLevel::build(scene, &Plan::split(scene))?)),
+            #[cfg(feature = "embree")]
+            AccelKind::EmbreeInst16 => Ok(v.visit(EmbreeInstanced::build(scene)?)),
             AccelKind::SpaceTimeCoarse => {
                 let params = SpaceTimeParams {
                     sampled_frames: SPACETIME_COARSE_SAMPLES,

@@ -11,6 +11,8 @@ mod bvh_obvhs;
 mod counters;
 #[cfg(feature = "embree")]
 mod embree;
+#[cfg(feature = "embree")]
+mod embree_inst;
 pub mod grid;
 pub mod kdtree;
 mod kind;
@@ -25,6 +27,8 @@ pub use bvh_obvhs::{ObvhsBvh, ObvhsMode};
 pub use counters::{Counters, Scratch};
 #[cfg(feature = "embree")]
 pub use embree::{EmbreeAccel, EmbreeBuild, EmbreePacket};
+#[cfg(feature = "embree")]
+pub use embree_inst::EmbreeInstanced;
 pub use grid::{Grid, GridConfig, GridKernel, GridScratch, Traversal};
 pub use kind::{AccelKind, AccelVisitor, SPACETIME_COARSE_SAMPLES};
 pub use reference::{RefHit, Reference};

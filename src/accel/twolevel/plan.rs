@@ -157,7 +157,7 @@ impl Plan {
                 label: if rigid { "rigid" } else { "moving" },
                 triangles: meshes.iter().map(|&m| scene.meshes[m].tris.len()).sum(),
                 meshes,
-                bottom: BottomKind::GridCgt,
+                bottom: CLUSTER_BOTTOM,
                 per_frame: true,
             });
         }
@@ -214,6 +214,9 @@ impl Plan {
         s
     }
 }
+
+/// The bottom level of a cluster of deforming meshes in [`Plan::split`].
+const CLUSTER_BOTTOM: BottomKind = BottomKind::Bvh;
 
 /// Times at which mesh bounds are sampled for clustering.
 const CLUSTER_SAMPLES: u32 = 9;
