@@ -560,6 +560,7 @@ fn keyframed(scene: &Scene, keys: usize) -> Scene {
         camera: scene.camera.clone(),
         time_range: scene.time_range,
         fps: scene.fps,
+        appearance: scene.appearance.clone(),
     }
 }
 

@@ -122,6 +122,14 @@ pub fn write_exr_with(path: &Path, film: &Film, compression: ExrCompression) -> 
     if let Some(vis) = &film.visibility {
         channels.push(AnyChannel::new("visibility", FlatSamples::F32(vis.clone())));
     }
+    if let Some(uv) = &film.uv {
+        for (i, name) in ["uv.U", "uv.V"].into_iter().enumerate() {
+            channels.push(AnyChannel::new(
+                name,
+                FlatSamples::F32(uv.iter().map(|p| p[i]).collect()),
+            ));
+        }
+    }
     if channels.is_empty() {
         return Err(Error::arg("aov", "the film holds no channel"));
     }
@@ -210,6 +218,9 @@ pub fn channel_names(aovs: &Aovs) -> Vec<&'static str> {
     }
     if aovs.visibility {
         v.push("visibility");
+    }
+    if aovs.uv {
+        v.extend(["uv.U", "uv.V"]);
     }
     v.sort_unstable();
     v

@@ -197,5 +197,7 @@ pub mod gltf;
 mod load;
 #[cfg(feature = "obj")]
 pub mod obj;
+#[cfg(feature = "textures")]
+pub(crate) mod texture;
 
 pub use load::{load, load_scene, ClipInfo, LoadInfo, LoadOptions, Loaded, DEFAULT_FPS};

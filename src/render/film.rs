@@ -24,6 +24,9 @@ pub struct Aovs {
     pub shading_normal: bool,
     /// `visibility`: number of lights that reach the point (full mode), zero on misses.
     pub visibility: bool,
+    /// `uv.U,uv.V`: interpolated texture coordinates (full mode), zero on misses and on meshes
+    /// without coordinates.
+    pub uv: bool,
 }
 
 impl Default for Aovs {
@@ -37,6 +40,7 @@ impl Default for Aovs {
             albedo: false,
             shading_normal: false,
             visibility: false,
+            uv: false,
         }
     }
 }
@@ -52,6 +56,7 @@ impl Aovs {
         albedo: true,
         shading_normal: true,
         visibility: true,
+        uv: true,
     };
     /// Parses a comma-separated list of `color,z,normal,tri,mesh` (or `all`).
     pub fn parse(s: &str) -> Result<Aovs, String> {
@@ -64,6 +69,7 @@ impl Aovs {
             albedo: false,
             shading_normal: false,
             visibility: false,
+            uv: false,
         };
         let mut a = none;
         for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
@@ -77,10 +83,11 @@ impl Aovs {
                 "albedo" => a.albedo = true,
                 "shading_normal" | "ns" => a.shading_normal = true,
                 "visibility" | "vis" => a.visibility = true,
+                "uv" => a.uv = true,
                 other => {
                     return Err(format!(
                         "unknown channel `{other}` (expected color, z, normal, tri, mesh, \
-                         albedo, shading_normal, visibility or all)"
+                         albedo, shading_normal, visibility, uv or all)"
                     ))
                 }
             }
@@ -108,6 +115,8 @@ pub struct Film {
     pub shading_normal: Option<Vec<[f32; 3]>>,
     /// Lights reaching the point (full mode).
     pub visibility: Option<Vec<f32>>,
+    /// Texture coordinates (full mode).
+    pub uv: Option<Vec<[f32; 2]>>,
 }
 
 fn keep<T: Clone>(slot: &mut Option<Vec<T>>, on: bool, n: usize, fill: T) {
@@ -132,7 +141,8 @@ impl Film {
             + 4 * aovs.mesh_id as u64
             + 12 * aovs.albedo as u64
             + 12 * aovs.shading_normal as u64
-            + 4 * aovs.visibility as u64;
+            + 4 * aovs.visibility as u64
+            + 8 * aovs.uv as u64;
         width as u64 * height as u64 * per_pixel
     }
 
@@ -149,6 +159,7 @@ impl Film {
         keep(&mut self.albedo, aovs.albedo, n, [0.0; 3]);
         keep(&mut self.shading_normal, aovs.shading_normal, n, [0.0; 3]);
         keep(&mut self.visibility, aovs.visibility, n, 0.0);
+        keep(&mut self.uv, aovs.uv, n, [0.0; 2]);
     }
 
     /// Fills the full mode's channels (colour, albedo, shading normal, visibility) from
@@ -186,6 +197,7 @@ impl Film {
         fill(self.albedo.as_mut(), w, &at, |s| s.albedo);
         fill(self.shading_normal.as_mut(), w, &at, |s| s.normal);
         fill(self.visibility.as_mut(), w, &at, |s| s.visible);
+        fill(self.uv.as_mut(), w, &at, |s| s.uv);
     }
 
     /// Fills the channels from tile-major hits (parallel over rows); the colour channel with
@@ -257,10 +269,11 @@ impl Film {
         }
     }
 
-    /// The colour channel as 8-bit sRGB-ish RGBA (gamma 2.2), for PNG previews.
+    /// The colour channel as 8-bit sRGB RGBA (the sRGB transfer function of IEC 61966-2-1 on
+    /// the linear radiance, clamped to `[0, 1]`; alpha linear), for PNG previews.
     pub fn color_rgba8(&self) -> Option<Vec<u8>> {
         let c = self.color.as_ref()?;
-        let enc = |v: f32| (v.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0 + 0.5) as u8;
+        let enc = |v: f32| (crate::scene::linear_to_srgb(v) * 255.0 + 0.5) as u8;
         Some(
             c.iter()
                 .flat_map(|p| {

@@ -3,7 +3,8 @@
 //!
 //! Radiance at a hit with albedo `ρ`, shading normal `n` (turned to face the viewer) and lights
 //! `l` of intensity `I_l` in direction `ℓ_l` (unit, towards the light):
-//! `L = ρ · (a + Σ_l V_l · I_l · max(0, n·ℓ_l))`, with ambient `a` and visibility `V_l ∈ {0, 1}`
+//! `L = ρ · (a + Σ_l V_l · I_l · max(0, n·ℓ_l)) + E`, with the material's emission `E` (its
+//! base colour `ρ` from [`crate::scene::Appearance::base_color`]), ambient `a` and visibility `V_l ∈ {0, 1}`
 //! from one shadow ray per light. A light on the far side of the triangle's plane (seen from the
 //! viewer's side) contributes nothing and needs no shadow ray.
 

@@ -34,6 +34,8 @@ pub(crate) struct Shaded {
     pub(crate) normal: [f32; 3],
     /// Number of lights that reach the point.
     pub(crate) visible: f32,
+    /// Texture coordinates.
+    pub(crate) uv: [f32; 2],
 }
 
 /// Per-frame inputs of the tile task.
@@ -184,11 +186,17 @@ impl<A: Accel> Renderer<A> {
             };
             let s = fs.surface(&h, dirs[i]);
             let ns = fs.shading_normal(&h, s.ng);
-            let albedo = fs
-                .scene
-                .meshes
-                .get(h.mesh as usize)
-                .map_or([0.8; 3], |m| m.color);
+            let app = &fs.scene.appearance;
+            let tri = fs.frame.triangles[h.tri as usize];
+            let albedo = match app.base_color(h.mesh, tri, h.u, h.v) {
+                Some(c) => [c[0], c[1], c[2]],
+                None => fs
+                    .scene
+                    .meshes
+                    .get(h.mesh as usize)
+                    .map_or([0.8; 3], |m| m.color),
+            };
+            let emissive = app.material_of(h.mesh).map_or([0.0; 3], |m| m.emissive);
             let mut k = fs.ambient;
             let mut visible = 0.0;
             for (l, light) in fs.lights.iter().enumerate() {
@@ -198,10 +206,11 @@ impl<A: Accel> Renderer<A> {
                 }
             }
             *o = Shaded {
-                color: albedo.map(|a| a * k),
+                color: [0, 1, 2].map(|c| albedo[c] * k + emissive[c]),
                 albedo,
                 normal: ns.to_array(),
                 visible,
+                uv: app.uv_at(tri, h.u, h.v),
             };
         }
     }

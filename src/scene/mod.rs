@@ -6,12 +6,17 @@ mod animation;
 mod camera;
 mod fit;
 mod frame;
+mod material;
 pub mod procedural;
 
 pub use animation::{Animation, Keyframes, MeshMotion, MotionKind, StaticPositions};
 pub use camera::{Camera, CameraBasis, CameraTrack};
 pub use fit::{fit_camera, Fit, FIT_MARGIN};
 pub use frame::{Frame, MeshRange};
+pub use material::{
+    linear_to_srgb, srgb_to_linear, AlphaMode, Appearance, Filter, Image, Material, Texture,
+    TextureRef, Wrap,
+};
 
 use crate::error::{Error, Result};
 use crate::math::Aabb;
@@ -45,6 +50,8 @@ pub struct Scene {
     pub time_range: (f32, f32),
     /// Frames per second used to turn frame numbers into times.
     pub fps: f32,
+    /// Materials, textures and per-vertex attributes (empty: each mesh's colour).
+    pub appearance: Arc<Appearance>,
 }
 
 impl std::fmt::Debug for Scene {
@@ -123,6 +130,7 @@ impl Scene {
             camera,
             time_range,
             fps,
+            appearance: Arc::default(),
         })
     }
 

@@ -140,8 +140,39 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
         );
     }
     s.push_str(&dynray::accel::Plan::for_scene(scene).describe());
+    s.push_str(&appearance_text(&scene.appearance));
     for w in &info.warnings {
         let _ = writeln!(s, "warning     {w}");
+    }
+    s
+}
+
+/// The materials line of `dynray info`, and what the materials use that is not modelled.
+fn appearance_text(app: &dynray::scene::Appearance) -> String {
+    let mut s = String::new();
+    if app.materials.is_empty() {
+        return s;
+    }
+    let textured = app
+        .materials
+        .iter()
+        .filter(|m| m.base_texture.is_some())
+        .count();
+    let _ = writeln!(
+        s,
+        "materials   {} ({textured} with a base colour texture), {} image{} decoded{}{}",
+        app.materials.len(),
+        app.images.len(),
+        if app.images.len() == 1 { "" } else { "s" },
+        if app.uv.is_empty() { "" } else { ", TEXCOORD" },
+        if app.color.is_empty() {
+            ""
+        } else {
+            ", COLOR_0"
+        },
+    );
+    for u in &app.unmodelled {
+        let _ = writeln!(s, "unmodelled  {u}");
     }
     s
 }

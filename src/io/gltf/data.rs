@@ -147,7 +147,7 @@ pub(crate) fn load_buffers(
                         .ok_or_else(|| ctx.err(format!("{what}: invalid base64 in data: URI")))?
                 } else {
                     let rel = safe_relative_uri(ctx, &what, uri)?;
-                    read_confined(ctx, &what, dir, &rel, b.length())?
+                    read_confined(ctx, &what, dir, &rel, Some(b.length()))?
                 }
             }
         };
@@ -163,11 +163,17 @@ pub(crate) fn load_buffers(
     Ok(out)
 }
 
-/// Reads exactly `len` bytes of the file `rel` inside `dir`: symlinks are resolved and refused
+/// Reads exactly `len` bytes (the whole file for `None`) of the file `rel` inside `dir`: symlinks are resolved and refused
 /// when they leave the folder, only regular files are opened (no FIFO, device or folder), and
 /// the size is checked before reading, so `/dev/zero` or a 2 GB sparse file costs nothing and
 /// no byte of a refused file reaches an error message.
-fn read_confined(ctx: &Ctx, what: &str, dir: &Path, rel: &Path, len: usize) -> Result<Vec<u8>> {
+pub(crate) fn read_confined(
+    ctx: &Ctx,
+    what: &str,
+    dir: &Path,
+    rel: &Path,
+    len: Option<usize>,
+) -> Result<Vec<u8>> {
     use std::io::Read;
     let full = dir.join(rel);
     let cant = |why: String| ctx.err(format!("{what}: cannot read `{}`: {why}", rel.display()));
@@ -189,6 +195,10 @@ fn read_confined(ctx: &Ctx, what: &str, dir: &Path, rel: &Path, len: usize) -> R
     if !meta.is_file() {
         return Err(cant("not a regular file".into()));
     }
+    let len = match len {
+        Some(l) => l,
+        None => usize::try_from(meta.len()).map_err(|_| cant("too large".into()))?,
+    };
     if meta.len() < len as u64 {
         return Err(ctx.err(format!(
             "{what} is truncated: {} bytes, byteLength says {len}",
@@ -203,7 +213,7 @@ fn read_confined(ctx: &Ctx, what: &str, dir: &Path, rel: &Path, len: usize) -> R
     Ok(data)
 }
 
-/// Refuses image URIs that leave the scene folder (images are never read).
+/// Refuses image URIs that leave the scene folder (before any buffer is read).
 pub(crate) fn check_image_uris(ctx: &Ctx, doc: &gltf::Document) -> Result<()> {
     for img in doc.images() {
         if let gltf::image::Source::Uri { uri, .. } = img.source() {

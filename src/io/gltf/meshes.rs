@@ -5,9 +5,9 @@
 use super::anim::{Channel, Instance, Node, Prop};
 use super::data::{read_f32, read_u32, Ctx};
 use super::skins::SkinData;
-use super::{instance_motion, morphs, name_or, nodes, skins};
+use super::{instance_motion, materials, morphs, name_or, nodes, skins};
 use crate::error::Result;
-use crate::scene::{Mesh, MeshMotion};
+use crate::scene::{Appearance, Mesh, MeshMotion};
 use glam::Vec3A;
 use gltf::accessor::Dimensions;
 
@@ -24,6 +24,9 @@ pub(super) struct Meshes {
     pub morph_targets: usize,
     pub any_skinned: bool,
     pub mesh_motion: Vec<MeshMotion>,
+    /// True when some primitive has texture coordinates / vertex colours.
+    pub any_uv: bool,
+    pub any_color: bool,
 }
 
 /// What the mesh stage reads from the earlier stages.
@@ -41,6 +44,7 @@ pub(super) fn read_meshes(
     ctx: &Ctx,
     doc: &gltf::Document,
     inp: &MeshInputs,
+    app: &mut Appearance,
     warnings: &mut Vec<String>,
 ) -> Result<Meshes> {
     let all: Vec<gltf::Node> = doc.nodes().collect();
@@ -62,10 +66,16 @@ pub(super) fn read_meshes(
                 (ni, n, &mesh, &prim),
                 &what,
                 &mut shapes,
-                &mut out,
+                (&mut out, app),
                 warnings,
             )?;
         }
+    }
+    if !out.any_uv {
+        app.uv = Vec::new();
+    }
+    if !out.any_color {
+        app.color = Vec::new();
     }
     Ok(out)
 }
@@ -79,7 +89,7 @@ fn read_primitive(
     (ni, n, mesh, prim): (u32, &gltf::Node, &gltf::Mesh, &gltf::Primitive),
     what: &str,
     shapes: &mut std::collections::HashMap<(usize, usize), u32>,
-    out: &mut Meshes,
+    (out, app): (&mut Meshes, &mut Appearance),
     warnings: &mut Vec<String>,
 ) -> Result<()> {
     let buffers = inp.buffers;
@@ -133,8 +143,20 @@ fn read_primitive(
         tris.iter()
             .map(|t| [t[0] + first, t[1] + first, t[2] + first]),
     );
+    let (has_uv, has_color) =
+        materials::primitive_attributes(ctx, buffers, prim, pos.len(), what, app)?;
+    out.any_uv |= has_uv;
+    out.any_color |= has_color;
+    let material = prim.material().index();
+    app.mesh_material.push(material.map(|m| m as u32));
     let color = prim.material().pbr_metallic_roughness().base_color_factor();
-    let color = [color[0], color[1], color[2]];
+    // The eye-light mode's flat colour: the factor times the texture's mean.
+    let tex_mean = material
+        .and_then(|m| app.materials.get(m)?.base_texture)
+        .and_then(|r| app.textures.get(r.texture as usize)?.image)
+        .and_then(|i| app.images.get(i as usize))
+        .map_or([1.0; 3], |img| img.mean_linear());
+    let color = [0, 1, 2].map(|k| color[k] * tex_mean[k]);
     let mut name = name_or(n.name(), "node", ni as usize);
     if let Some(mn) = mesh.name() {
         name = format!("{name}/{mn}");

@@ -6,14 +6,15 @@
 //! The `gltf` crate parses the JSON / GLB container and validates object references; buffers
 //! are resolved and accessors decoded here with every range checked (`data.rs`), because the
 //! crate's readers index without checks. Nothing is fetched from the network and external URIs
-//! must stay inside the scene's folder. Only positions are loaded (the renderer shades with
-//! geometric normals and a per-mesh colour).
+//! must stay inside the scene's folder. Positions, materials (`materials.rs`), texture
+//! coordinates and vertex colours are loaded.
 
 mod anim;
 mod camera;
 mod clips;
 mod container;
 mod data;
+mod materials;
 mod meshes;
 mod morphs;
 mod nodes;
@@ -30,8 +31,8 @@ use gltf::json::validation::Validate;
 use std::path::Path;
 use std::sync::Arc;
 
-/// Extensions that only touch materials, textures or lights: safe to ignore when required,
-/// since only positions are loaded.
+/// Extensions that only touch materials, textures or lights: safe to ignore when required
+/// (the geometry is right without them; `dynray info` lists the material ones as unmodelled).
 const IGNORABLE_EXTENSIONS: &[&str] = &[
     "KHR_lights_punctual",
     "KHR_materials_pbrSpecularGlossiness",
@@ -233,6 +234,7 @@ fn build(
     let clip = clips::read_clip(ctx, doc, buffers, opts, &mw.targets_of_node)?;
     let nodes = nodes::nodes(ctx, doc, &h.parent, &clip.channels, &mw.weight_ranges)?;
     let skins = skins::read_skins(ctx, doc, buffers)?;
+    let mut app = materials::read_appearance(ctx, doc, buffers, &mut warnings);
     let m = meshes::read_meshes(
         ctx,
         doc,
@@ -244,6 +246,7 @@ fn build(
             channels: &clip.channels,
             nodes: &nodes,
         },
+        &mut app,
         &mut warnings,
     )?;
     let motion = scene_motion(&m.instances, &h.parent, &clip.channels, m.any_skinned);
@@ -274,6 +277,7 @@ fn build(
         (0.0, clip.duration),
         fps,
     )?;
+    scene.appearance = Arc::new(app);
     scene.camera = camera::camera_track(doc, &animation, &scene, cam_node, clip.duration);
     Ok(Loaded {
         scene,

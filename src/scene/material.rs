@@ -1,0 +1,352 @@
+//! Surface appearance: materials, textures and per-vertex attributes (texture coordinates,
+//! vertex colours), as the glTF 2.0 specification defines them (§3.9 materials, §3.8
+//! textures and samplers) and the full shading mode reads them at a hit.
+//!
+//! **Base colour** at a hit with barycentrics `(1−u−v, u, v)` on vertices `0, 1, 2`:
+//! `ρ = baseColorFactor · COLOR_0(b) · texture(uv(b))`, where attributes are interpolated
+//! linearly, `uv(b) = (1−u−v)·uv₀ + u·uv₁ + v·uv₂`, and the texture is sampled with the
+//! sampler's wrap mode per axis and bilinear (or nearest) filtering of the linear-light texels.
+//! Texels are stored as 8-bit sRGB and turned into linear light by the sRGB transfer function
+//! (IEC 61966-2-1) before filtering, as §3.9.2 requires for base colour textures.
+
+use std::sync::OnceLock;
+
+/// How a texture coordinate outside `[0, 1]` is mapped (glTF sampler `wrapS`/`wrapT`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Wrap {
+    /// `REPEAT` (10497): the fractional part.
+    #[default]
+    Repeat,
+    /// `CLAMP_TO_EDGE` (33071).
+    Clamp,
+    /// `MIRRORED_REPEAT` (33648).
+    Mirror,
+}
+
+/// Texture filtering (glTF sampler `magFilter`; minification uses the same filter, no mipmaps).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Filter {
+    /// `NEAREST` (9728).
+    Nearest,
+    /// `LINEAR` (9729), the default.
+    #[default]
+    Bilinear,
+}
+
+/// A decoded image: `width × height` RGBA texels, 8-bit sRGB (alpha linear), row 0 at the top
+/// (texture coordinate `v = 0`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    /// Texels per row.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+    /// `width · height` RGBA texels, row-major.
+    pub texels: Vec<[u8; 4]>,
+}
+
+/// A texture: an image with a sampler.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Texture {
+    /// Index into [`Appearance::images`]; `None` when the file's image could not be used (see
+    /// the loader's warnings): the texture then samples as white.
+    pub image: Option<u32>,
+    /// Wrap mode along `u`.
+    pub wrap_s: Wrap,
+    /// Wrap mode along `v`.
+    pub wrap_t: Wrap,
+    /// Filter.
+    pub filter: Filter,
+}
+
+/// How a material's alpha is used (glTF `alphaMode`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[non_exhaustive]
+pub enum AlphaMode {
+    /// `OPAQUE`: alpha ignored.
+    #[default]
+    Opaque,
+    /// `MASK`: a point whose alpha is below the cutoff is not part of the surface.
+    Mask(f32),
+    /// `BLEND`: rendered as opaque (blending is not modelled; `dynray info` lists it).
+    Blend,
+}
+
+/// A material (the parts the full mode models).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    /// Name from the file (may be empty).
+    pub name: String,
+    /// Linear RGBA factor.
+    pub base_color: [f32; 4],
+    /// Base colour texture and the texture coordinate set it reads.
+    pub base_texture: Option<TextureRef>,
+    /// Linear emitted radiance (emissive factor times `KHR_materials_emissive_strength`).
+    pub emissive: [f32; 3],
+    /// False: only the side the triangle's winding faces (counter-clockwise) is the surface.
+    pub double_sided: bool,
+    /// Alpha mode.
+    pub alpha: AlphaMode,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Self {
+            name: String::new(),
+            base_color: [1.0; 4],
+            base_texture: None,
+            emissive: [0.0; 3],
+            double_sided: true,
+            alpha: AlphaMode::Opaque,
+        }
+    }
+}
+
+/// A material's use of a texture.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TextureRef {
+    /// Index into [`Appearance::textures`].
+    pub texture: u32,
+    /// The `TEXCOORD_n` set (the loader stores that set in [`Appearance::uv`]).
+    pub tex_coord: u32,
+}
+
+/// The appearance of a whole scene: materials, textures and per-vertex attributes. Empty for
+/// scenes without materials, which then shade with each mesh's colour.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Appearance {
+    /// Every material.
+    pub materials: Vec<Material>,
+    /// Every texture.
+    pub textures: Vec<Texture>,
+    /// Every decoded image (each decoded once per scene).
+    pub images: Vec<Image>,
+    /// The material of every mesh (`None`: the mesh's colour).
+    pub mesh_material: Vec<Option<u32>>,
+    /// Texture coordinates of every vertex (the set its material's base colour texture reads;
+    /// zeros where a mesh has none); empty when no mesh has any.
+    pub uv: Vec<[f32; 2]>,
+    /// `COLOR_0` (linear RGBA) of every vertex (white where a mesh has none); empty when no
+    /// mesh has any.
+    pub color: Vec<[f32; 4]>,
+    /// What the file's materials use that is not modelled (for `dynray info`).
+    pub unmodelled: Vec<String>,
+}
+
+/// The linear-light value of every 8-bit sRGB code.
+fn srgb_lut() -> &'static [f32; 256] {
+    static LUT: OnceLock<[f32; 256]> = OnceLock::new();
+    LUT.get_or_init(|| std::array::from_fn(|i| srgb_to_linear(i as f32 / 255.0)))
+}
+
+/// The sRGB transfer function's inverse (IEC 61966-2-1).
+pub fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// The sRGB transfer function (linear light to the encoded value, both in `[0, 1]`).
+pub fn linear_to_srgb(c: f32) -> f32 {
+    let c = c.clamp(0.0, 1.0);
+    if c <= 0.003_130_8 {
+        c * 12.92
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// Texel index along an axis of `n` texels for integer coordinate `i` under `wrap`.
+#[inline]
+fn wrap_index(i: i64, n: u32, wrap: Wrap) -> u32 {
+    let n = i64::from(n.max(1));
+    match wrap {
+        Wrap::Repeat => i.rem_euclid(n) as u32,
+        Wrap::Clamp => i.clamp(0, n - 1) as u32,
+        Wrap::Mirror => {
+            let m = i.rem_euclid(2 * n);
+            (if m < n { m } else { 2 * n - 1 - m }) as u32
+        }
+    }
+}
+
+impl Image {
+    /// The linear-light RGBA texel at `(x, y)` (in range).
+    #[inline]
+    fn texel(&self, x: u32, y: u32) -> [f32; 4] {
+        let lut = srgb_lut();
+        let t = self.texels[(y as usize) * self.width as usize + x as usize];
+        [
+            lut[t[0] as usize],
+            lut[t[1] as usize],
+            lut[t[2] as usize],
+            f32::from(t[3]) / 255.0,
+        ]
+    }
+}
+
+impl Image {
+    /// The mean linear-light RGB of the image (white when empty), a flat colour for the
+    /// eye-light mode.
+    pub fn mean_linear(&self) -> [f32; 3] {
+        if self.texels.is_empty() {
+            return [1.0; 3];
+        }
+        let lut = srgb_lut();
+        let mut s = [0.0f64; 3];
+        for t in &self.texels {
+            for k in 0..3 {
+                s[k] += f64::from(lut[t[k] as usize]);
+            }
+        }
+        s.map(|v| (v / self.texels.len() as f64) as f32)
+    }
+}
+
+impl Texture {
+    /// The linear RGBA value at texture coordinate `uv` (white without an image; a non-finite
+    /// coordinate reads texel `(0, 0)`).
+    pub fn sample(&self, images: &[Image], uv: [f32; 2]) -> [f32; 4] {
+        let Some(img) = self.image.and_then(|i| images.get(i as usize)) else {
+            return [1.0; 4];
+        };
+        if img.texels.is_empty() {
+            return [1.0; 4];
+        }
+        let fin = |c: f32| {
+            if c.is_finite() {
+                c.clamp(-1e6, 1e6)
+            } else {
+                0.0
+            }
+        };
+        let x = fin(uv[0]) as f64 * f64::from(img.width) - 0.5;
+        let y = fin(uv[1]) as f64 * f64::from(img.height) - 0.5;
+        let at = |i: i64, j: i64| {
+            img.texel(
+                wrap_index(i, img.width, self.wrap_s),
+                wrap_index(j, img.height, self.wrap_t),
+            )
+        };
+        match self.filter {
+            Filter::Nearest => at(x.round() as i64, y.round() as i64),
+            Filter::Bilinear => {
+                let (x0, y0) = (x.floor(), y.floor());
+                let (fx, fy) = ((x - x0) as f32, (y - y0) as f32);
+                let (i, j) = (x0 as i64, y0 as i64);
+                let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i, j + 1), at(i + 1, j + 1));
+                std::array::from_fn(|k| {
+                    let top = a[k] + (b[k] - a[k]) * fx;
+                    let bot = c[k] + (d[k] - c[k]) * fx;
+                    top + (bot - top) * fy
+                })
+            }
+        }
+    }
+}
+
+impl Appearance {
+    /// The material of mesh `m`, if it has one.
+    pub fn material_of(&self, m: u32) -> Option<&Material> {
+        let i = (*self.mesh_material.get(m as usize)?)?;
+        self.materials.get(i as usize)
+    }
+
+    /// The interpolated texture coordinate at barycentrics `(u, v)` of triangle `t` (zeros
+    /// without coordinates).
+    pub fn uv_at(&self, t: [u32; 3], u: f32, v: f32) -> [f32; 2] {
+        let get = |i: u32| self.uv.get(i as usize).copied().unwrap_or([0.0; 2]);
+        let (a, b, c) = (get(t[0]), get(t[1]), get(t[2]));
+        let w = 1.0 - u - v;
+        [
+            a[0] * w + b[0] * u + c[0] * v,
+            a[1] * w + b[1] * u + c[1] * v,
+        ]
+    }
+
+    /// The interpolated `COLOR_0` at barycentrics `(u, v)` of triangle `t` (white without).
+    pub fn color_at(&self, t: [u32; 3], u: f32, v: f32) -> [f32; 4] {
+        if self.color.is_empty() {
+            return [1.0; 4];
+        }
+        let get = |i: u32| self.color.get(i as usize).copied().unwrap_or([1.0; 4]);
+        let (a, b, c) = (get(t[0]), get(t[1]), get(t[2]));
+        let w = 1.0 - u - v;
+        std::array::from_fn(|k| a[k] * w + b[k] * u + c[k] * v)
+    }
+
+    /// The base colour (linear RGBA) of mesh `mesh` at barycentrics `(u, v)` of triangle `t`;
+    /// `None` when the mesh has no material.
+    pub fn base_color(&self, mesh: u32, t: [u32; 3], u: f32, v: f32) -> Option<[f32; 4]> {
+        let m = self.material_of(mesh)?;
+        let vc = self.color_at(t, u, v);
+        let tex = match m.base_texture {
+            Some(r) => self
+                .textures
+                .get(r.texture as usize)
+                .map_or([1.0; 4], |tx| tx.sample(&self.images, self.uv_at(t, u, v))),
+            None => [1.0; 4],
+        };
+        Some(std::array::from_fn(|k| m.base_color[k] * vc[k] * tex[k]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn img() -> Vec<Image> {
+        // 2×2: red, green / blue, white (sRGB 255 = linear 1).
+        vec![Image {
+            width: 2,
+            height: 2,
+            texels: vec![
+                [255, 0, 0, 255],
+                [0, 255, 0, 255],
+                [0, 0, 255, 255],
+                [255, 255, 255, 255],
+            ],
+        }]
+    }
+
+    /// Texel centres read their texel; row 0 is `v = 0`; wrap modes fold coordinates as the
+    /// glTF sampler modes say; bilinear halfway between two texels is their mean.
+    #[test]
+    fn sampling_wraps_and_filters() {
+        let ims = img();
+        let t = Texture {
+            image: Some(0),
+            ..Texture::default()
+        };
+        assert_eq!(t.sample(&ims, [0.25, 0.25]), [1.0, 0.0, 0.0, 1.0]);
+        assert_eq!(t.sample(&ims, [0.75, 0.25]), [0.0, 1.0, 0.0, 1.0]);
+        assert_eq!(t.sample(&ims, [0.25, 0.75]), [0.0, 0.0, 1.0, 1.0]);
+        assert_eq!(t.sample(&ims, [1.25, 0.25]), [1.0, 0.0, 0.0, 1.0]); // repeat
+        let half = t.sample(&ims, [0.5, 0.25]);
+        assert!((half[0] - 0.5).abs() < 1e-6 && (half[1] - 0.5).abs() < 1e-6);
+        let c = Texture {
+            wrap_s: Wrap::Clamp,
+            filter: Filter::Nearest,
+            ..t
+        };
+        assert_eq!(c.sample(&ims, [7.0, 0.25]), [0.0, 1.0, 0.0, 1.0]);
+        let m = Texture {
+            wrap_s: Wrap::Mirror,
+            filter: Filter::Nearest,
+            ..t
+        };
+        // u = 1.25 mirrors to 0.75.
+        assert_eq!(m.sample(&ims, [1.25, 0.25]), [0.0, 1.0, 0.0, 1.0]);
+        assert_eq!(wrap_index(-1, 4, Wrap::Mirror), 0);
+        assert_eq!(wrap_index(4, 4, Wrap::Mirror), 3);
+        assert_eq!(wrap_index(-1, 4, Wrap::Repeat), 3);
+        // No image, or non-finite coordinates: no panic.
+        assert_eq!(Texture::default().sample(&ims, [0.3, 0.3]), [1.0; 4]);
+        let _ = t.sample(&ims, [f32::NAN, f32::INFINITY]);
+        assert!((srgb_to_linear(linear_to_srgb(0.2)) - 0.2).abs() < 1e-5);
+    }
+}
