@@ -51,6 +51,20 @@ pub struct LoadInfo {
     /// True when the scene's camera comes from the file (a glTF camera node); false when the
     /// loader framed the scene itself.
     pub file_camera: bool,
+    /// The file's camera nodes (glTF), each animated with its node; the scene's camera is the
+    /// first.
+    pub cameras: Vec<CameraNode>,
+}
+
+/// A camera node of a file (what `--camera-node` picks).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CameraNode {
+    /// The node's index in the file.
+    pub node: u32,
+    /// The node's name (may be empty).
+    pub name: String,
+    /// The camera over time.
+    pub track: crate::scene::CameraTrack,
 }
 
 /// A loaded scene and what the loader found.

@@ -200,4 +200,6 @@ pub mod obj;
 #[cfg(feature = "textures")]
 pub(crate) mod texture;
 
-pub use load::{load, load_scene, ClipInfo, LoadInfo, LoadOptions, Loaded, DEFAULT_FPS};
+pub use load::{
+    load, load_scene, CameraNode, ClipInfo, LoadInfo, LoadOptions, Loaded, DEFAULT_FPS,
+};

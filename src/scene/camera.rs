@@ -60,6 +60,65 @@ impl Camera {
         }
     }
 
+    /// Parses `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG]` (the CLI's `--camera`): up
+    /// defaults to +Y, the vertical field of view to 40°; the eye must differ from the target,
+    /// the up vector must not be parallel to the view, and the field of view lies in (0, 180).
+    pub fn parse(s: &str) -> crate::Result<Self> {
+        let bad = |m: String| crate::Error::arg("camera", m);
+        let toks: Vec<&str> = s.split(',').map(str::trim).collect();
+        let (mut eye, mut target, mut up, mut fov) = (None, None, Vec3A::Y, 40.0f32);
+        let mut i = 0;
+        while i < toks.len() {
+            let (key, first) = toks[i]
+                .split_once('=')
+                .ok_or_else(|| bad(format!("`{}`: expected KEY=VALUE", toks[i])))?;
+            let num = |t: &str| {
+                t.parse::<f32>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| bad(format!("`{t}` in {key}= is not a finite number")))
+            };
+            let vec3 = |i: usize| -> crate::Result<Vec3A> {
+                let (y, z) = (toks.get(i + 1), toks.get(i + 2));
+                match (y, z) {
+                    (Some(y), Some(z)) => Ok(Vec3A::new(num(first)?, num(y)?, num(z)?)),
+                    _ => Err(bad(format!("{key}= needs three numbers X,Y,Z"))),
+                }
+            };
+            match key {
+                "eye" => eye = Some(vec3(i)?),
+                "target" => target = Some(vec3(i)?),
+                "up" => up = vec3(i)?,
+                "fov" => {
+                    fov = num(first)?;
+                    i += 1;
+                    continue;
+                }
+                _ => return Err(bad(format!("unknown key `{key}` (eye, target, up, fov)"))),
+            }
+            i += 3;
+        }
+        let (Some(eye), Some(target)) = (eye, target) else {
+            return Err(bad("eye=X,Y,Z and target=X,Y,Z are required".into()));
+        };
+        let f = target - eye;
+        if f.length_squared() == 0.0 || !f.is_finite() {
+            return Err(bad("eye and target are the same point".into()));
+        }
+        if f.normalize().cross(up.normalize_or_zero()).length() < 1e-6 {
+            return Err(bad("up is parallel to the view direction (or zero)".into()));
+        }
+        if !(fov > 0.0 && fov < 180.0) {
+            return Err(bad(format!("fov={fov} is outside (0, 180) degrees")));
+        }
+        Ok(Self {
+            eye,
+            target,
+            up,
+            vfov_deg: fov,
+        })
+    }
+
     /// The frame for a `width × height` image. Rays of pixel `(x, y)` have direction
     /// `corner + (x + 0.5)·du + (y + 0.5)·dv` (not normalised; t is in those units).
     pub fn basis(&self, width: u32, height: u32) -> CameraBasis {

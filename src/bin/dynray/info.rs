@@ -141,6 +141,18 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
     }
     s.push_str(&dynray::accel::Plan::for_scene(scene).describe());
     s.push_str(&appearance_text(&scene.appearance));
+    if !info.cameras.is_empty() {
+        let list: Vec<String> = info
+            .cameras
+            .iter()
+            .map(|c| format!("{} `{}`", c.node, c.name))
+            .collect();
+        let _ = writeln!(
+            s,
+            "cameras     {} (--camera-node NAME|INDEX)",
+            list.join(", ")
+        );
+    }
     for w in &info.warnings {
         let _ = writeln!(s, "warning     {w}");
     }

@@ -32,6 +32,18 @@ pub struct SceneArgs {
     /// a camera in the file, and the built-in scenes' cameras, are kept unless `--fit` is given.
     #[arg(long, value_parser = parse_fit)]
     pub fit: Option<Fit>,
+    /// A fixed camera: `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG]` (up +Y and a 40° vertical
+    /// field of view by default). Replaces the file's camera and the automatic fit.
+    #[arg(long, value_parser = parse_camera, conflicts_with_all = ["fit", "camera_node"])]
+    pub camera: Option<dynray::scene::Camera>,
+    /// A glTF camera node, by name or node index, animated with its node (`dynray info` lists
+    /// them). Replaces the scene's first camera and the automatic fit.
+    #[arg(long, conflicts_with = "fit")]
+    pub camera_node: Option<String>,
+}
+
+fn parse_camera(s: &str) -> std::result::Result<dynray::scene::Camera, String> {
+    dynray::scene::Camera::parse(s).map_err(|e| e.to_string())
 }
 
 fn parse_fit(s: &str) -> std::result::Result<Fit, String> {
@@ -82,8 +94,52 @@ pub fn load(a: &SceneArgs) -> Result<Scene> {
     Ok(load_scene(a)?.scene)
 }
 
-/// Loads the scene the arguments name and says whether its camera is its own.
+/// Loads the scene the arguments name and says whether its camera is its own, with the camera
+/// of `--camera` or `--camera-node` when given.
 pub fn load_scene(a: &SceneArgs) -> Result<LoadedScene> {
+    let mut l = load_scene_own(a)?;
+    if let Some(c) = a.camera {
+        l.scene.camera = dynray::scene::CameraTrack::Fixed(c);
+        l.own_camera = true;
+    }
+    Ok(l)
+}
+
+/// The camera node `sel` (a node name, else a node index) of `info`.
+fn pick_camera_node(info: &dynray::io::LoadInfo, sel: &str) -> Result<dynray::scene::CameraTrack> {
+    let found = info.cameras.iter().find(|c| c.name == sel).or_else(|| {
+        let i: u32 = sel.parse().ok()?;
+        info.cameras.iter().find(|c| c.node == i)
+    });
+    match found {
+        Some(c) => Ok(c.track.clone()),
+        None => {
+            let list: Vec<String> = info
+                .cameras
+                .iter()
+                .map(|c| format!("{} `{}`", c.node, c.name))
+                .collect();
+            bail!(
+                "--camera-node {sel}: no camera node of that name or index; the scene has {}",
+                if list.is_empty() {
+                    "none".to_string()
+                } else {
+                    list.join(", ")
+                }
+            )
+        }
+    }
+}
+
+/// Loads the scene the arguments name with its own camera (or `--camera-node`'s).
+fn load_scene_own(a: &SceneArgs) -> Result<LoadedScene> {
+    let file = a
+        .scene
+        .as_deref()
+        .filter(|n| Procedural::from_name(n).is_none());
+    if let (Some(sel), None) = (a.camera_node.as_deref(), file) {
+        bail!("--camera-node {sel}: only scene files have camera nodes");
+    }
     let Some(name) = a.scene.as_deref() else {
         return Ok(LoadedScene {
             scene: default_scene()?,
@@ -108,7 +164,10 @@ pub fn load_scene(a: &SceneArgs) -> Result<LoadedScene> {
             "scene `{name}`: no such file, and not a built-in scene (wave, marbles, twister, explode)"
         );
     }
-    let l = load_file_info(path, a)?;
+    let mut l = load_file_info(path, a)?;
+    if let Some(sel) = a.camera_node.as_deref() {
+        l.scene.camera = pick_camera_node(&l.info, sel)?;
+    }
     Ok(LoadedScene {
         own_camera: l.info.file_camera,
         scene: l.scene,

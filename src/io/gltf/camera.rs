@@ -1,25 +1,32 @@
-//! The camera stage of the glTF loader: the first perspective camera of the drawn nodes (in
-//! evaluation order), animated with its node (keyed at the scene's frame rate), else a camera
-//! framing the animation's bounds.
+//! The camera stage of the glTF loader: every drawn node with a perspective camera becomes a
+//! [`CameraNode`] (animated with its node, keyed at the scene's frame rate); the scene's camera
+//! is the first of them in evaluation order, else one framing the animation's bounds.
 
 use super::anim::GltfAnimation;
+use crate::io::CameraNode;
 use crate::math::Aabb;
 use crate::scene::{Camera, CameraTrack, Scene};
 use glam::{Vec3, Vec3A};
 
-/// The first drawn node with a perspective camera.
-pub(super) fn camera_node(
-    doc: &gltf::Document,
-    anim: &GltfAnimation,
-    drawn: &[bool],
-) -> Option<u32> {
+/// The drawn nodes with a perspective camera, in evaluation order, with their vertical field
+/// of view (radians; π/4 when the file's is not usable).
+fn camera_nodes_fov(doc: &gltf::Document, anim: &GltfAnimation, drawn: &[bool]) -> Vec<(u32, f32)> {
     let all: Vec<gltf::Node> = doc.nodes().collect();
-    anim.order.iter().copied().find(|&i| {
-        drawn[i as usize]
-            && all[i as usize]
-                .camera()
-                .is_some_and(|c| matches!(c.projection(), gltf::camera::Projection::Perspective(_)))
-    })
+    anim.order
+        .iter()
+        .copied()
+        .filter(|&i| drawn[i as usize])
+        .filter_map(|i| {
+            let cam = all[i as usize].camera()?;
+            let gltf::camera::Projection::Perspective(p) = cam.projection() else {
+                return None;
+            };
+            let y = Some(p.yfov())
+                .filter(|y| y.is_finite() && *y > 0.0 && *y < std::f32::consts::PI)
+                .unwrap_or(std::f32::consts::FRAC_PI_4);
+            Some((i, y))
+        })
+        .collect()
 }
 
 /// A placeholder camera until the scene's bounds are known.
@@ -27,28 +34,9 @@ pub(super) fn placeholder() -> CameraTrack {
     CameraTrack::Fixed(Camera::framing(&Aabb::EMPTY, Vec3A::Z, 45.0))
 }
 
-/// The camera track of node `cam_node`, or one framing the scene when there is none.
-pub(super) fn camera_track(
-    doc: &gltf::Document,
-    anim: &GltfAnimation,
-    scene: &Scene,
-    cam_node: Option<u32>,
-    duration: f32,
-) -> CameraTrack {
-    let Some(ci) = cam_node else {
-        let b = scene.animation_bounds(17);
-        return CameraTrack::Fixed(Camera::framing(&b, Vec3A::new(0.6, 0.4, 1.0), 40.0));
-    };
-    let yfov = doc
-        .nodes()
-        .nth(ci as usize)
-        .and_then(|n| n.camera())
-        .and_then(|c| match c.projection() {
-            gltf::camera::Projection::Perspective(p) => Some(p.yfov()),
-            _ => None,
-        })
-        .filter(|y| y.is_finite() && *y > 0.0 && *y < std::f32::consts::PI)
-        .unwrap_or(std::f32::consts::FRAC_PI_4);
+/// The track of the camera on node `ci` with vertical field of view `yfov` (radians): keyed at
+/// `fps` over `[0, duration]` when the node moves, else fixed.
+fn track_of(anim: &GltfAnimation, ci: u32, yfov: f32, duration: f32, fps: f32) -> CameraTrack {
     let at = |t: f32| {
         let m = anim.node_world(t, ci);
         let eye = m.transform_point3(Vec3::ZERO);
@@ -62,7 +50,6 @@ pub(super) fn camera_track(
         }
     };
     if anim.node_animated(ci) && duration > 0.0 {
-        let fps = scene.fps;
         let n = ((duration * fps).ceil() as usize).clamp(1, 100_000);
         CameraTrack::Keys(
             (0..=n)
@@ -74,5 +61,38 @@ pub(super) fn camera_track(
         )
     } else {
         CameraTrack::Fixed(at(0.0))
+    }
+}
+
+/// Every camera node of the drawn scene with its track.
+pub(super) fn camera_nodes(
+    doc: &gltf::Document,
+    anim: &GltfAnimation,
+    drawn: &[bool],
+    duration: f32,
+    fps: f32,
+) -> Vec<CameraNode> {
+    let names: Vec<String> = doc
+        .nodes()
+        .map(|n| n.name().unwrap_or("").to_string())
+        .collect();
+    camera_nodes_fov(doc, anim, drawn)
+        .into_iter()
+        .map(|(node, yfov)| CameraNode {
+            node,
+            name: names[node as usize].clone(),
+            track: track_of(anim, node, yfov, duration, fps),
+        })
+        .collect()
+}
+
+/// The scene's camera: the first camera node's track, or one framing the scene.
+pub(super) fn camera_track(scene: &Scene, cameras: &[CameraNode]) -> CameraTrack {
+    match cameras.first() {
+        Some(c) => c.track.clone(),
+        None => {
+            let b = scene.animation_bounds(17);
+            CameraTrack::Fixed(Camera::framing(&b, Vec3A::new(0.6, 0.4, 1.0), 40.0))
+        }
     }
 }

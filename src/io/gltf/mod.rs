@@ -267,7 +267,7 @@ fn build(
         .path
         .file_stem()
         .map_or_else(|| "gltf".to_string(), |s| s.to_string_lossy().into_owned());
-    let cam_node = camera::camera_node(doc, &animation, &h.drawn);
+    let cameras = camera::camera_nodes(doc, &animation, &h.drawn, clip.duration, fps);
     let mut scene = Scene::new(
         scene_name,
         m.meshes,
@@ -278,7 +278,7 @@ fn build(
         fps,
     )?;
     scene.appearance = Arc::new(app);
-    scene.camera = camera::camera_track(doc, &animation, &scene, cam_node, clip.duration);
+    scene.camera = camera::camera_track(&scene, &cameras);
     Ok(Loaded {
         scene,
         info: LoadInfo {
@@ -300,7 +300,8 @@ fn build(
             clip: clip.clip,
             frames: None,
             warnings,
-            file_camera: cam_node.is_some(),
+            file_camera: !cameras.is_empty(),
+            cameras,
         },
     })
 }
