@@ -197,5 +197,9 @@ pub mod gltf;
 mod load;
 #[cfg(feature = "obj")]
 pub mod obj;
+#[cfg(feature = "textures")]
+pub(crate) mod texture;
 
-pub use load::{load, load_scene, ClipInfo, LoadInfo, LoadOptions, Loaded, DEFAULT_FPS};
+pub use load::{
+    load, load_scene, CameraNode, ClipInfo, LoadInfo, LoadOptions, Loaded, DEFAULT_FPS,
+};
