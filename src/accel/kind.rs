@@ -13,6 +13,7 @@ use super::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 #[cfg(feature = "obvhs")]
 use super::{ObvhsBvh, ObvhsMode};
 use crate::error::{Error, Result};
+use super::lerp::{KeyLerp, LERP_KEY_STEP};
 use crate::geom::kernel::{MollerTrumbore, WatertightNoFallback};
 use crate::scene::Scene;
 
@@ -81,6 +82,18 @@ pub enum AccelKind {
     /// [`SPACETIME_COARSE_SAMPLES`] times only, more coarsely than the animation's keys (the
     /// error of the motion model itself).
     SpaceTimeCoarse,
+    /// Inexact knob: the kd-tree's frustum traversal with each block's frustum bounded by its
+    /// corner rays only; measured on shadow-ray tiles, where directions are scattered (camera
+    /// tiles are regular grids, on which corner rays bound every ray).
+    KdTreeFrustumCorners,
+    /// Inexact knob: our BVH over vertex positions interpolated linearly between keys sampled
+    /// every [`LERP_KEY_STEP`] frames instead of the evaluated animation (needs
+    /// [`AccelKind::visit_scene`]).
+    BvhLerpKeys,
+    /// Inexact knob: shadow rays by an ε offset (from the point towards the light, from
+    /// `t = SHADOW_EPS`, any hit shadows) instead of the exact rule, traced by our BVH;
+    /// measured on shadow rays against the exact rule's visibility.
+    BvhShadowEps,
     /// Embree 3 with `RTC_SCENE_FLAG_ROBUST`, rebuilt per frame, `rtcIntersect1`.
     #[cfg(feature = "embree")]
     EmbreeRobustLow1,
@@ -135,6 +148,9 @@ impl AccelKind {
         #[cfg(feature = "obvhs")]
         AccelKind::ObvhsMt,
         AccelKind::SpaceTimeCoarse,
+        AccelKind::KdTreeFrustumCorners,
+        AccelKind::BvhLerpKeys,
+        AccelKind::BvhShadowEps,
         #[cfg(feature = "embree")]
         AccelKind::EmbreeRobustLow1,
         #[cfg(feature = "embree")]
@@ -153,7 +169,10 @@ impl AccelKind {
             AccelKind::BruteMt
             | AccelKind::GridMt
             | AccelKind::GridNoFallback
-            | AccelKind::SpaceTimeCoarse => false,
+            | AccelKind::SpaceTimeCoarse
+            | AccelKind::KdTreeFrustumCorners
+            | AccelKind::BvhLerpKeys
+            | AccelKind::BvhShadowEps => false,
             #[cfg(feature = "obvhs")]
             AccelKind::ObvhsMt => false,
             #[cfg(feature = "embree")]
@@ -206,6 +225,9 @@ impl AccelKind {
             #[cfg(feature = "obvhs")]
             AccelKind::ObvhsMt => "obvhs-mt",
             AccelKind::SpaceTimeCoarse => "spacetime-coarse",
+            AccelKind::KdTreeFrustumCorners => "kdtree-frustum-corners",
+            AccelKind::BvhLerpKeys => "bvh-lerp4",
+            AccelKind::BvhShadowEps => "bvh-shadow-eps",
             #[cfg(feature = "embree")]
             AccelKind::EmbreeRobustLow1 => "embree-robust-low-1",
             #[cfg(feature = "embree")]
@@ -281,6 +303,10 @@ impl AccelKind {
             AccelKind::ObvhsMt => {
                 v.visit(ObvhsBvh::<MollerTrumbore>::with_kernel(ObvhsMode::Rebuild))
             }
+            AccelKind::KdTreeFrustumCorners => v.visit(KdTreeAccel::new(KdMode::FrustumCorners)),
+            // Without the scene there are no keys: it traces the frames as given.
+            AccelKind::BvhLerpKeys => v.visit(KeyLerp::unsampled(BvhAccel::new(BvhMode::Refit))),
+            AccelKind::BvhShadowEps => v.visit(BvhAccel::new(BvhMode::Refit)),
             #[cfg(feature = "embree")]
             AccelKind::EmbreeRobustLow1 => {
                 v.visit(EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Single).robust(true))
@@ -305,7 +331,10 @@ impl AccelKind {
     pub fn preprocesses(self) -> bool {
         matches!(
             self,
-            AccelKind::SpaceTime | AccelKind::SpaceTimeCoarse | AccelKind::Auto
+            AccelKind::SpaceTime
+                | AccelKind::SpaceTimeCoarse
+                | AccelKind::Auto
+                | AccelKind::BvhLerpKeys
         )
     }
 
@@ -324,6 +353,11 @@ impl AccelKind {
                 };
                 Ok(v.visit(SpaceTimeKd::build(scene, params)?))
             }
+            AccelKind::BvhLerpKeys => Ok(v.visit(KeyLerp::build(
+                scene,
+                BvhAccel::new(BvhMode::Refit),
+                LERP_KEY_STEP,
+            )?)),
             k => Ok(k.visit(v)),
         }
     }

@@ -14,6 +14,7 @@
 
 mod output;
 mod plot;
+mod shadow;
 
 pub use plot::CLASSES;
 
@@ -479,6 +480,10 @@ impl Report {
                 continue;
             }
             started(kind);
+            if shadow::on_shadow_rays(kind) {
+                report.rows.push(shadow::run_shadow_row(kind, fixture, config)?);
+                continue;
+            }
             let keep = report.oracle.is_none();
             // `visit_scene`: the space-time kd-tree preprocesses the whole animation first.
             let start = Instant::now();

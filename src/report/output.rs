@@ -18,16 +18,22 @@ fn write(path: &Path, text: &str) -> Result<()> {
 }
 
 impl Report {
-    /// `trace_ms` of this row over that of Embree's 16-ray packets (> 1: slower than Embree).
+    /// `trace_ms` of this row over that of Embree's 16-ray packets (> 1: slower than Embree);
+    /// `None` for rows that traced other rays than the camera's (the shadow-ray rows).
     pub fn ratio_embree16(&self, row: &Row) -> Option<f64> {
         let e = self.embree16()?;
-        (e.trace_ms > 0.0).then(|| row.trace_ms / e.trace_ms)
+        (e.trace_ms > 0.0 && self.camera_rays(row)).then(|| row.trace_ms / e.trace_ms)
     }
 
-    /// `trace_ms` of this row over the oracle floor's.
+    /// `trace_ms` of this row over the oracle floor's (`None` as for [`Self::ratio_embree16`]).
     pub fn ratio_oracle(&self, row: &Row) -> Option<f64> {
         let o = self.oracle?;
-        (o.trace_ms > 0.0).then(|| row.trace_ms / o.trace_ms)
+        (o.trace_ms > 0.0 && self.camera_rays(row)).then(|| row.trace_ms / o.trace_ms)
+    }
+
+    /// True when `row` traced one camera ray per pixel.
+    fn camera_rays(&self, row: &Row) -> bool {
+        row.rays_per_frame == self.config.width as u64 * self.config.height as u64
     }
 
     /// The report as CSV: [`CSV_HEADER`], one line per structure, then `oracle_floor`.

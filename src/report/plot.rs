@@ -127,12 +127,13 @@ impl Report {
             .oracle
             .filter(|o| o.trace_ms > 0.0)
             .map(|o| o.rays_per_frame as f64 / (o.trace_ms * 1e3));
-        let x_max = self
-            .rows
-            .iter()
-            .map(Row::mrays_per_s)
-            .chain(oracle_mrays)
-            .fold(0.0f64, f64::max)
+        // An oracle floor far right of every row would squash the rows into the left edge: past
+        // 1.5× the fastest row it is marked at the edge with its figure instead.
+        let rows_max = self.rows.iter().map(Row::mrays_per_s).fold(0.0f64, f64::max);
+        let x_max = oracle_mrays
+            .filter(|&m| m <= 1.5 * rows_max || rows_max <= 0.0)
+            .into_iter()
+            .fold(rows_max, f64::max)
             .max(1e-3)
             * 1.08;
         let rates: Vec<f64> = self
@@ -179,7 +180,14 @@ impl Report {
             self.threads
         );
         self.svg_axes(&mut s, &ax);
-        if let Some(m) = oracle_mrays {
+        if let Some(m) = oracle_mrays.filter(|&m| m > x_max) {
+            let _ = writeln!(
+                s,
+                r#"<text x="{:.1}" y="{}" fill="blue" text-anchor="end">oracle floor: {m:.1} Mrays/s →</text>"#,
+                W - RIGHT - 4.0,
+                TOP + 12.0
+            );
+        } else if let Some(m) = oracle_mrays {
             let x = ax.x(m);
             let _ = writeln!(
                 s,

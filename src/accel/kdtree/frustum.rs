@@ -127,6 +127,18 @@ impl Beam {
         })
     }
 
+    /// The beam of the four corner rays of the rectangle `(x0, y0, w, h)` of `tile` only (the
+    /// inexact knob of [`KdTree::trace_tile_frustum_corners`]).
+    fn of_corners(tile: &TileRays, (x0, y0, w, h): (u32, u32, u32, u32)) -> Option<Beam> {
+        if w == 0 || h == 0 {
+            return None;
+        }
+        let at = |x: u32, y: u32| tile.dirs[(y * tile.width + x) as usize];
+        let (x1, y1) = (x0 + w - 1, y0 + h - 1);
+        let corners = [at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1)];
+        Beam::new(tile.origin, corners, tile.t_max)
+    }
+
     /// The beam of the rays of both beams (`None` when their direction signs differ).
     pub fn merge(&self, o: &Beam) -> Option<Beam> {
         (self.negative == o.negative && self.origin == o.origin).then(|| Beam {
@@ -215,6 +227,34 @@ impl KdTree {
         out: &mut [Option<Hit>],
         s: &mut Counters,
     ) {
+        self.trace_tile_beams(frame, tile, out, s, Beam::of_block);
+    }
+
+    /// The inexact knob `kdtree-frustum-corners`: [`KdTree::trace_tile_frustum`] with each 4×4
+    /// block's beam bounded by its four corner rays only ([`Beam::of_corners`]). Exact when the
+    /// block's directions are affine in the pixel coordinates (camera rays: the extremes of each
+    /// component are at the corners); a tile of scattered directions (shadow rays towards a point
+    /// light, jittered rays) can have rays outside the beam, which then miss what the culling cut.
+    pub(crate) fn trace_tile_frustum_corners(
+        &self,
+        frame: &Frame,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut Counters,
+    ) {
+        self.trace_tile_beams(frame, tile, out, s, Beam::of_corners);
+    }
+
+    /// [`KdTree::trace_tile_frustum`] with the per-block beams made by `beam_of` (called once
+    /// per 4×4 block, outside the per-ray loops).
+    fn trace_tile_beams(
+        &self,
+        frame: &Frame,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut Counters,
+        beam_of: fn(&TileRays, (u32, u32, u32, u32)) -> Option<Beam>,
+    ) {
         let n = tile.dirs.len().min(out.len());
         out[..n].fill(None);
         if self.nodes.is_empty() || n == 0 || tile.width == 0 {
@@ -236,7 +276,7 @@ impl KdTree {
                 for bx in 0..bw {
                     let (x0, y0) = (bx * BLOCK, by * BLOCK);
                     let rect = (x0, y0, BLOCK.min(w - x0), BLOCK.min(h - y0));
-                    beams.push(Beam::of_block(tile, rect));
+                    beams.push(beam_of(tile, rect));
                 }
             }
             let grid = BlockGrid {

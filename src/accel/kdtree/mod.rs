@@ -47,6 +47,9 @@ pub enum KdMode {
     Packet,
     /// `trace_tile` by frustum traversal with adaptive splitting; `intersect4` by packets.
     Frustum,
+    /// Inexact knob: [`KdMode::Frustum`] with each block's frustum bounded by its corner rays
+    /// only (exact on camera tiles, not on scattered directions such as shadow rays).
+    FrustumCorners,
 }
 
 /// A kd-tree over the frame's triangles, rebuilt in every [`Accel::update`].
@@ -79,6 +82,7 @@ impl Accel for KdTreeAccel {
             KdMode::Single => "kdtree".into(),
             KdMode::Packet => "kdtree-packet".into(),
             KdMode::Frustum => "kdtree-frustum".into(),
+            KdMode::FrustumCorners => "kdtree-frustum-corners".into(),
         }
     }
 
@@ -108,7 +112,9 @@ impl Accel for KdTreeAccel {
                     None
                 }
             }),
-            KdMode::Packet | KdMode::Frustum => self.tree.intersect4(frame, rays, s),
+            KdMode::Packet | KdMode::Frustum | KdMode::FrustumCorners => {
+                self.tree.intersect4(frame, rays, s)
+            }
         }
     }
 
@@ -127,6 +133,7 @@ impl Accel for KdTreeAccel {
             }
             KdMode::Packet => self.trace_tile_packets(frame, tile, out, s),
             KdMode::Frustum => self.tree.trace_tile_frustum(frame, tile, out, s),
+            KdMode::FrustumCorners => self.tree.trace_tile_frustum_corners(frame, tile, out, s),
         }
     }
 }

@@ -16,6 +16,7 @@
 use crate::bench::{self, BenchArgs};
 use anyhow::{bail, Context, Result};
 use clap::Parser;
+use dynray::accel::AccelKind;
 use dynray::report::Report;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -249,6 +250,7 @@ impl Measured {
 
     fn cells(&self) -> Vec<Cell> {
         let best = self.embree_best();
+        let camera_rays = self.report.config.width as u64 * self.report.config.height as u64;
         self.report
             .rows
             .iter()
@@ -257,9 +259,10 @@ impl Measured {
                 frame: r.frame_ms(),
                 update: r.update_ms,
                 trace: r.trace_ms,
+                // Rows of other rays (the shadow-ray knobs) have no frame to compare.
                 x_embree: best
                     .as_ref()
-                    .filter(|b| b.1 > 0.0)
+                    .filter(|b| b.1 > 0.0 && r.rays_per_frame == camera_rays)
                     .map(|b| r.frame_ms() / b.1),
                 x_oracle: self.report.ratio_oracle(r),
                 disagreements: r.tally.disagreements(),
@@ -277,6 +280,8 @@ impl Measured {
         self.cells()
             .into_iter()
             .filter(|c| !is_embree(&c.structure) && c.disagreements == 0)
+            // An inexact knob that happened to agree on the checked rays is not a candidate.
+            .filter(|c| AccelKind::parse(&c.structure).is_ok_and(|k| k.is_exact()))
             .filter(|c| !c.structure.starts_with("obvhs"))
             .min_by(|a, b| a.frame.total_cmp(&b.frame))
     }
