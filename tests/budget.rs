@@ -41,7 +41,12 @@ fn estimate_then_build<T>(mut f: impl FnMut() -> dynray::Result<T>) -> (u64, Str
     set_max_memory(1);
     let err = f().err().expect("a 1-byte budget must refuse the build");
     set_max_memory(0);
-    let Error::MemoryBudget { what, bytes, budget } = err else {
+    let Error::MemoryBudget {
+        what,
+        bytes,
+        budget,
+    } = err
+    else {
         panic!("expected a memory budget error, got {err}");
     };
     assert_eq!(budget, 1);
@@ -55,7 +60,10 @@ fn within(name: &str, estimate: u64, measured: u64, factor: u64) {
         estimate as f64 / measured as f64
     );
     assert!(measured > 0, "{name}");
-    assert!(estimate >= measured, "{name}: estimate {estimate} < measured {measured}");
+    assert!(
+        estimate >= measured,
+        "{name}: estimate {estimate} < measured {measured}"
+    );
     assert!(
         estimate <= factor * measured,
         "{name}: estimate {estimate} > {factor} × measured {measured}"
@@ -69,8 +77,16 @@ fn the_kd_tree_estimates_before_it_builds() {
         let frame = scene.frame();
         let mut kd = KdTreeAccel::new(KdMode::Frustum);
         let (est, what, st) = estimate_then_build(|| kd.update(&frame));
-        assert!(what.contains("kd-tree") && what.contains(&frame.len().to_string()), "{what}");
-        within(&format!("kdtree {}", scene.name), est, st.memory_bytes as u64, 8);
+        assert!(
+            what.contains("kd-tree") && what.contains(&frame.len().to_string()),
+            "{what}"
+        );
+        within(
+            &format!("kdtree {}", scene.name),
+            est,
+            st.memory_bytes as u64,
+            8,
+        );
     }
 }
 
@@ -83,7 +99,12 @@ fn obvhs_estimates_before_it_builds() {
             let mut b = ObvhsBvh::new(mode);
             let (est, what, st) = estimate_then_build(|| b.update(&frame));
             assert!(what.contains("obvhs"), "{what}");
-            within(&format!("{mode:?} {}", scene.name), est, st.memory_bytes as u64, 8);
+            within(
+                &format!("{mode:?} {}", scene.name),
+                est,
+                st.memory_bytes as u64,
+                8,
+            );
         }
     }
 }
@@ -99,6 +120,11 @@ fn the_space_time_tree_estimates_before_it_samples_the_animation() {
         // estimate is what the structure keeps.
         let samples = st.sampled_times().len() as u64 * scene.frame().positions.len() as u64 * 16;
         assert!(est > samples, "{what}");
-        within(&format!("spacetime {}", scene.name), est - samples, st.memory_bytes() as u64, 8);
+        within(
+            &format!("spacetime {}", scene.name),
+            est - samples,
+            st.memory_bytes() as u64,
+            8,
+        );
     }
 }

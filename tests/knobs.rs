@@ -77,10 +77,17 @@ fn key_interpolation_is_exact_at_its_keys_and_displaced_between_them() {
         let camera = scene.camera.at(frame.time);
         let rays = common::camera_rays(&camera, 64, 64);
         let mut s = Default::default();
-        let got: Vec<_> = rays.iter().map(|r| lerp.intersect(&frame, r, &mut s)).collect();
+        let got: Vec<_> = rays
+            .iter()
+            .map(|r| lerp.intersect(&frame, r, &mut s))
+            .collect();
         let want = common::reference_hits(&frame, &rays);
         let bad = (0..rays.len())
-            .filter(|&i| compare(&frame, &rays[i], got[i].as_ref(), want[i].as_ref()).0.is_disagreement())
+            .filter(|&i| {
+                compare(&frame, &rays[i], got[i].as_ref(), want[i].as_ref())
+                    .0
+                    .is_disagreement()
+            })
             .count();
         if f % 4 == 0 {
             assert_eq!(bad, 0, "frame {f} is a key");
@@ -88,6 +95,9 @@ fn key_interpolation_is_exact_at_its_keys_and_displaced_between_them() {
             between += bad;
         }
     }
-    assert!(between > 0, "the twister's rotation between keys is not linear");
+    assert!(
+        between > 0,
+        "the twister's rotation between keys is not linear"
+    );
     assert!(!AccelKind::BvhLerpKeys.is_exact() && AccelKind::BvhLerpKeys.preprocesses());
 }

@@ -473,9 +473,18 @@ fn structures_over_the_memory_budget_fail_naming_the_scene_and_the_estimate() {
     let pattern = dir.path().join("f_####.exr");
     let p = pattern.to_str().unwrap();
     for (accel, what) in [
-        ("kdtree-frustum", "the kd-tree of 99400 triangles needs about"),
-        ("obvhs-rebuild", "the obvhs BVH of 99400 triangles needs about"),
-        ("spacetime", "the space-time kd-tree of 99400 triangles over"),
+        (
+            "kdtree-frustum",
+            "the kd-tree of 99400 triangles needs about",
+        ),
+        (
+            "obvhs-rebuild",
+            "the obvhs BVH of 99400 triangles needs about",
+        ),
+        (
+            "spacetime",
+            "the space-time kd-tree of 99400 triangles over",
+        ),
     ] {
         let args = [
             "render",

@@ -320,8 +320,13 @@ fn a_hit_at_t_min_by_an_origin_on_the_triangle_is_edge_ambiguous_within_the_deri
     // The reverse flips are ambiguous too: a miss, or the wall behind, where the triangle is hit
     // at t_min.
     let at_zero = Some(hit(0, 0.0));
-    assert_eq!(compare(&frame, &ray, None, at_zero.as_ref()).0, Verdict::EdgeAmbiguous);
-    let wall = Reference.intersect64(&frame, &ray.with_range(1e-3, f32::INFINITY)).map(|h| h.hit);
+    assert_eq!(
+        compare(&frame, &ray, None, at_zero.as_ref()).0,
+        Verdict::EdgeAmbiguous
+    );
+    let wall = Reference
+        .intersect64(&frame, &ray.with_range(1e-3, f32::INFINITY))
+        .map(|h| h.hit);
     assert_eq!(wall.map(|h| h.tri), Some(1));
     let (v, _) = compare(&frame, &ray, wall.as_ref(), at_zero.as_ref());
     assert_eq!(v, Verdict::EdgeAmbiguous);

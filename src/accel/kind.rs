@@ -3,6 +3,7 @@
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
 use super::kdtree::{KdMode, KdTreeAccel};
+use super::lerp::{KeyLerp, LERP_KEY_STEP};
 use super::GridKernel;
 use super::{
     Accel, BruteF32, BvhAccel, BvhMode, Grid, Kernel, Plan, Reference, SpaceTimeKd,
@@ -13,7 +14,6 @@ use super::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 #[cfg(feature = "obvhs")]
 use super::{ObvhsBvh, ObvhsMode};
 use crate::error::{Error, Result};
-use super::lerp::{KeyLerp, LERP_KEY_STEP};
 use crate::geom::kernel::{MollerTrumbore, WatertightNoFallback};
 use crate::scene::Scene;
 

@@ -45,7 +45,13 @@ impl<A: Accel> KeyLerp<A> {
         let mut frame = scene.frame();
         let bytes = frames.len() as u64 * frame.positions.len() as u64 * 16;
         crate::budget::check(
-            || format!("{} keys of {} vertices", frames.len(), frame.positions.len()),
+            || {
+                format!(
+                    "{} keys of {} vertices",
+                    frames.len(),
+                    frame.positions.len()
+                )
+            },
             bytes,
         )?;
         let mut times = Vec::with_capacity(frames.len());
@@ -76,7 +82,11 @@ impl<A: Accel> KeyLerp<A> {
 
     /// Writes the positions interpolated at `t` (clamped to the keys' range) into `self.frame`.
     fn interpolate(&mut self, t: f32) {
-        let k = self.times.partition_point(|&x| x <= t).clamp(1, self.times.len()) - 1;
+        let k = self
+            .times
+            .partition_point(|&x| x <= t)
+            .clamp(1, self.times.len())
+            - 1;
         let k1 = (k + 1).min(self.times.len() - 1);
         let span = self.times[k1] - self.times[k];
         let w = if span > 0.0 {

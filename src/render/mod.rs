@@ -9,6 +9,7 @@ mod tiles;
 
 pub use film::{Aovs, Film};
 pub use light::{Light, ShadeMode, Shading};
+#[cfg(feature = "report")]
 pub(crate) use shaded::lit_by;
 pub use shaded::SHADOW_SLACK;
 pub use tiles::{TileLayout, DEFAULT_TILES_PER_THREAD};

@@ -481,7 +481,9 @@ impl Report {
             }
             started(kind);
             if shadow::on_shadow_rays(kind) {
-                report.rows.push(shadow::run_shadow_row(kind, fixture, config)?);
+                report
+                    .rows
+                    .push(shadow::run_shadow_row(kind, fixture, config)?);
                 continue;
             }
             let keep = report.oracle.is_none();

@@ -76,7 +76,7 @@ struct Placer {
 
 impl Placer {
     fn free(&self, b: [f64; 4]) -> bool {
-        b[0] >= 40.0
+        b[0] >= LEFT + 2.0
             && b[2] <= W - 2.0
             && b[1] >= TOP - 10.0
             && b[3] <= TICK_Y - 16.0
@@ -129,7 +129,11 @@ impl Report {
             .map(|o| o.rays_per_frame as f64 / (o.trace_ms * 1e3));
         // An oracle floor far right of every row would squash the rows into the left edge: past
         // 1.5× the fastest row it is marked at the edge with its figure instead.
-        let rows_max = self.rows.iter().map(Row::mrays_per_s).fold(0.0f64, f64::max);
+        let rows_max = self
+            .rows
+            .iter()
+            .map(Row::mrays_per_s)
+            .fold(0.0f64, f64::max);
         let x_max = oracle_mrays
             .filter(|&m| m <= 1.5 * rows_max || rows_max <= 0.0)
             .into_iter()

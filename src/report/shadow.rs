@@ -53,7 +53,13 @@ struct ShadowSet {
 }
 
 impl ShadowSet {
-    fn new(frame: &Frame, hits: &[Option<Hit>], basis: &CameraBasis, light: Vec3A, width: usize) -> Self {
+    fn new(
+        frame: &Frame,
+        hits: &[Option<Hit>],
+        basis: &CameraBasis,
+        light: Vec3A,
+        width: usize,
+    ) -> Self {
         let height = hits.len() / width.max(1);
         let eye = basis.eye;
         let mut tiles = Vec::new();

@@ -794,7 +794,7 @@ fn build_node<P: KdPrimitives>(
 }
 
 impl KdTree {
-    /// Rebuilds the tree over `prims`, after checking [`estimate_bytes`] against the memory
+    /// Rebuilds the tree over `prims`, after checking its estimated size (`estimate_bytes`) against the memory
     /// budget (`crate::budget`); reusing the node, reference and event buffers of the
     /// previous build. Primitives whose [`KdPrimitives::bounds`] is `None` are left out.
     /// The result does not depend on the number of threads.

@@ -29,6 +29,9 @@ use crate::scene::Frame;
 use crate::simd::{slab_n, F32x4, Frustum, RayN, RayPreN};
 use glam::Vec3A;
 
+/// Makes the beam of a block `(x0, y0, w, h)` of a tile ([`Beam::of_block`], [`Beam::of_corners`]).
+type BeamOf = fn(&TileRays, (u32, u32, u32, u32)) -> Option<Beam>;
+
 /// Relative margin of the cull comparison (rounding of the coordinate differences).
 const CULL_PAD: f32 = 1e-6;
 
@@ -253,7 +256,7 @@ impl KdTree {
         tile: &TileRays,
         out: &mut [Option<Hit>],
         s: &mut Counters,
-        beam_of: fn(&TileRays, (u32, u32, u32, u32)) -> Option<Beam>,
+        beam_of: BeamOf,
     ) {
         let n = tile.dirs.len().min(out.len());
         out[..n].fill(None);

@@ -21,11 +21,11 @@ mod packet;
 mod traverse;
 mod validate;
 
+pub(crate) use build::estimate_bytes;
 pub use build::{
     clip_triangle, BoxPrims, KdBuildStats, KdParams, KdPrimitives, TriangleBoxPrims, TrianglePrims,
     MAX_DEPTH,
 };
-pub(crate) use build::estimate_bytes;
 pub(crate) use frustum::block_rays;
 pub use frustum::Beam;
 pub use node::{split_voxel, KdNode, KdTree};

@@ -249,8 +249,12 @@ impl SpaceTimeKd {
                 .collect()
         };
         let mut frame = scene.frame();
-        let (samples_bytes, trees_bytes) =
-            estimate_bytes(scene.triangles.len(), frame.positions.len(), times.len(), &params);
+        let (samples_bytes, trees_bytes) = estimate_bytes(
+            scene.triangles.len(),
+            frame.positions.len(),
+            times.len(),
+            &params,
+        );
         crate::budget::check(
             || {
                 format!(
