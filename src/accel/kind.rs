@@ -3,6 +3,7 @@
 //! concrete value to an [`AccelVisitor`], which is generic over it.
 
 use super::kdtree::{KdMode, KdTreeAccel};
+use super::lerp::{KeyLerp, LERP_KEY_STEP};
 use super::GridKernel;
 use super::{
     Accel, BruteF32, BvhAccel, BvhMode, Grid, Kernel, Plan, Reference, SpaceTimeKd,
@@ -90,6 +91,18 @@ pub enum AccelKind {
     /// [`SPACETIME_COARSE_SAMPLES`] times only, more coarsely than the animation's keys (the
     /// error of the motion model itself).
     SpaceTimeCoarse,
+    /// Inexact knob: the kd-tree's frustum traversal with each block's frustum bounded by its
+    /// corner rays only; measured on shadow-ray tiles, where directions are scattered (camera
+    /// tiles are regular grids, on which corner rays bound every ray).
+    KdTreeFrustumCorners,
+    /// Inexact knob: our BVH over vertex positions interpolated linearly between keys sampled
+    /// every [`LERP_KEY_STEP`] frames instead of the evaluated animation (needs
+    /// [`AccelKind::visit_scene`]).
+    BvhLerpKeys,
+    /// Inexact knob: shadow rays by an ε offset (from the point towards the light, from
+    /// `t = SHADOW_EPS`, any hit shadows) instead of the exact rule, traced by our BVH;
+    /// measured on shadow rays against the exact rule's visibility.
+    BvhShadowEps,
     /// Embree 3 with `RTC_SCENE_FLAG_ROBUST`, rebuilt per frame, `rtcIntersect1`.
     #[cfg(feature = "embree")]
     EmbreeRobustLow1,
@@ -147,6 +160,9 @@ impl AccelKind {
         #[cfg(feature = "obvhs")]
         AccelKind::ObvhsMt,
         AccelKind::SpaceTimeCoarse,
+        AccelKind::KdTreeFrustumCorners,
+        AccelKind::BvhLerpKeys,
+        AccelKind::BvhShadowEps,
         #[cfg(feature = "embree")]
         AccelKind::EmbreeRobustLow1,
         #[cfg(feature = "embree")]
@@ -165,7 +181,10 @@ impl AccelKind {
             AccelKind::BruteMt
             | AccelKind::GridMt
             | AccelKind::GridNoFallback
-            | AccelKind::SpaceTimeCoarse => false,
+            | AccelKind::SpaceTimeCoarse
+            | AccelKind::KdTreeFrustumCorners
+            | AccelKind::BvhLerpKeys
+            | AccelKind::BvhShadowEps => false,
             #[cfg(feature = "obvhs")]
             AccelKind::ObvhsMt => false,
             #[cfg(feature = "embree")]
@@ -222,6 +241,9 @@ impl AccelKind {
             #[cfg(feature = "obvhs")]
             AccelKind::ObvhsMt => "obvhs-mt",
             AccelKind::SpaceTimeCoarse => "spacetime-coarse",
+            AccelKind::KdTreeFrustumCorners => "kdtree-frustum-corners",
+            AccelKind::BvhLerpKeys => "bvh-lerp4",
+            AccelKind::BvhShadowEps => "bvh-shadow-eps",
             #[cfg(feature = "embree")]
             AccelKind::EmbreeRobustLow1 => "embree-robust-low-1",
             #[cfg(feature = "embree")]
@@ -299,6 +321,10 @@ impl AccelKind {
             AccelKind::ObvhsMt => {
                 v.visit(ObvhsBvh::<MollerTrumbore>::with_kernel(ObvhsMode::Rebuild))
             }
+            AccelKind::KdTreeFrustumCorners => v.visit(KdTreeAccel::new(KdMode::FrustumCorners)),
+            // Without the scene there are no keys: it traces the frames as given.
+            AccelKind::BvhLerpKeys => v.visit(KeyLerp::unsampled(BvhAccel::new(BvhMode::Refit))),
+            AccelKind::BvhShadowEps => v.visit(BvhAccel::new(BvhMode::Refit)),
             #[cfg(feature = "embree")]
             AccelKind::EmbreeRobustLow1 => {
                 v.visit(EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Single).robust(true))
@@ -331,6 +357,7 @@ impl AccelKind {
                 | AccelKind::SpaceTimeCoarse
                 | AccelKind::Auto
                 | AccelKind::TwoLevel
+                | AccelKind::BvhLerpKeys
         )
     }
 
@@ -352,6 +379,11 @@ impl AccelKind {
                 };
                 Ok(v.visit(SpaceTimeKd::build(scene, params)?))
             }
+            AccelKind::BvhLerpKeys => Ok(v.visit(KeyLerp::build(
+                scene,
+                BvhAccel::new(BvhMode::Refit),
+                LERP_KEY_STEP,
+            )?)),
             k => Ok(k.visit(v)),
         }
     }

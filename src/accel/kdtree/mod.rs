@@ -21,11 +21,11 @@ mod packet;
 mod traverse;
 mod validate;
 
+pub(crate) use build::estimate_bytes;
 pub use build::{
     clip_triangle, BoxPrims, KdBuildStats, KdParams, KdPrimitives, TriangleBoxPrims, TrianglePrims,
     MAX_DEPTH,
 };
-pub(crate) use build::estimate_bytes;
 pub use frustum::Beam;
 pub use node::{split_voxel, KdNode, KdTree};
 
@@ -46,6 +46,9 @@ pub enum KdMode {
     Packet,
     /// `trace_tile` by frustum traversal with adaptive splitting; `intersect4` by packets.
     Frustum,
+    /// Inexact knob: [`KdMode::Frustum`] with each block's frustum bounded by its corner rays
+    /// only (exact on camera tiles, not on scattered directions such as shadow rays).
+    FrustumCorners,
 }
 
 /// A kd-tree over the frame's triangles, rebuilt in every [`Accel::update`].
@@ -78,6 +81,7 @@ impl Accel for KdTreeAccel {
             KdMode::Single => "kdtree".into(),
             KdMode::Packet => "kdtree-packet".into(),
             KdMode::Frustum => "kdtree-frustum".into(),
+            KdMode::FrustumCorners => "kdtree-frustum-corners".into(),
         }
     }
 
@@ -107,7 +111,9 @@ impl Accel for KdTreeAccel {
                     None
                 }
             }),
-            KdMode::Packet | KdMode::Frustum => self.tree.intersect4(frame, rays, s),
+            KdMode::Packet | KdMode::Frustum | KdMode::FrustumCorners => {
+                self.tree.intersect4(frame, rays, s)
+            }
         }
     }
 
@@ -126,6 +132,7 @@ impl Accel for KdTreeAccel {
             }
             KdMode::Packet => self.trace_tile_packets(frame, tile, out, s),
             KdMode::Frustum => self.tree.trace_tile_frustum(frame, tile, out, s),
+            KdMode::FrustumCorners => self.tree.trace_tile_frustum_corners(frame, tile, out, s),
         }
     }
 }
