@@ -39,15 +39,24 @@ pub(crate) struct CoRays16 {
 }
 
 impl CoRays16 {
-    /// A chunk with no active lane.
+    /// A chunk with no active lane, on the widest ISA of this CPU.
     pub fn new() -> Self {
+        Self::new_on(Isa::detect())
+    }
+
+    /// A chunk with no active lane, on `isa` (or the widest available when this CPU lacks it).
+    pub fn new_on(isa: Isa) -> Self {
         Self {
             d: [[0.0; 16]; 3],
             inv_d: [[0.0; 16]; 3],
             origin: Vec3A::ZERO,
             t_min: 0.0,
             active: 0,
-            isa: Isa::detect(),
+            isa: if isa.is_available() {
+                isa
+            } else {
+                Isa::detect()
+            },
         }
     }
 
@@ -80,6 +89,13 @@ impl CoRays16 {
     pub fn hits(&self, b: &Aabb, t_max: &[f32; 16]) -> u32 {
         let lo = (b.min - self.origin).to_array();
         let hi = (b.max - self.origin).to_array();
+        self.hits_rel(lo, hi, t_max)
+    }
+
+    /// [`CoRays16::hits`] of the box with corners `origin + lo`, `origin + hi` (given as the
+    /// f32 differences `b − origin`).
+    #[inline]
+    pub fn hits_rel(&self, lo: [f32; 3], hi: [f32; 3], t_max: &[f32; 16]) -> u32 {
         #[cfg(all(target_arch = "x86_64", not(feature = "force-scalar")))]
         match self.isa {
             // SAFETY: `isa` came from `Isa::detect`, so the CPU has AVX-512F.
@@ -91,7 +107,6 @@ impl CoRays16 {
         let g = F32x4::splat(SLAB_EXIT_SCALE);
         let mut bits = 0;
         for c in 0..4 {
-            let r = 4 * c..4 * c + 4;
             let mut t0 = F32x4::splat(self.t_min);
             let mut t1 = quad(t_max, c);
             for a in 0..3 {
@@ -101,9 +116,35 @@ impl CoRays16 {
                 t0 = ta.max(t0).min(tb.max(t0));
                 t1 = (ta * g).min(t1).max((tb * g).min(t1));
             }
-            bits |= t0.cmple(t1).bitmask() << r.start;
+            bits |= t0.cmple(t1).bitmask() << (4 * c);
         }
         bits & self.active
+    }
+
+    /// The boxes `j` of `children` (bits 0..4), given as SoA differences (`lo[axis][j]`,
+    /// `hi[axis][j]`, corners minus the origin), that some active lane meets: bit `j` set when
+    /// [`CoRays16::hits_rel`] of box `j` is not 0.
+    #[inline]
+    pub fn meets4(
+        &self,
+        lo: &[[f32; 4]; 3],
+        hi: &[[f32; 4]; 3],
+        children: u32,
+        t_max: &[f32; 16],
+    ) -> u32 {
+        #[cfg(all(target_arch = "x86_64", not(feature = "force-scalar")))]
+        match self.isa {
+            // SAFETY: `isa` came from `Isa::detect`, so the CPU has AVX-512F.
+            Isa::Avx512 => return unsafe { x86::avx512::meets4(self, lo, hi, children, t_max) },
+            // SAFETY: as above, AVX2.
+            Isa::Avx2 => return unsafe { x86::avx2::meets4(self, lo, hi, children, t_max) },
+            Isa::Lane4 => {}
+        }
+        let pick = |x: &[[f32; 4]; 3], j: usize| [x[0][j], x[1][j], x[2][j]];
+        (0..4)
+            .filter(|&j| children >> j & 1 != 0)
+            .filter(|&j| self.hits_rel(pick(lo, j), pick(hi, j), t_max) != 0)
+            .fold(0, |m, j| m | 1 << j)
     }
 }
 
@@ -179,17 +220,14 @@ impl CoPre16 {
     ) -> u32 {
         #[cfg(all(target_arch = "x86_64", not(feature = "force-scalar")))]
         if let (true, Some(k)) = (self.wide, self.perm) {
-            let rel = |v: Vec3A| {
-                let w = (v - self.origin).to_array();
-                [w[k[0]], w[k[1]], w[k[2]]]
-            };
-            let v = [rel(v0), rel(v1), rel(v2)];
+            use std::arch::x86_64::__m128;
+            let v = [v0, v1, v2].map(|x| __m128::from(x - self.origin));
             let lanes = lanes & self.active;
             out.hit = match self.isa {
                 // SAFETY: `isa` came from `Isa::detect`, so the CPU has AVX-512F.
-                Isa::Avx512 => unsafe { x86::avx512::tri(self, v, t_max, lanes, out) },
+                Isa::Avx512 => unsafe { x86::avx512::tri(self, v, k, t_max, lanes, out) },
                 // SAFETY: as above, AVX2 (`wide` excludes `Lane4`).
-                _ => unsafe { x86::avx2::tri(self, v, t_max, lanes, out) },
+                _ => unsafe { x86::avx2::tri(self, v, k, t_max, lanes, out) },
             };
             return out.hit;
         }
@@ -229,40 +267,86 @@ mod x86 {
                 hi: [f32; 3],
                 t_max: &[f32; 16],
             ) -> u32 {
-                let g = splat(SLAB_EXIT_SCALE);
                 let mut bits = 0u32;
                 let mut c = 0;
                 while c + W <= 16 {
-                    let mut t0 = splat(r.t_min);
-                    let mut t1 = ld(&t_max[c..c + W]);
-                    for a in 0..3 {
-                        let inv = ld(&r.inv_d[a][c..c + W]);
-                        let ta = mul(splat(lo[a]), inv);
-                        let tb = mul(splat(hi[a]), inv);
-                        t0 = min(max(ta, t0), max(tb, t0));
-                        t1 = max(min(mul(ta, g), t1), min(mul(tb, g), t1));
-                    }
-                    bits |= le(t0, t1) << c;
+                    let inv = [
+                        ld(&r.inv_d[0][c..c + W]),
+                        ld(&r.inv_d[1][c..c + W]),
+                        ld(&r.inv_d[2][c..c + W]),
+                    ];
+                    bits |= box_core(&inv, splat(r.t_min), ld(&t_max[c..c + W]), lo, hi) << c;
                     c += W;
                 }
                 bits & r.active
             }
 
+            /// The slab test of `W` lanes (reciprocal directions `inv`) against one box given
+            /// as `lo`, `hi` = corners minus the origin: the hit bits.
+            #[inline]
+            #[target_feature(enable = $feat)]
+            fn box_core(inv: &[V; 3], t_min: V, t_max: V, lo: [f32; 3], hi: [f32; 3]) -> u32 {
+                let g = splat(SLAB_EXIT_SCALE);
+                let (mut t0, mut t1) = (t_min, t_max);
+                for a in 0..3 {
+                    let ta = mul(splat(lo[a]), inv[a]);
+                    let tb = mul(splat(hi[a]), inv[a]);
+                    t0 = min(max(ta, t0), max(tb, t0));
+                    t1 = max(min(mul(ta, g), t1), min(mul(tb, g), t1));
+                }
+                le(t0, t1)
+            }
+
+            /// [`CoRays16::meets4`] on `W` lanes at a time: the loads of `1/d` and `t_max`
+            /// shared by the boxes.
+            #[target_feature(enable = $feat)]
+            pub(in crate::simd) fn meets4(
+                r: &CoRays16,
+                lo: &[[f32; 4]; 3],
+                hi: &[[f32; 4]; 3],
+                children: u32,
+                t_max: &[f32; 16],
+            ) -> u32 {
+                let mut out = 0u32;
+                let mut c = 0;
+                while c + W <= 16 {
+                    let inv = [
+                        ld(&r.inv_d[0][c..c + W]),
+                        ld(&r.inv_d[1][c..c + W]),
+                        ld(&r.inv_d[2][c..c + W]),
+                    ];
+                    let (t0, t1) = (splat(r.t_min), ld(&t_max[c..c + W]));
+                    let active = r.active >> c;
+                    let mut m = children & 0xf & !out;
+                    while m != 0 {
+                        let j = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        let pick = [lo[0][j], lo[1][j], lo[2][j]];
+                        let pick_hi = [hi[0][j], hi[1][j], hi[2][j]];
+                        let h = box_core(&inv, t0, t1, pick, pick_hi) & active & LANE_BITS;
+                        out |= ((h != 0) as u32) << j;
+                    }
+                    c += W;
+                }
+                out
+            }
+
             /// The watertight test of [`CoPre16::tri`] on `W` lanes at a time; `v` are the
-            /// vertices minus the origin, permuted to the chunk's (kx, ky, kz).
+            /// vertices minus the origin, `k` the chunk's (kx, ky, kz).
             #[target_feature(enable = $feat)]
             pub(in crate::simd) fn tri(
                 p: &CoPre16,
-                v: [[f32; 3]; 3],
+                v: [std::arch::x86_64::__m128; 3],
+                k: [usize; 3],
                 t_max: &[f32; 16],
                 lanes: u32,
                 out: &mut TriN<16>,
             ) -> u32 {
                 // Written out: a closure would not inherit the target feature.
                 let rel = [
-                    [splat(v[0][0]), splat(v[0][1]), splat(v[0][2])],
-                    [splat(v[1][0]), splat(v[1][1]), splat(v[1][2])],
-                    [splat(v[2][0]), splat(v[2][1]), splat(v[2][2])],
+                    [comp(v[0], k[0]), comp(v[0], k[1]), comp(v[0], k[2])],
+                    [comp(v[1], k[0]), comp(v[1], k[1]), comp(v[1], k[2])],
+                    [comp(v[2], k[0]), comp(v[2], k[1]), comp(v[2], k[2])],
                 ];
                 let mut bits = 0u32;
                 let mut c = 0;
@@ -293,11 +377,188 @@ mod x86 {
 
     pub(super) mod avx2 {
         use crate::simd::wide::x86::avx2::*;
+        use std::arch::x86_64::*;
+
+        /// Component `k` (< 3) of `v` in every lane.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn comp(v: __m128, k: usize) -> V {
+            _mm256_permutevar8x32_ps(_mm256_castps128_ps256(v), _mm256_set1_epi32(k as i32))
+        }
+
         co_kernels!("avx2");
     }
 
     pub(super) mod avx512 {
         use crate::simd::wide::x86::avx512::*;
+        use std::arch::x86_64::*;
+
+        /// Component `k` (< 3) of `v` in every lane.
+        #[inline]
+        #[target_feature(enable = "avx512f")]
+        fn comp(v: __m128, k: usize) -> V {
+            _mm512_permutexvar_ps(_mm512_set1_epi32(k as i32), _mm512_castps128_ps512(v))
+        }
+
         co_kernels!("avx512f");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::watertight::{intersect_f32, RayPre};
+    use crate::math::Ray;
+    use crate::scene::procedural::Rng;
+
+    /// A direction component: mostly coherent around `base`, with zeros of both signs.
+    fn comp(rng: &mut Rng, base: f32) -> f32 {
+        match rng.below(10) {
+            0 => 0.0,
+            1 => -0.0,
+            2 => rng.range(-1.0, 1.0),
+            _ => base + rng.range(-0.1, 0.1),
+        }
+    }
+
+    /// A chunk on `isa` from `origin` through random targets around `aim` (triangle vertices,
+    /// edge points and random points, so the f64 fallback and shared edges are met), with
+    /// random inactive lanes and invalid directions.
+    fn chunk(rng: &mut Rng, isa: Isa, origin: Vec3A, aim: &[Vec3A; 3]) -> (CoRays16, [Vec3A; 16]) {
+        let base = rng.unit_vec();
+        let dirs: [Vec3A; 16] = std::array::from_fn(|_| match rng.below(8) {
+            0 => Vec3A::new(comp(rng, base.x), comp(rng, base.y), comp(rng, base.z)),
+            1 => aim[rng.below(3) as usize] - origin,
+            2 => {
+                let (a, b) = (aim[rng.below(3) as usize], aim[rng.below(3) as usize]);
+                a + (b - a) * rng.f32() - origin
+            }
+            3 if rng.below(8) == 0 => Vec3A::new(f32::NAN, 0.0, 1.0),
+            3 if rng.below(8) == 0 => Vec3A::ZERO,
+            _ => {
+                let w = [rng.f32(), rng.f32(), rng.f32()];
+                let s = w[0] + w[1] + w[2] + 1e-3;
+                (aim[0] * w[0] + aim[1] * w[1] + aim[2] * w[2]) / s - origin
+            }
+        });
+        let mut r = CoRays16::new_on(isa);
+        let lanes = rng.below(1 << 16) as u32 | if rng.below(2) == 0 { 0xffff } else { 0 };
+        let t_min = if rng.below(4) == 0 { 0.5 } else { 0.0 };
+        r.fill(origin, t_min, &dirs, lanes);
+        (r, dirs)
+    }
+
+    fn lane_ray(r: &CoRays16, dirs: &[Vec3A; 16], i: usize, t_max: f32) -> Ray {
+        Ray::new(r.origin, dirs[i]).with_range(r.t_min, t_max)
+    }
+
+    fn point(rng: &mut Rng) -> Vec3A {
+        if rng.below(3) == 0 {
+            Vec3A::new(
+                rng.below(5) as f32 - 2.0,
+                rng.below(5) as f32 - 2.0,
+                rng.below(5) as f32 - 2.0,
+            )
+        } else {
+            Vec3A::new(
+                rng.range(-2.0, 2.0),
+                rng.range(-2.0, 2.0),
+                rng.range(-2.0, 2.0),
+            )
+        }
+    }
+
+    fn random_box(rng: &mut Rng) -> Aabb {
+        let (a, b) = (point(rng), point(rng));
+        let (mut lo, mut hi) = (a.min(b), a.max(b));
+        if rng.below(4) == 0 {
+            let k = rng.below(3) as usize;
+            hi[k] = lo[k]; // flat
+        }
+        if rng.below(8) == 0 {
+            lo = Vec3A::ZERO.min(lo); // through the origin's planes
+            hi = Vec3A::ZERO.max(hi);
+        }
+        Aabb::new(lo, hi)
+    }
+
+    /// `hits` equals the scalar slab test lane by lane, and `tri` the scalar watertight test
+    /// bit for bit, on every ISA this CPU has (the 4-lane path included), for uniform and mixed
+    /// dominant axes.
+    #[test]
+    fn chunk_kernels_equal_scalar_kernels_on_every_isa() {
+        for isa in Isa::available() {
+            let mut rng = Rng::new(0xc0 + isa as u64);
+            let (mut tri_hits, mut mixed, mut uniform) = (0, 0, 0);
+            for it in 0..6000 {
+                let tri = [point(&mut rng), point(&mut rng), point(&mut rng)];
+                let origin = match it % 3 {
+                    0 => Vec3A::new(0.5, 0.25, 6.0),
+                    1 => point(&mut rng) * 3.0,
+                    _ => Vec3A::new(rng.below(5) as f32 - 2.0, 1.0, 5.0),
+                };
+                let (r, dirs) = chunk(&mut rng, isa, origin, &tri);
+                let t_max: [f32; 16] = std::array::from_fn(|_| match rng.below(4) {
+                    0 => rng.range(0.0, 8.0),
+                    1 => f32::NEG_INFINITY,
+                    _ => f32::INFINITY,
+                });
+                let b = random_box(&mut rng);
+                let m = r.hits(&b, &t_max);
+                for i in 0..16 {
+                    let want = r.active >> i & 1 != 0
+                        && b.intersect_ray(&lane_ray(&r, &dirs, i, t_max[i])).is_some();
+                    assert_eq!(m >> i & 1 != 0, want, "{isa:?} lane {i} {b:?}");
+                }
+                // Four boxes at once: the boxes some lane meets.
+                let boxes: [Aabb; 4] = std::array::from_fn(|_| random_box(&mut rng));
+                let rel = |f: fn(&Aabb) -> Vec3A| {
+                    [0, 1, 2].map(|a| boxes.map(|b| f(&b)[a] - r.origin[a]))
+                };
+                let (lo, hi) = (rel(|b| b.min), rel(|b| b.max));
+                let children = rng.below(16) as u32;
+                let met = r.meets4(&lo, &hi, children, &t_max);
+                for (j, b) in boxes.iter().enumerate() {
+                    let want = children >> j & 1 != 0 && r.hits(b, &t_max) != 0;
+                    assert_eq!(met >> j & 1 != 0, want, "{isa:?} box {j}");
+                }
+                let mut p = CoPre16::new();
+                p.set(&r);
+                if p.perm.is_some() {
+                    uniform += 1;
+                } else {
+                    mixed += 1;
+                }
+                let lanes = rng.below(1 << 16) as u32 | 0xff00;
+                let mut out = TriN {
+                    hit: 0,
+                    t: [0.0; 16],
+                    u: [0.0; 16],
+                    v: [0.0; 16],
+                };
+                let h = p.tri(tri, &t_max, lanes, &mut out);
+                for i in 0..16 {
+                    let want = ((r.active & lanes) >> i & 1 != 0)
+                        .then(|| {
+                            let pre = RayPre::new(&lane_ray(&r, &dirs, i, t_max[i]));
+                            intersect_f32(&pre, tri[0], tri[1], tri[2])
+                        })
+                        .flatten();
+                    match want {
+                        Some(w) => {
+                            tri_hits += 1;
+                            assert!(h >> i & 1 != 0, "{isa:?} lane {i}: missed");
+                            let got = [out.t[i], out.u[i], out.v[i]].map(f32::to_bits);
+                            assert_eq!(got, [w.t, w.u, w.v].map(f32::to_bits), "{isa:?}");
+                        }
+                        None => assert_eq!(h >> i & 1, 0, "{isa:?} lane {i}: false hit"),
+                    }
+                }
+            }
+            assert!(
+                tri_hits > 5000 && mixed > 100 && uniform > 100,
+                "{tri_hits} {mixed}"
+            );
+        }
     }
 }

@@ -14,7 +14,7 @@
 //! tested at once, one per lane ([`PacketFrustum::cull4`]); [`PacketFrustum::cull_scalar`] is
 //! the scalar twin.
 
-use super::node::Node4;
+use super::node::{Node4, RelBoxes};
 use crate::math::Aabb;
 use crate::simd::F32x4;
 use glam::Vec3A;
@@ -117,6 +117,13 @@ impl PacketFrustum {
     /// Empty slots are not masked here (callers AND with [`Node4::occupied`]).
     #[inline(always)]
     pub(crate) fn cull4(&self, n: &Node4, t_max: f32) -> (u32, F32x4) {
+        self.cull4_rel(&n.relative(self.origin), t_max)
+    }
+
+    /// [`PacketFrustum::cull4`] of a node's boxes already taken relative to the packet's
+    /// origin ([`Node4::relative`]).
+    #[inline(always)]
+    pub(crate) fn cull4_rel(&self, r: &RelBoxes, t_max: f32) -> (u32, F32x4) {
         let zero = F32x4::splat(0.0);
         let mut enter = zero;
         let mut exit = F32x4::splat(t_max);
@@ -124,9 +131,8 @@ impl PacketFrustum {
             if self.mixed[k] {
                 continue;
             }
-            let o = F32x4::splat(self.origin[k]);
-            let lo = F32x4::from_array(n.bmin[k]) - o;
-            let hi = F32x4::from_array(n.bmax[k]) - o;
+            let lo = F32x4::from_array(r.lo[k]);
+            let hi = F32x4::from_array(r.hi[k]);
             let (xn, xf) = if self.neg[k] { (hi, lo) } else { (lo, hi) };
             let imin = F32x4::splat(self.inv_min[k]);
             let imax = F32x4::splat(self.inv_max[k]);
@@ -257,6 +263,46 @@ mod tests {
                         assert!(e <= t0 * (1.0 + 1e-5) + 1e-30, "entry bound {e} > {t0}");
                     }
                 }
+            }
+        }
+    }
+
+    /// `from_chunks` over the active lanes gives `new`'s signs, and its bounds on every axis
+    /// with one sign (where `new`'s own running minimum cannot depend on the order of `±0`).
+    #[test]
+    fn from_chunks_equals_new() {
+        let mut rng = Rng::new(5);
+        for it in 0..3000 {
+            let base = rng.unit_vec();
+            let nc = 1 + rng.below(4) as usize;
+            let mut chunks = vec![([[0.0f32; 16]; 3], 0u32); nc];
+            let mut dirs = Vec::new();
+            for (d, act) in chunks.iter_mut() {
+                for i in 0..16 {
+                    let mut v = base + rng.unit_vec() * if it % 2 == 0 { 0.05 } else { 1.0 };
+                    if rng.below(6) == 0 {
+                        v[rng.below(3) as usize] = if rng.below(2) == 0 { 0.0 } else { -0.0 };
+                    }
+                    for a in 0..3 {
+                        d[a][i] = v[a];
+                    }
+                    if rng.below(5) != 0 {
+                        *act |= 1 << i;
+                        dirs.push(v);
+                    }
+                }
+            }
+            let origin = Vec3A::new(rng.range(-3.0, 3.0), 1.0, 2.0);
+            let want = PacketFrustum::new(origin, dirs.iter().copied());
+            let got = PacketFrustum::from_chunks(origin, chunks.iter().map(|(d, a)| (d, *a)));
+            let (Some(w), Some(g)) = (want, got) else {
+                assert_eq!(want.is_none(), got.is_none());
+                continue;
+            };
+            assert_eq!((w.neg, w.mixed), (g.neg, g.mixed));
+            for k in (0..3).filter(|&k| !w.mixed[k]) {
+                assert_eq!(w.inv_min[k].to_bits(), g.inv_min[k].to_bits());
+                assert_eq!(w.inv_max[k].to_bits(), g.inv_max[k].to_bits());
             }
         }
     }

@@ -72,6 +72,19 @@ impl Node4 {
         }
     }
 
+    /// The four children's boxes relative to `o`: `bmin − o`, `bmax − o` per axis and child
+    /// (the differences every slab test of a ray from `o` starts with).
+    #[inline(always)]
+    pub fn relative(&self, o: glam::Vec3A) -> RelBoxes {
+        let rel = |b: &[[f32; 4]; 3]| {
+            [0, 1, 2].map(|a| (F32x4::from_array(b[a]) - F32x4::splat(o[a])).to_array())
+        };
+        RelBoxes {
+            lo: rel(&self.bmin),
+            hi: rel(&self.bmax),
+        }
+    }
+
     /// Bit `j` set when slot `j` holds a child.
     #[inline(always)]
     pub fn occupied(&self) -> u32 {
@@ -83,6 +96,14 @@ impl Node4 {
     pub fn is_leaf(&self, j: usize) -> bool {
         self.count[j] != 0
     }
+}
+
+/// A node's four boxes minus an origin, SoA (`lo[axis][child]`), as [`Node4::relative`] gives
+/// them.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RelBoxes {
+    pub lo: [[f32; 4]; 3],
+    pub hi: [[f32; 4]; 3],
 }
 
 /// One ray prepared for the 4-wide slab test: origin and `1/d` splatted, near-plane side per

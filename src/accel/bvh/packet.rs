@@ -20,6 +20,7 @@
 
 use super::build::STACK;
 use super::frustum::PacketFrustum;
+use super::node::RelBoxes;
 use super::Bvh;
 use crate::accel::{Counters, TileRays};
 use crate::geom::is_degenerate;
@@ -27,6 +28,7 @@ use crate::math::Hit;
 use crate::scene::Frame;
 use crate::simd::{CoPre16, CoRays16, F32x4, TriN, CO_LANES as LANES};
 use glam::Vec3A;
+use std::ops::Range;
 
 /// Edge of a packet in rays. Measured (composite_stage, 1 thread, callgrind, trace Ir): 256²
 /// 4: 56.6M, 8: 48.9M, 16: 62.6M; 1024² 8: 460M, 16: 436M.
@@ -97,6 +99,27 @@ impl Chunk {
         self.tri = [u32::MAX; LANES];
     }
 
+    /// Writes the chunk's hits into `out` (by tile index); `mesh` caches the last mesh found
+    /// and its triangle range.
+    fn write_hits(&self, frame: &Frame, mesh: &mut (u32, Range<u32>), out: &mut [Option<Hit>]) {
+        for i in 0..self.k {
+            let tri = self.tri[i];
+            if tri == u32::MAX {
+                continue;
+            }
+            if !mesh.1.contains(&tri) {
+                *mesh = frame.mesh_span(tri);
+            }
+            out[self.idx[i] as usize] = Some(Hit {
+                t: self.t[i],
+                tri,
+                mesh: mesh.0,
+                u: self.u[i],
+                v: self.v[i],
+            });
+        }
+    }
+
     /// The largest `t` any lane still accepts.
     #[inline]
     fn max_t(&self) -> f32 {
@@ -110,6 +133,26 @@ impl Chunk {
         };
         q(0).max(q(1)).max(q(2).max(q(3))).hmax()
     }
+}
+
+/// The children of `mask` that some ray of the chunks from `from` on meets (robust slab test,
+/// each lane's closest hit as `t_max`), and for each such child the first chunk that meets it.
+#[inline]
+fn first_active(ch: &[Chunk], from: usize, rel: &RelBoxes, mask: u32) -> (u32, [u8; 4]) {
+    let mut first = [0u8; 4];
+    let mut left = mask;
+    for (c, chunk) in ch.iter().enumerate().skip(from) {
+        if left == 0 {
+            break;
+        }
+        let mut met = chunk.rays.meets4(&rel.lo, &rel.hi, left, &chunk.t);
+        left &= !met;
+        while met != 0 {
+            first[met.trailing_zeros() as usize] = c as u8;
+            met &= met - 1;
+        }
+    }
+    (mask & !left, first)
 }
 
 /// A stack entry: an inner node (`slot == NODE`) or the leaf in slot `slot` of node `node`,
@@ -142,6 +185,9 @@ impl Bvh {
         let w = tile.width;
         let h = (n / w as usize) as u32;
         let mut store = [Chunk::new(); MAX_CHUNKS];
+        let mut stack = [Entry::default(); STACK];
+        // The last hit's mesh and its triangle range (neighbouring rays mostly hit one mesh).
+        let mut mesh = (0, 0..0);
         for py in (0..h).step_by(PACKET_EDGE as usize) {
             for px in (0..w).step_by(PACKET_EDGE as usize) {
                 let pw = PACKET_EDGE.min(w - px);
@@ -168,19 +214,9 @@ impl Bvh {
                         continue;
                     }
                 }
-                self.trace_packet(chunks, fr.as_ref(), s);
+                self.trace_packet(chunks, fr.as_ref(), &mut stack, s);
                 for c in chunks.iter() {
-                    for i in 0..c.k {
-                        if c.tri[i] != u32::MAX {
-                            out[c.idx[i] as usize] = Some(Hit {
-                                t: c.t[i],
-                                tri: c.tri[i],
-                                mesh: frame.mesh_of(c.tri[i]),
-                                u: c.u[i],
-                                v: c.v[i],
-                            });
-                        }
-                    }
+                    c.write_hits(frame, &mut mesh, out);
                 }
             }
         }
@@ -190,7 +226,13 @@ impl Bvh {
     }
 
     /// One packet through the tree.
-    fn trace_packet(&self, ch: &mut [Chunk], fr: Option<&PacketFrustum>, s: &mut Counters) {
+    fn trace_packet(
+        &self,
+        ch: &mut [Chunk],
+        fr: Option<&PacketFrustum>,
+        stack: &mut [Entry; STACK],
+        s: &mut Counters,
+    ) {
         let nc = ch.len();
         let mut cmax = [f32::NEG_INFINITY; MAX_CHUNKS];
         for (m, c) in cmax.iter_mut().zip(ch.iter()) {
@@ -200,7 +242,7 @@ impl Bvh {
         if nc == 0 || max_t.is_nan() || max_t < 0.0 {
             return;
         }
-        let mut stack = [Entry::default(); STACK];
+        let origin = ch[0].rays.origin;
         stack[0] = Entry {
             node: 0,
             slot: NODE,
@@ -222,37 +264,26 @@ impl Bvh {
             }
             crate::count!(s, steps += 1);
             let n = &self.nodes[e.node as usize];
-            let (mut mask, enter) = match fr {
-                Some(f) => f.cull4(n, max_t),
-                None => (0xf, crate::simd::F32x4::splat(0.0)),
+            let rel = n.relative(origin);
+            let (mask, enter) = match fr {
+                Some(f) => f.cull4_rel(&rel, max_t),
+                None => (0xf, F32x4::splat(0.0)),
             };
-            mask &= n.occupied();
+            let (mask, first) = first_active(ch, e.first as usize, &rel, mask & n.occupied());
             let enter = enter.to_array();
             let mut items = [Entry::default(); 4];
             let mut k = 0;
-            while mask != 0 {
-                let j = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                let b = n.child_box(j);
-                let Some(first) =
-                    (e.first as usize..nc).find(|&c| ch[c].rays.hits(&b, &ch[c].t) != 0)
-                else {
-                    continue;
-                };
-                let item = if n.is_leaf(j) {
-                    Entry {
-                        node: e.node,
-                        slot: j as u8,
-                        first: first as u8,
-                        enter: enter[j],
-                    }
+            for j in (0..4).filter(|&j| mask >> j & 1 != 0) {
+                let (node, slot) = if n.is_leaf(j) {
+                    (e.node, j as u8)
                 } else {
-                    Entry {
-                        node: n.link[j],
-                        slot: NODE,
-                        first: first as u8,
-                        enter: enter[j],
-                    }
+                    (n.link[j], NODE)
+                };
+                let item = Entry {
+                    node,
+                    slot,
+                    first: first[j],
+                    enter: enter[j],
                 };
                 // Insertion by decreasing entry bound: the nearest child is popped first.
                 let mut i = k;
