@@ -71,9 +71,9 @@ impl CoRays16 {
             let q: &[Vec3A; 4] = q.try_into().unwrap_or(&[Vec3A::ZERO; 4]);
             let (d, ok) = dirs_soa(q);
             let r = 4 * g..4 * g + 4;
-            for a in 0..3 {
-                self.d[a][r.clone()].copy_from_slice(&d[a].to_array());
-                self.inv_d[a][r.clone()].copy_from_slice(&(one / d[a]).to_array());
+            for (a, &da) in d.iter().enumerate() {
+                self.d[a][r.clone()].copy_from_slice(&da.to_array());
+                self.inv_d[a][r.clone()].copy_from_slice(&(one / da).to_array());
             }
             valid |= ok.bitmask() << r.start;
         }
@@ -486,6 +486,7 @@ mod tests {
     /// bit for bit, on every ISA this CPU has (the 4-lane path included), for uniform and mixed
     /// dominant axes.
     #[test]
+    #[allow(clippy::needless_range_loop)] // lanes index several SoA arrays
     fn chunk_kernels_equal_scalar_kernels_on_every_isa() {
         for isa in Isa::available() {
             let mut rng = Rng::new(0xc0 + isa as u64);

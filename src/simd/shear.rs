@@ -143,6 +143,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)] // lanes index several SoA arrays
     fn shear_lanes_equal_scalar_set_up() {
         let mut rng = Rng::new(91);
         for it in 0..5000 {
@@ -175,6 +176,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)] // lanes index several SoA arrays
     fn uniform_axes_only_when_active_lanes_agree() {
         let mut d = [[0.0f32; 8]; 3];
         for i in 0..8 {

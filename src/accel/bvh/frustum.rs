@@ -270,6 +270,7 @@ mod tests {
     /// `from_chunks` over the active lanes gives `new`'s signs, and its bounds on every axis
     /// with one sign (where `new`'s own running minimum cannot depend on the order of `±0`).
     #[test]
+    #[allow(clippy::needless_range_loop)] // lanes index several SoA arrays
     fn from_chunks_equals_new() {
         let mut rng = Rng::new(5);
         for it in 0..3000 {
