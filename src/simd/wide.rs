@@ -259,7 +259,7 @@ pub struct RayPreN<const N: usize> {
 }
 
 impl<const N: usize> RayPreN<N> {
-    /// Precomputes the lanes of `rays`, four lanes at a time ([`ShearN`]).
+    /// Precomputes the lanes of `rays`, four lanes at a time (`ShearN`).
     pub fn new(rays: &RayN<N>) -> Self {
         let shear = ShearN::new(&rays.d);
         let perm = shear.uniform_axes(rays.active);
