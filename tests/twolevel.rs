@@ -564,3 +564,47 @@ fn auto_plan_splits_only_where_it_pays() {
         .unwrap();
     assert!(Plan::for_scene(&twister).is_flat());
 }
+
+/// Embree's instanced row on the shared scenes with rigid instances and on the placed scene:
+/// every hit maps to a flat triangle of the mesh it names, and its disagreements with the f64
+/// reference are classified (Embree tests object-space triangles with a transformed ray, not
+/// watertight in dynray's sense); all but a few in a thousand agree.
+#[cfg(feature = "embree")]
+#[test]
+fn embree_instanced_hits_map_to_flat_ids_and_are_classified() {
+    use dynray::accel::{EmbreeInstanced, Reference};
+    use dynray::verify::{compare, Tally};
+    let mut scenes = vec![("placed".to_string(), placed_scene())];
+    for file in [
+        "khronos_CesiumMilkTruck/CesiumMilkTruck.glb",
+        "khronos_BoxAnimated/BoxAnimated.glb",
+        "bevy_animations_MoveThemAll/animations.gltf",
+    ] {
+        scenes.push((file.to_string(), load(file, None)));
+    }
+    for (name, scene) in scenes {
+        let mut e = EmbreeInstanced::build(&scene).unwrap();
+        let mut frame = scene.frame();
+        let mut tally = Tally::default();
+        for t in times(&scene) {
+            scene.evaluate(t, &mut frame);
+            e.update(&frame).unwrap();
+            let (rays, basis) = camera_rays(&scene, t, 32);
+            let tiled = tiles(&e, &frame, &basis, 32, 16);
+            let mut s = Default::default();
+            for (r, got) in rays.iter().zip(&tiled) {
+                let single = e.intersect(&frame, r, &mut s);
+                assert_eq!(single.map(|h| h.tri), got.map(|h| h.tri), "{name}");
+                if let Some(h) = got {
+                    assert_eq!(frame.mesh_of(h.tri), h.mesh, "{name}");
+                }
+                let want = Reference.intersect64(&frame, r).map(|h| h.hit);
+                let (v, err) = compare(&frame, r, got.as_ref(), want.as_ref());
+                tally.add(v, err);
+            }
+        }
+        println!("{name} embree-inst-16: {tally}");
+        assert!(tally.agree > 0, "{name}: {tally}");
+        assert!(tally.disagreements() * 200 <= tally.rays, "{name}: {tally}");
+    }
+}

@@ -160,6 +160,7 @@ impl EmbreeInstanced {
             .map_err(|e| err("creating a child scene", e))?;
         if quality == BuildQuality::REFIT {
             s.set_flags(SceneFlags::DYNAMIC);
+            s.set_build_quality(BuildQuality::LOW);
         }
         let mut g = device
             .create_geometry(GeometryKind::TRIANGLE)

@@ -531,8 +531,8 @@ impl Report {
         self.rows.push(row);
     }
 
-    /// The row of the coherent 16-ray Embree packets (default flags, not ROBUST), the bar on
-    /// primary rays, if it was run.
+    /// The fastest row of the coherent 16-ray Embree packets (default flags, not ROBUST: flat
+    /// rebuilt, flat refitted, or instanced), the bar on primary rays, if one was run.
     pub fn embree16(&self) -> Option<&Row> {
         self.rows
             .iter()

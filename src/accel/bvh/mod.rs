@@ -27,7 +27,7 @@ mod refit;
 mod traverse;
 
 pub use frustum::PacketFrustum;
-pub(crate) use placed::PlacedRay;
+pub(crate) use placed::{placed_stack, PlacedRay, PlacedStack};
 
 use super::{Accel, Counters, TileRays, UpdateStats};
 use crate::error::Result;

@@ -21,6 +21,15 @@ use crate::math::{Hit, Ray, SLAB_EXIT_SCALE};
 use crate::scene::Frame;
 use crate::simd::F32x4;
 
+/// A traversal stack of [`Bvh::intersect_placed`], reused across its calls (it only reads
+/// entries it wrote), so a ray through many instances fills no stack per instance.
+pub(crate) type PlacedStack = [(u32, u32, f32); STACK];
+
+/// A fresh [`PlacedStack`].
+pub(crate) fn placed_stack() -> PlacedStack {
+    [(0, 0, 0.0); STACK]
+}
+
 /// A world ray's object-space image for culling: origin, `1/d` and near-plane sides, the range
 /// of the world ray (affine maps keep the ray parameter), and the box margin `m`.
 #[derive(Clone, Copy, Debug)]
@@ -66,26 +75,27 @@ impl PlacedRay {
 }
 
 impl Bvh {
-    /// Closest hit of the world ray `pre` (prepared from `ray`) among the tree's triangles, the
+    /// Closest hit of the world ray `ray` (prepared as `pre`) among the tree's triangles, the
     /// tree being an object-space tree whose triangle `k` is the frame's triangle
-    /// `first_tri + k` (of mesh `mesh`); nodes culled with `obj`. Updates `best` (and the range through it) only
-    /// with hits closer by [`Hit::closer_than`]; hits carry the frame's triangle and mesh ids.
+    /// `first_tri + k` of mesh `mesh` (`(first_tri, mesh)`); nodes culled with `obj`.
+    /// Updates `best` (and the range through it) only with hits closer by
+    /// [`Hit::closer_than`]; hits carry the frame's triangle and mesh ids.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn intersect_placed(
         &self,
         world: &Frame,
-        first_tri: u32,
-        mesh: u32,
+        (first_tri, mesh): (u32, u32),
         obj: &PlacedRay,
         ray: &Ray,
+        pre: &mut RayPre,
         best: &mut Option<Hit>,
+        stack: &mut PlacedStack,
         s: &mut Counters,
     ) {
         if self.nodes.is_empty() {
             return;
         }
-        let mut pre = RayPre::new(ray);
         let mut best_t = best.map_or(ray.t_max, |h| h.t.min(ray.t_max));
-        let mut stack = [(0u32, 0u32, 0.0f32); STACK];
         let mut sp = 1usize;
         stack[0] = (0, 0, ray.t_min);
         while sp > 0 {
@@ -101,8 +111,7 @@ impl Bvh {
                     let id = first_tri + self.ids[k];
                     let [a, b, c] = world.tri(id);
                     pre.t_max = best_t;
-                    if let Some(h) =
-                        intersect_f32(&pre, a, b, c).filter(|_| !is_degenerate(a, b, c))
+                    if let Some(h) = intersect_f32(pre, a, b, c).filter(|_| !is_degenerate(a, b, c))
                     {
                         let cand = h.hit(id, mesh);
                         if best.is_none_or(|b| cand.closer_than(&b)) {
@@ -116,7 +125,7 @@ impl Bvh {
             crate::count!(s, steps += 1);
             let n = &self.nodes[link as usize];
             let (mask, t0) = obj.test(n, best_t);
-            sp = push_sorted(&mut stack, sp, n, mask & n.occupied(), t0.to_array());
+            sp = push_sorted(stack, sp, n, mask & n.occupied(), t0.to_array());
         }
     }
 }

@@ -17,7 +17,7 @@
 //! Transforms with `‖L‖∞‖L⁻¹‖∞ > 10⁶` (a scale animated to zero) are traced by testing the
 //! instance's world triangles one by one.
 
-use crate::accel::bvh::PlacedRay;
+use crate::accel::bvh::{placed_stack, PlacedRay, PlacedStack};
 use crate::accel::{Bvh, Counters, TileRays};
 use crate::error::{Error, Result};
 use crate::geom::is_degenerate;
@@ -198,9 +198,11 @@ impl Instances {
         if !ray.is_valid() {
             return;
         }
+        let mut pre = RayPre::new(ray);
+        let mut stack = placed_stack();
         for i in 0..self.insts.len() {
             let o = self.block_origin(i, ray.origin);
-            self.trace_ray(frame, i, &o, ray, best, s);
+            self.trace_ray(frame, i, &o, (ray, &mut pre), best, &mut stack, s);
         }
     }
 
@@ -212,18 +214,28 @@ impl Instances {
         block: &TileRays,
         frustum: Option<&Frustum>,
         best: &mut [Option<Hit>],
+        live: &mut Vec<(usize, BlockOrigin)>,
         s: &mut Counters,
     ) {
+        live.clear();
         for i in 0..self.insts.len() {
             let o = self.block_origin(i, block.origin);
-            if frustum.is_some_and(|f| f.cull_box(&o.world)) {
+            if !frustum.is_some_and(|f| f.cull_box(&o.world)) {
+                live.push((i, o));
+            }
+        }
+        if live.is_empty() {
+            return;
+        }
+        let mut stack = placed_stack();
+        for (k, b) in best.iter_mut().enumerate().take(block.dirs.len()) {
+            let ray = block.ray(k);
+            if !ray.is_valid() {
                 continue;
             }
-            for (k, b) in best.iter_mut().enumerate().take(block.dirs.len()) {
-                let ray = block.ray(k);
-                if ray.is_valid() {
-                    self.trace_ray(frame, i, &o, &ray, b, s);
-                }
+            let mut pre = RayPre::new(&ray);
+            for (i, o) in live.iter() {
+                self.trace_ray(frame, *i, o, (&ray, &mut pre), b, &mut stack, s);
             }
         }
     }
@@ -245,14 +257,16 @@ impl Instances {
         }
     }
 
-    /// Merges into `best` the closest hit of `ray` in instance `i`.
+    /// Merges into `best` the closest hit of `ray` (prepared as `pre`) in instance `i`.
+    #[allow(clippy::too_many_arguments)]
     fn trace_ray(
         &self,
         frame: &Frame,
         i: usize,
         o: &BlockOrigin,
-        ray: &Ray,
+        (ray, pre): (&Ray, &mut RayPre),
         best: &mut Option<Hit>,
+        stack: &mut PlacedStack,
         s: &mut Counters,
     ) {
         let t_max = best.map_or(ray.t_max, |h| h.t.min(ray.t_max));
@@ -264,20 +278,28 @@ impl Instances {
         }
         let (inst, p) = (&self.insts[i], &self.places[i]);
         if p.brute {
-            brute(frame, inst, ray, best);
+            brute(frame, inst, pre, ray, best);
             return;
         }
         let d = (p.inv * ray.dir.as_dvec3()).as_vec3().to_array();
         let obj = PlacedRay::new(o.origin, d, ray.t_min, o.margin);
         let shape = &self.shapes[inst.shape as usize];
-        shape
-            .bvh
-            .intersect_placed(frame, inst.first_tri, inst.mesh, &obj, ray, best, s);
+        shape.bvh.intersect_placed(
+            frame,
+            (inst.first_tri, inst.mesh),
+            &obj,
+            ray,
+            pre,
+            best,
+            stack,
+            s,
+        );
     }
 }
 
 /// An instance seen from one ray origin.
-struct BlockOrigin {
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct BlockOrigin {
     origin: [f32; 3],
     margin: f32,
     world: Aabb,
@@ -391,13 +413,12 @@ fn world_bounds(frame: &Frame, inst: &Inst) -> Aabb {
 }
 
 /// Merges into `best` the closest hit of `ray` among the instance's world triangles.
-fn brute(frame: &Frame, inst: &Inst, ray: &Ray, best: &mut Option<Hit>) {
-    let mut pre = RayPre::new(ray);
+fn brute(frame: &Frame, inst: &Inst, pre: &mut RayPre, ray: &Ray, best: &mut Option<Hit>) {
     for id in inst.first_tri..inst.first_tri + inst.tris {
         let [a, b, c] = frame.tri(id);
         pre.t_max = best.map_or(ray.t_max, |h| h.t.min(ray.t_max));
-        if let Some(h) = intersect_f32(&pre, a, b, c).filter(|_| !is_degenerate(a, b, c)) {
-            let cand = h.hit(id, frame.mesh_of(id));
+        if let Some(h) = intersect_f32(pre, a, b, c).filter(|_| !is_degenerate(a, b, c)) {
+            let cand = h.hit(id, inst.mesh);
             if best.is_none_or(|b| cand.closer_than(&b)) {
                 *best = Some(cand);
             }

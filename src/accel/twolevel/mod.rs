@@ -68,6 +68,7 @@ pub struct TwoLevelScratch {
     hits: Vec<Option<Hit>>,
     best: Vec<Option<Hit>>,
     dirs: Vec<glam::Vec3A>,
+    live: Vec<(usize, instance::BlockOrigin)>,
 }
 
 impl Scratch for TwoLevelScratch {
@@ -344,7 +345,16 @@ impl TwoLevel {
                 width: bw,
                 t_max: tile.t_max,
             };
-            inst.trace_block(frame, &block, frustum.as_ref(), &mut best, &mut s.kd);
+            let mut live = std::mem::take(&mut s.live);
+            inst.trace_block(
+                frame,
+                &block,
+                frustum.as_ref(),
+                &mut best,
+                &mut live,
+                &mut s.kd,
+            );
+            s.live = live;
             changed = true;
         }
         for p in parts {

@@ -13,11 +13,17 @@
 //! * every other scene (characters, evenly spread deforming scenes) gets the flat `grid-cgt`,
 //!   which traces many coherent rays per triangle best (the horse 1024²: 14.2 ms against the
 //!   BVH's 18.6);
-//! * the split (static meshes in one `bvh` built once, moving meshes in clusters of overlapping
-//!   animation bounds, each a `grid-cgt` rebuilt per frame over its own triangles) is kept as a
-//!   tested alternative but not chosen: with a refitting BVH beside it, tracing two levels cost
-//!   more than the update it saved on every measured scene (composite_stage 1024²: 1.23× the flat
-//!   `bvh`'s frame).
+//! * the split ([`Plan::split`], the `two-level` row: static meshes in one `bvh` built once,
+//!   rigid meshes as instances of object-space `bvh`s built once per shape and placed by
+//!   transform, deforming meshes in clusters of overlapping animation bounds, each a `bvh`
+//!   refitted per frame) is kept as a tested alternative but not chosen. Its update is
+//!   proportional to the deforming triangles (composite_stage: 3.5–4.9 ms for 46K deforming
+//!   triangles, 8.7K rigid placed in 0.3 ms, against the flat `bvh`'s 14–15 ms refit of 135K and
+//!   Embree refit's 14–19 ms), but its trace loses 2–5× (stage 256²: 90 ms against the flat
+//!   `bvh`'s 36; the milk truck, BoxAnimated, MoveThemAll: 29–40 ms against 6–24): the rigid
+//!   instances are traced ray by ray (the object-space cull and the world-space test need two
+//!   rays, which the packet traversal does not take) and each extra part costs a frustum and a
+//!   merge per block. Figures: `docs/experiments.md#twolevel-instances`.
 
 use super::bottom::BottomKind;
 use crate::math::Aabb;
@@ -199,8 +205,13 @@ impl Plan {
 
     /// The plan as `dynray info` prints it.
     pub fn describe(&self) -> String {
+        self.describe_as("auto plan")
+    }
+
+    /// The plan under the title `title` (`dynray info` prints the split as `two-level`).
+    pub fn describe_as(&self, title: &str) -> String {
         let mut s = String::new();
-        let _ = writeln!(s, "auto plan   {}", self.reason);
+        let _ = writeln!(s, "{title:<11} {}", self.reason);
         for p in &self.parts {
             let _ = writeln!(
                 s,

@@ -140,6 +140,7 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
         );
     }
     s.push_str(&dynray::accel::Plan::for_scene(scene).describe());
+    s.push_str(&dynray::accel::Plan::split(scene).describe_as("two-level"));
     for w in &info.warnings {
         let _ = writeln!(s, "warning     {w}");
     }

@@ -8,7 +8,8 @@
 //! (`--frames`, `--clip`, `--triangles`, `--check-rays`, `--structures`, `--fit`, ...) are those
 //! of `dynray bench` and win over the suite's. The summary's figures: per scene, size and
 //! structure the frame, update and trace ms, frame ÷ Embree's best per-frame mode (the faster
-//! frame of `embree-low-16` and `embree-refit-16`, when built with `--features embree`), trace ÷
+//! frame of `embree-low-16`, `embree-refit-16` and the instanced `embree-inst-16`, when built
+//! with `--features embree`), trace ÷
 //! the oracle floor, the hit %, the sampled disagreements; per structure the geometric mean of
 //! both ratios; and for the default structure (the list's first) the 1-thread ÷ 2-thread frame
 //! ratio when `--scaling` is given.
