@@ -561,6 +561,7 @@ fn keyframed(scene: &Scene, keys: usize) -> Scene {
         time_range: scene.time_range,
         fps: scene.fps,
         appearance: scene.appearance.clone(),
+        lights: scene.lights.clone(),
     }
 }
 

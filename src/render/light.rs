@@ -8,7 +8,7 @@
 //! from one shadow ray per light. A light on the far side of the triangle's plane (seen from the
 //! viewer's side) contributes nothing and needs no shadow ray.
 
-use crate::scene::Camera;
+use crate::scene::{Camera, PunctualSource, Scene};
 use glam::Vec3A;
 
 /// A light of the full shading mode.
@@ -28,6 +28,16 @@ pub enum Light {
         direction: Vec3A,
         /// Irradiance scale.
         intensity: f32,
+    },
+    /// A file light (`KHR_lights_punctual`) at one instant: colour, inverse-square falloff,
+    /// spot cone (see [`crate::scene::PunctualLight`]).
+    Punctual {
+        /// World-space position (unused by directional lights).
+        position: Vec3A,
+        /// Unit direction the light shines along.
+        direction: Vec3A,
+        /// What it emits.
+        source: PunctualSource,
     },
 }
 
@@ -62,10 +72,35 @@ impl Light {
         Light::point(camera.eye + (r * 0.8 + u + f * 0.35) * d, 1.0)
     }
 
-    /// Irradiance scale.
-    pub fn intensity(&self) -> f32 {
+    /// The position shadow rays start from (a common tile origin), or `None` for lights whose
+    /// rays are parallel (directional).
+    pub fn origin(&self) -> Option<Vec3A> {
         match *self {
-            Light::Point { intensity, .. } | Light::Directional { intensity, .. } => intensity,
+            Light::Point { position, .. } => Some(position),
+            Light::Punctual {
+                position, source, ..
+            } if !source.is_directional() => Some(position),
+            _ => None,
+        }
+    }
+
+    /// The direction parallel shadow rays travel (directional lights; unit or not).
+    pub fn direction(&self) -> Vec3A {
+        match *self {
+            Light::Directional { direction, .. } | Light::Punctual { direction, .. } => direction,
+            Light::Point { .. } => Vec3A::NEG_Y,
+        }
+    }
+
+    /// The irradiance scale (RGB) the light gives point `p`, before the cosine term.
+    pub fn irradiance(&self, p: Vec3A) -> [f32; 3] {
+        match *self {
+            Light::Point { intensity, .. } | Light::Directional { intensity, .. } => [intensity; 3],
+            Light::Punctual {
+                position,
+                direction,
+                source,
+            } => source.irradiance(position, direction, p),
         }
     }
 }
@@ -98,7 +133,8 @@ impl ShadeMode {
 /// Settings of the full shading mode.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Shading {
-    /// Lights; empty means the camera's [`Light::key_light`].
+    /// Lights; empty means the scene's file lights, or without them the camera's
+    /// [`Light::key_light`].
     pub lights: Vec<Light>,
     /// Ambient term `a`.
     pub ambient: f32,
@@ -114,12 +150,27 @@ impl Default for Shading {
 }
 
 impl Shading {
-    /// The lights for a frame seen by `camera`.
-    pub(crate) fn lights_for(&self, camera: &Camera) -> Vec<Light> {
-        if self.lights.is_empty() {
-            vec![Light::key_light(camera)]
-        } else {
-            self.lights.clone()
+    /// The lights of a frame of `scene` at time `t` seen by `camera`: these settings' lights,
+    /// else the scene's file lights at `t` (the first [`super::MAX_LIGHTS`]), else the key light.
+    pub(crate) fn lights_for(&self, scene: &Scene, t: f32, camera: &Camera) -> Vec<Light> {
+        if !self.lights.is_empty() {
+            return self.lights.clone();
         }
+        if !scene.lights.is_empty() {
+            return scene
+                .lights
+                .iter()
+                .take(super::MAX_LIGHTS)
+                .map(|l| {
+                    let (position, direction) = l.at(t);
+                    Light::Punctual {
+                        position,
+                        direction,
+                        source: l.source,
+                    }
+                })
+                .collect();
+        }
+        vec![Light::key_light(camera)]
     }
 }

@@ -64,9 +64,9 @@ pub(crate) fn lit_by(h: Option<Hit>, src: u32) -> bool {
 /// The unit direction towards `light` from `p`.
 #[inline]
 fn towards(light: &Light, p: Vec3A) -> Vec3A {
-    match *light {
-        Light::Point { position, .. } => (position - p).normalize_or_zero(),
-        Light::Directional { direction, .. } => (-direction).normalize_or_zero(),
+    match light.origin() {
+        Some(position) => (position - p).normalize_or_zero(),
+        None => (-light.direction()).normalize_or_zero(),
     }
 }
 
@@ -94,7 +94,7 @@ impl FrameShading<'_> {
     /// True when `light` is on the viewer's side of the surface's plane (else it is dark and needs
     /// no shadow ray).
     fn faces(&self, s: &Surface, light: &Light) -> bool {
-        s.ng.dot(towards(light, s.p)) > 0.0
+        s.ng.dot(towards(light, s.p)) > 0.0 && light.irradiance(s.p).iter().any(|&e| e > 0.0)
     }
 
     /// The interpolated vertex normal at `h`, turned to the viewer's side of the triangle.
@@ -133,9 +133,9 @@ impl<A: Accel> Renderer<A> {
                 continue;
             }
             slot.active.push(i as u32);
-            slot.sdirs.push(match *light {
-                Light::Point { position, .. } => s.p - position,
-                Light::Directional { .. } => s.p,
+            slot.sdirs.push(match light.origin() {
+                Some(position) => s.p - position,
+                None => s.p,
             });
         }
         let m = slot.active.len();
@@ -144,8 +144,8 @@ impl<A: Accel> Renderer<A> {
         }
         slot.shits.clear();
         slot.shits.resize(m, None);
-        match *light {
-            Light::Point { position, .. } => {
+        match light.origin() {
+            Some(position) => {
                 let tile = TileRays {
                     origin: position,
                     dirs: &slot.sdirs,
@@ -154,8 +154,8 @@ impl<A: Accel> Renderer<A> {
                 };
                 accel.trace_tile(fs.frame, &tile, &mut slot.shits, &mut slot.scratch);
             }
-            Light::Directional { direction, .. } => {
-                let d = direction.normalize_or_zero() * fs.far;
+            None => {
+                let d = light.direction().normalize_or_zero() * fs.far;
                 for (o, &p) in slot.shits.iter_mut().zip(&slot.sdirs) {
                     let ray = Ray::new(p - d, d).with_range(0.0, 1.0 + SHADOW_SLACK);
                     *o = accel.intersect(fs.frame, &ray, &mut slot.scratch);
@@ -197,16 +197,20 @@ impl<A: Accel> Renderer<A> {
                     .map_or([0.8; 3], |m| m.color),
             };
             let emissive = app.material_of(h.mesh).map_or([0.0; 3], |m| m.emissive);
-            let mut k = fs.ambient;
+            let mut k = [fs.ambient; 3];
             let mut visible = 0.0;
             for (l, light) in fs.lights.iter().enumerate() {
                 if vis[i] & (1 << l) != 0 {
                     visible += 1.0;
-                    k += light.intensity() * ns.dot(towards(light, s.p)).max(0.0);
+                    let cos = ns.dot(towards(light, s.p)).max(0.0);
+                    let e = light.irradiance(s.p);
+                    for c in 0..3 {
+                        k[c] += e[c] * cos;
+                    }
                 }
             }
             *o = Shaded {
-                color: [0, 1, 2].map(|c| albedo[c] * k + emissive[c]),
+                color: [0, 1, 2].map(|c| albedo[c] * k[c] + emissive[c]),
                 albedo,
                 normal: ns.to_array(),
                 visible,
@@ -257,7 +261,7 @@ pub(crate) fn frame_shading<'a>(
         scene,
         frame,
         basis,
-        lights: shading.lights_for(&camera),
+        lights: shading.lights_for(scene, frame.time, &camera),
         ambient: shading.ambient,
         normals,
         far,

@@ -6,6 +6,7 @@ mod animation;
 mod camera;
 mod fit;
 mod frame;
+mod lights;
 mod material;
 pub mod procedural;
 
@@ -13,6 +14,7 @@ pub use animation::{Animation, Keyframes, MeshMotion, MotionKind, StaticPosition
 pub use camera::{Camera, CameraBasis, CameraTrack};
 pub use fit::{fit_camera, Fit, FIT_MARGIN};
 pub use frame::{Frame, MeshRange};
+pub use lights::{PunctualKind, PunctualLight, PunctualSource};
 pub use material::{
     linear_to_srgb, srgb_to_linear, AlphaMode, Appearance, Filter, Image, Material, Texture,
     TextureRef, Wrap,
@@ -52,6 +54,8 @@ pub struct Scene {
     pub fps: f32,
     /// Materials, textures and per-vertex attributes (empty: each mesh's colour).
     pub appearance: Arc<Appearance>,
+    /// The file's lights (empty: the renderer's key light).
+    pub lights: Arc<[PunctualLight]>,
 }
 
 impl std::fmt::Debug for Scene {
@@ -131,6 +135,7 @@ impl Scene {
             time_range,
             fps,
             appearance: Arc::default(),
+            lights: Arc::new([]),
         })
     }
 

@@ -14,6 +14,7 @@ mod camera;
 mod clips;
 mod container;
 mod data;
+mod lights;
 mod materials;
 mod meshes;
 mod morphs;
@@ -279,6 +280,10 @@ fn build(
     )?;
     scene.appearance = Arc::new(app);
     scene.camera = camera::camera_track(&scene, &cameras);
+    let bounds = scene.animation_bounds(1);
+    let timing = (clip.duration, fps);
+    scene.lights =
+        lights::read_lights(doc, &animation, &h.drawn, timing, &bounds, &mut warnings).into();
     Ok(Loaded {
         scene,
         info: LoadInfo {
