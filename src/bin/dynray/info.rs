@@ -141,6 +141,21 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
     }
     s.push_str(&dynray::accel::Plan::for_scene(scene).describe());
     s.push_str(&appearance_text(&scene.appearance));
+    if !scene.lights.is_empty() {
+        let list: Vec<String> = scene
+            .lights
+            .iter()
+            .map(|l| {
+                let kind = match l.source.kind {
+                    dynray::scene::PunctualKind::Point => "point",
+                    dynray::scene::PunctualKind::Spot { .. } => "spot",
+                    _ => "directional",
+                };
+                format!("{kind} `{}`", l.name)
+            })
+            .collect();
+        let _ = writeln!(s, "lights      {} (KHR_lights_punctual)", list.join(", "));
+    }
     if !info.cameras.is_empty() {
         let list: Vec<String> = info
             .cameras

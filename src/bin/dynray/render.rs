@@ -29,11 +29,11 @@ pub struct RenderArgs {
     #[arg(long, default_value = "out/frame_####.exr")]
     pub out: String,
     /// Channels: comma-separated color, z, normal, tri, mesh, albedo, shading_normal,
-    /// visibility (or all).
+    /// visibility, uv (or all).
     #[arg(long, default_value = "color,z")]
     pub aov: String,
-    /// Shading: `full` (smooth normals, the key light and hard shadows: what a renderer is
-    /// expected to show) or `eye` (eye-light shading of the geometric normal, no shadow rays:
+    /// Shading: `full` (the file's materials and textures, smooth normals, the file's lights or
+    /// the key light, hard shadows: what a renderer is expected to show) or `eye` (eye-light shading of the geometric normal, no shadow rays:
     /// ray casting only, the fastest).
     #[arg(long, default_value = "full")]
     pub shade: String,
