@@ -6,12 +6,12 @@
 //! Run: `cargo bench --bench baselines [--features embree]` (a few minutes on 2 cores).
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use dynray::accel::{Accel, ObvhsBvh, ObvhsMode};
-use dynray::math::Ray;
-use dynray::render::{RenderSettings, Renderer};
-use dynray::scene::procedural::Procedural;
-use dynray::scene::{Frame, Scene};
+use dynray::procedural::Procedural;
 use dynray::verify::check_rays;
+use dynray::Ray;
+use dynray::{Accel, ObvhsBvh, ObvhsMode};
+use dynray::{Frame, Scene};
+use dynray::{RenderSettings, Renderer};
 use std::time::Duration;
 
 const TRIS: usize = 20_000;
@@ -47,7 +47,7 @@ fn settings() -> RenderSettings {
     RenderSettings {
         width: RES,
         height: RES,
-        tiles_per_thread: dynray::render::DEFAULT_TILES_PER_THREAD,
+        tiles_per_thread: dynray::DEFAULT_TILES_PER_THREAD,
         aovs: Default::default(),
     }
 }
@@ -119,17 +119,16 @@ fn bench_obvhs(c: &mut Criterion) {
 
 #[cfg(feature = "embree")]
 fn bench_embree(c: &mut Criterion) {
-    use dynray::accel::{EmbreeAccel, EmbreeBuild, EmbreePacket};
+    use dynray::{EmbreeAccel, EmbreeBuild, EmbreePacket};
     for fx in fixtures() {
-        for build in [EmbreeBuild::Low, EmbreeBuild::Refit] {
+        for (build, tag) in [
+            (EmbreeBuild::Low, "embree_low"),
+            (EmbreeBuild::Refit, "embree_refit"),
+        ] {
             let mut accel = EmbreeAccel::new(build, EmbreePacket::Single);
             accel.update(&fx.frames[0]).expect("update");
             check(&accel, &fx, &fx.frames[0]);
             let mut which = 0;
-            let tag = match build {
-                EmbreeBuild::Low => "embree_low",
-                EmbreeBuild::Refit => "embree_refit",
-            };
             c.bench_function(&format!("update/{tag}/{}", fx.name), |b| {
                 b.iter(|| {
                     which ^= 1;

@@ -7,11 +7,11 @@
 //! `cargo bench --bench bvh` (`DYNRAY_ASSETS` overrides the assets folder).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use dynray::accel::{Accel, BvhAccel, BvhMode};
-use dynray::math::Ray;
-use dynray::render::{Aovs, RenderSettings, Renderer};
-use dynray::scene::{Camera, Frame, Scene};
 use dynray::verify::check_rays;
+use dynray::Ray;
+use dynray::{Accel, BvhAccel, BvhMode};
+use dynray::{Aovs, RenderSettings, Renderer};
+use dynray::{Camera, Frame, Scene};
 use std::hint::black_box;
 use std::path::PathBuf;
 

@@ -12,12 +12,12 @@
 //! `GRID_REPORT=rebuild` only the rebuild table.
 
 use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
-use dynray::accel::{Accel, Counters, Grid, GridConfig, Traversal};
-use dynray::math::Ray;
-use dynray::render::{Aovs, RenderSettings, Renderer};
-use dynray::scene::procedural::Procedural;
-use dynray::scene::{Camera, Frame, Scene};
+use dynray::procedural::Procedural;
 use dynray::verify::check_rays;
+use dynray::Ray;
+use dynray::{Accel, Counters, Grid, GridConfig, Traversal};
+use dynray::{Aovs, RenderSettings, Renderer};
+use dynray::{Camera, Frame, Scene};
 use std::time::{Duration, Instant};
 
 const SCENES: [Procedural; 3] = [Procedural::Wave, Procedural::Marbles, Procedural::Twister];

@@ -11,17 +11,15 @@
 //! and (with `--features stats`) steps, leaves and triangle tests per ray are printed.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use dynray::accel::kdtree::{
-    KdMode, KdParams, KdTree, KdTreeAccel, TriangleBoxPrims, TrianglePrims,
-};
-use dynray::accel::Accel;
-use dynray::math::Ray;
-use dynray::render::{Aovs, RenderSettings, Renderer};
-use dynray::scene::procedural::Procedural;
-use dynray::scene::Frame;
+use dynray::procedural::Procedural;
+use dynray::Accel;
+use dynray::Frame;
+use dynray::Ray;
+use dynray::{Aovs, RenderSettings, Renderer};
+use dynray::{KdMode, KdParams, KdTree, KdTreeAccel, TriangleBoxPrims, TrianglePrims};
 use std::hint::black_box;
 
-fn frame_of(p: Procedural, n: usize) -> (dynray::scene::Scene, Frame) {
+fn frame_of(p: Procedural, n: usize) -> (dynray::Scene, Frame) {
     let scene = p.build(n, 1).expect("scene");
     let mut frame = scene.frame();
     let t = 0.5 * (scene.time_range.0 + scene.time_range.1);

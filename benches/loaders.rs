@@ -9,11 +9,11 @@
 mod common;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use dynray::accel::{Accel, ObvhsBvh, ObvhsMode};
 use dynray::io::{self, LoadOptions};
-use dynray::math::Ray;
-use dynray::render::{RenderSettings, Renderer};
 use dynray::verify::check_rays;
+use dynray::Ray;
+use dynray::{Accel, ObvhsBvh, ObvhsMode};
+use dynray::{RenderSettings, Renderer};
 use std::time::Duration;
 
 const RES: u32 = 1024;
@@ -39,7 +39,7 @@ fn settings() -> RenderSettings {
     RenderSettings {
         width: RES,
         height: RES,
-        tiles_per_thread: dynray::render::DEFAULT_TILES_PER_THREAD,
+        tiles_per_thread: dynray::DEFAULT_TILES_PER_THREAD,
         aovs: Default::default(),
     }
 }

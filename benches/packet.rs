@@ -1,17 +1,17 @@
 //! Packet kernels: `packet/slab/<variant>` and `packet/tri/<variant>`, each the same 256 rays
 //! against the same 64 boxes / triangles, so the per-element throughputs compare directly:
 //! `scalar4x` (one scalar call per ray), `sse4` (4-lane `F32x4` packets on this build's backend,
-//! see `dynray::simd::BACKEND`), `avx2_8`, `avx512_16` (when the CPU has them). Before timing,
+//! see `dynray::kernels::BACKEND`), `avx2_8`, `avx512_16` (when the CPU has them). Before timing,
 //! every variant's answers are checked against the scalar kernels.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use dynray::geom::watertight::{intersect_f32, RayPre};
-use dynray::math::{Aabb, Ray};
-use dynray::scene::procedural::Rng;
-use dynray::simd::{
-    intersect_tri4, intersect_tri_n_isa, slab4, slab_n_isa, Isa, Ray4, RayN, RayPre4, RayPreN,
-    BACKEND,
+use dynray::kernels::{intersect_f32, RayPre};
+use dynray::kernels::{
+    intersect_tri4, intersect_tri_n_isa, slab4, slab_n_isa, Isa, RayN, RayPre4, RayPreN, BACKEND,
 };
+use dynray::procedural::Rng;
+use dynray::Ray4;
+use dynray::{Aabb, Ray};
 use glam::Vec3A;
 use std::hint::black_box;
 use std::time::Duration;

@@ -6,13 +6,13 @@
 //! reference on a subset of rays before anything is timed (tiles: against the single-ray hits).
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use dynray::accel::kdtree::{KdMode, KdTreeAccel};
-use dynray::accel::spacetime::{PerFrameBoxKd, SpaceTimeKd, SpaceTimeParams};
-use dynray::accel::{Accel, Scratch, TileRays};
-use dynray::math::{Hit, Ray};
-use dynray::scene::procedural::Procedural;
-use dynray::scene::{Frame, Scene};
+use dynray::procedural::Procedural;
 use dynray::verify::check_rays;
+use dynray::{Accel, Scratch, TileRays};
+use dynray::{Frame, Scene};
+use dynray::{Hit, Ray};
+use dynray::{KdMode, KdTreeAccel};
+use dynray::{PerFrameBoxKd, SpaceTimeKd, SpaceTimeParams};
 use glam::Vec3A;
 use std::hint::black_box;
 use std::time::Duration;

@@ -5,10 +5,10 @@
 //! `trace/brute_f32/<scene>_<res>`, `tiles/brute_f32/<threads>t`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use dynray::accel::{Accel, BruteF32, Reference};
-use dynray::render::{Aovs, RenderSettings, Renderer};
-use dynray::scene::procedural::Procedural;
+use dynray::procedural::Procedural;
 use dynray::verify::check_rays;
+use dynray::{Accel, BruteF32, Reference};
+use dynray::{Aovs, RenderSettings, Renderer};
 use std::time::Duration;
 
 fn settings(res: u32, k: u32) -> RenderSettings {
@@ -21,12 +21,7 @@ fn settings(res: u32, k: u32) -> RenderSettings {
 }
 
 /// Checks the structure against the reference on the fixture before it is timed.
-fn validate<A: Accel>(
-    accel: &A,
-    scene: &dynray::scene::Scene,
-    frame: &dynray::scene::Frame,
-    res: u32,
-) {
+fn validate<A: Accel>(accel: &A, scene: &dynray::Scene, frame: &dynray::Frame, res: u32) {
     let cam = scene.camera.at(frame.time);
     let mut r = Renderer::<A>::new();
     r.trace(accel, frame, &cam, &settings(res, 8))
@@ -35,7 +30,7 @@ fn validate<A: Accel>(
     let b = cam.basis(res, res);
     let rays: Vec<_> = (0..res * res)
         .step_by(3)
-        .map(|i| dynray::math::Ray::new(b.eye, b.dir(i % res, i / res)))
+        .map(|i| dynray::Ray::new(b.eye, b.dir(i % res, i / res)))
         .collect();
     let sampled: Vec<_> = (0..res * res)
         .step_by(3)

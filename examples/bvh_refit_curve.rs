@@ -6,9 +6,9 @@
 //! or folder, or a built-in scene name); prints one CSV line per frame:
 //! `frame,refit_cost,fresh_cost,ratio,build_ms,refit_ms,trace_refit_ms,trace_fresh_ms`.
 
-use dynray::accel::{Accel, BvhAccel, BvhMode};
-use dynray::render::{Aovs, RenderSettings, Renderer, DEFAULT_TILES_PER_THREAD};
-use dynray::scene::procedural::Procedural;
+use dynray::procedural::Procedural;
+use dynray::{Accel, BvhAccel, BvhMode};
+use dynray::{Aovs, RenderSettings, Renderer, DEFAULT_TILES_PER_THREAD};
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

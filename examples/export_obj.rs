@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release --example export_obj -- wave 2000 8 assets/wave_seq`
 
-use dynray::scene::procedural::Procedural;
+use dynray::procedural::Procedural;
 use std::io::Write;
 use std::path::PathBuf;
 

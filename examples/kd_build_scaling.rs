@@ -13,8 +13,8 @@
 //! Prints a markdown table: ms per build, `ns / (N log2 N)` (roughly constant for N log N
 //! growth), nodes, references per triangle and depth.
 
-use dynray::accel::kdtree::{KdParams, KdTree, TriangleBoxPrims, TrianglePrims};
-use dynray::scene::procedural::Procedural;
+use dynray::procedural::Procedural;
+use dynray::{KdParams, KdTree, TriangleBoxPrims, TrianglePrims};
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -2,10 +2,10 @@
 //!
 //! `cargo run --release --example render_frame -- [wave|marbles|twister|explode] [OUT_DIR]`
 
-use dynray::accel::BruteF32;
 use dynray::io::exr::{write_exr, write_png};
-use dynray::render::{render_frame, Aovs, RenderSettings};
-use dynray::scene::procedural::Procedural;
+use dynray::procedural::Procedural;
+use dynray::BruteF32;
+use dynray::{render_frame, Aovs, RenderSettings};
 use std::path::PathBuf;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

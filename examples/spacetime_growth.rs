@@ -6,9 +6,9 @@
 //! `cargo run --release --features stats --example spacetime_growth [TRIANGLES] [CAPS]`
 //! (`CAPS` comma-separated, default `1,4,8,16,32,64`; `-` for none).
 
-use dynray::accel::spacetime::{ClusterParams, SpaceTimeKd, SpaceTimeParams};
-use dynray::accel::{Accel, Scratch, TileRays};
-use dynray::scene::procedural::Procedural;
+use dynray::procedural::Procedural;
+use dynray::{Accel, Scratch, TileRays};
+use dynray::{ClusterParams, SpaceTimeKd, SpaceTimeParams};
 use std::time::Instant;
 
 const RES: u32 = 256;

@@ -6,9 +6,9 @@
 //! e.g. `... -- wave 16000 1024 0,1,2,4,8 6` traces frames 0, 6, 12, … (`RAYON_NUM_THREADS`
 //! threads); `0` is one structure for the whole animation.
 
-use dynray::accel::{Accel, SpaceTimeKd, SpaceTimeParams};
-use dynray::render::{Aovs, RenderSettings, Renderer, DEFAULT_TILES_PER_THREAD};
-use dynray::scene::procedural::Procedural;
+use dynray::procedural::Procedural;
+use dynray::{Accel, SpaceTimeKd, SpaceTimeParams};
+use dynray::{Aovs, RenderSettings, Renderer, DEFAULT_TILES_PER_THREAD};
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

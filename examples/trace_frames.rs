@@ -6,10 +6,10 @@
 //! e.g. `... -- twister 16000 grid-cgt 1024 4` (SCENE may be a scene file, TRIANGLES then
 //! ignored; its own camera or the loader's default); the rayon pool has `RAYON_NUM_THREADS` threads.
 
-use dynray::accel::{Accel, AccelKind, AccelVisitor};
-use dynray::render::{Aovs, RenderSettings, Renderer, DEFAULT_TILES_PER_THREAD};
-use dynray::scene::procedural::Procedural;
-use dynray::scene::Scene;
+use dynray::procedural::Procedural;
+use dynray::Scene;
+use dynray::{Accel, AccelKind, AccelVisitor};
+use dynray::{Aovs, RenderSettings, Renderer, DEFAULT_TILES_PER_THREAD};
 use std::time::Instant;
 
 struct Run<'a> {
@@ -69,7 +69,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // A scene file (glTF, OBJ or an OBJ sequence folder); TRIANGLES is ignored.
         None => dynray::io::load_scene(&name, &dynray::io::LoadOptions::default())?,
     };
-    kind.visit_scene(
+    kind.visit(
         &scene,
         Run {
             scene: &scene,

@@ -5,23 +5,36 @@ use std::path::PathBuf;
 
 /// Everything that can go wrong in dynray on user input or I/O.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum Error {
     /// A file could not be read or written.
     #[error("{path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the operating system said.
         #[source]
         source: std::io::Error,
     },
     /// A scene file was read but its content is invalid.
     #[error("{path}: {message}")]
-    InvalidFile { path: PathBuf, message: String },
+    InvalidFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
     /// A scene (procedural, loaded or built by the user) violates an invariant.
     #[error("invalid scene: {0}")]
     InvalidScene(String),
     /// A parameter passed to the library is out of range.
     #[error("invalid argument `{name}`: {message}")]
-    InvalidArgument { name: &'static str, message: String },
+    InvalidArgument {
+        /// The parameter's name.
+        name: &'static str,
+        /// Why its value is refused.
+        message: String,
+    },
     /// A feature the input needs is not supported (an extension, a primitive mode, ...).
     #[error("unsupported: {0}")]
     Unsupported(String),
@@ -37,7 +50,12 @@ pub enum Error {
     },
     /// Writing an image failed.
     #[error("image output {path}: {message}")]
-    Image { path: PathBuf, message: String },
+    Image {
+        /// The output file.
+        path: PathBuf,
+        /// What the encoder said.
+        message: String,
+    },
 }
 
 /// `Result` with dynray's [`Error`].

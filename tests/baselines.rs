@@ -1,12 +1,12 @@
 //! The baselines (obvhs; Embree with `--features embree`) agree ray by ray with the f64 reference
 //! on the procedural scenes, over several frames of the animation.
 
-use dynray::accel::{Accel, ObvhsBvh, ObvhsMode, Reference};
-use dynray::math::{Hit, Ray};
-use dynray::render::{RenderSettings, Renderer};
-use dynray::scene::procedural::Procedural;
-use dynray::scene::{Frame, Scene};
+use dynray::procedural::Procedural;
 use dynray::verify::{compare, Tally};
+use dynray::{Accel, ObvhsBvh, ObvhsMode, Reference};
+use dynray::{Frame, Scene};
+use dynray::{Hit, Ray};
+use dynray::{RenderSettings, Renderer};
 
 const SIZE: u32 = 64;
 const TRIS: usize = 4000;
@@ -177,7 +177,7 @@ fn obvhs_refit_follows_the_animation_and_reuses_buffers() {
 #[cfg(feature = "embree")]
 mod embree {
     use super::*;
-    use dynray::accel::{EmbreeAccel, EmbreeBuild, EmbreePacket};
+    use dynray::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 
     #[test]
     fn embree_agrees_with_reference_up_to_edge_ambiguity() {

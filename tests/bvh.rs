@@ -6,14 +6,14 @@ mod common;
 mod loaders_common;
 use common::{reference_hits, tally};
 
-use dynray::accel::{Accel, Bvh, BvhAccel, BvhMode, Counters, TileRays};
 use dynray::glam::Vec3A;
-use dynray::math::{Hit, Ray};
-use dynray::render::{Aovs, RenderSettings, Renderer};
-use dynray::scene::procedural::{Procedural, Rng};
-use dynray::scene::{Frame, Scene};
-use dynray::simd::Ray4;
+use dynray::procedural::{Procedural, Rng};
 use dynray::verify::Tally;
+use dynray::Ray4;
+use dynray::{Accel, Bvh, BvhAccel, BvhMode, Counters, TileRays};
+use dynray::{Aovs, RenderSettings, Renderer};
+use dynray::{Frame, Scene};
+use dynray::{Hit, Ray};
 
 fn assert_clean(what: &str, t: &Tally) {
     eprintln!("{what}: {t:?}");
@@ -636,10 +636,10 @@ fn triangles_degenerate_after_refit() {
     for &(a, d) in &segs {
         for j in 0..16 {
             let r = Ray::new(eye, a + d * (j as f32 / 8.0) - eye);
-            let pre = dynray::geom::RayPre::new(&r);
+            let pre = dynray::kernels::RayPre::new(&r);
             raw += segs.iter().enumerate().any(|(k, _)| {
                 let [v0, v1, v2] = frame.tri(k as u32);
-                dynray::geom::intersect_f32(&pre, v0, v1, v2).is_some()
+                dynray::kernels::intersect_f32(&pre, v0, v1, v2).is_some()
             }) as usize;
             rays.push(r);
         }

@@ -9,13 +9,13 @@
 mod common;
 
 use common::{check_image, reference_hits, tally};
-use dynray::accel::{Accel, AccelKind, AccelVisitor, Scratch};
-use dynray::geom::is_degenerate;
-use dynray::geom::watertight::{intersect_f32, RayPre};
-use dynray::math::{Aabb, Ray};
-use dynray::scene::procedural::Rng;
-use dynray::scene::{Camera, CameraTrack, Frame, Mesh, Scene, StaticPositions};
-use dynray::simd::Ray4;
+use dynray::kernels::is_degenerate;
+use dynray::kernels::{intersect_f32, RayPre};
+use dynray::procedural::Rng;
+use dynray::Ray4;
+use dynray::{Aabb, Ray};
+use dynray::{Accel, AccelKind, AccelVisitor, Scratch};
+use dynray::{Camera, CameraTrack, Frame, Mesh, Scene, StaticPositions};
 use glam::Vec3A;
 use std::sync::Arc;
 
@@ -136,7 +136,7 @@ fn no_structure_hits_a_degenerate_triangle() {
         if kind.name().starts_with("embree-robust") {
             continue;
         }
-        kind.visit_scene(
+        kind.visit(
             &scene,
             Check {
                 scene: &scene,

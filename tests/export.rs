@@ -86,7 +86,7 @@ fn an_exported_frame_reads_back_bit_for_bit_in_the_same_order() {
         out.to_str().expect("path"),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let scene = dynray::scene::procedural::Procedural::Wave
+    let scene = dynray::procedural::Procedural::Wave
         .build(500, 1)
         .expect("wave");
     let mut frame = scene.frame();

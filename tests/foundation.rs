@@ -4,11 +4,11 @@
 mod common;
 
 use common::{camera_rays, check_image, trace_single};
-use dynray::accel::{Accel, BruteF32, Reference};
-use dynray::render::{render_frame, Aovs, Film, RenderSettings, Renderer};
-use dynray::scene::procedural::Procedural;
-use dynray::scene::{Keyframes, MotionKind};
+use dynray::procedural::Procedural;
 use dynray::verify::Tally;
+use dynray::{render_frame, Aovs, Film, RenderSettings, Renderer};
+use dynray::{Accel, BruteF32, Reference};
+use dynray::{Keyframes, MotionKind};
 use glam::Vec3A;
 
 #[test]
@@ -40,7 +40,7 @@ fn brute_f32_agrees_with_reference_on_every_procedural_scene() {
 
 #[test]
 fn brute_f32_agrees_at_larger_size_on_default_scene() {
-    let scene = dynray::scene::procedural::default_scene().unwrap();
+    let scene = dynray::procedural::default_scene().unwrap();
     let mut frame = scene.frame();
     scene.evaluate(0.75, &mut frame);
     // Sample rays of a 256² image (every 7th pixel) to stay quick.
@@ -124,8 +124,8 @@ fn reference_tie_rule_picks_the_smaller_triangle_index() {
         Vec3A::new(1.0, -1.0, 0.0),
         Vec3A::new(0.0, 1.0, 0.0),
     ];
-    let frame = dynray::scene::Frame::from_triangles(p, vec![[0, 1, 2], [0, 1, 2], [2, 1, 0]]);
-    let ray = dynray::math::Ray::new(Vec3A::new(0.0, 0.0, 5.0), Vec3A::new(0.0, 0.0, -1.0));
+    let frame = dynray::Frame::from_triangles(p, vec![[0, 1, 2], [0, 1, 2], [2, 1, 0]]);
+    let ray = dynray::Ray::new(Vec3A::new(0.0, 0.0, 5.0), Vec3A::new(0.0, 0.0, -1.0));
     let r = Reference.intersect64(&frame, &ray).unwrap();
     assert_eq!(r.hit.tri, 0);
     let b = trace_single(&BruteF32::default(), &frame, &[ray])[0].unwrap();
@@ -172,7 +172,7 @@ fn keyframes_validate_and_interpolate() {
     let b = vec![Vec3A::Y, Vec3A::X * 3.0];
     let k = Keyframes::new(vec![0.0, 2.0], vec![a.clone(), b], MotionKind::Deforming).unwrap();
     let mut out = vec![Vec3A::ZERO; 2];
-    use dynray::scene::Animation;
+    use dynray::Animation;
     k.evaluate(1.0, &mut out);
     assert_eq!(out, vec![Vec3A::Y * 0.5, Vec3A::X * 2.0]);
     k.evaluate(-5.0, &mut out);
@@ -196,7 +196,7 @@ fn keyframes_validate_and_interpolate() {
 
 #[test]
 fn scene_rejects_bad_indices_and_ranges() {
-    use dynray::scene::{Camera, CameraTrack, Mesh, Scene, StaticPositions};
+    use dynray::{Camera, CameraTrack, Mesh, Scene, StaticPositions};
     use std::sync::Arc;
     let cam = CameraTrack::Fixed(Camera {
         eye: Vec3A::Z,

@@ -1,4 +1,4 @@
-//! Tight automatic framing (`dynray::scene::fit_camera`): the fitted camera sees every vertex of
+//! Tight automatic framing (`dynray::fit_camera`): the fitted camera sees every vertex of
 //! the frames it was fitted to, fills far more of the image than the loader's bounding-sphere
 //! framing on real characters, and is scale-free (a tiny or a huge copy of a scene is framed the
 //! same way).
@@ -6,7 +6,7 @@
 mod common;
 
 use dynray::io::LoadOptions;
-use dynray::scene::{fit_camera, Fit, Frame, Scene, FIT_MARGIN};
+use dynray::{fit_camera, Fit, Frame, Scene, FIT_MARGIN};
 use glam::Vec3A;
 use std::path::Path;
 
@@ -99,9 +99,9 @@ fn per_frame_fit_follows_the_geometry() {
 /// does not clamp small scenes to a minimum size.
 #[test]
 fn fit_is_scale_free() {
-    use dynray::scene::{CameraTrack, Mesh, StaticPositions};
+    use dynray::{CameraTrack, Mesh, StaticPositions};
     use std::sync::Arc;
-    let base = dynray::scene::procedural::Procedural::Twister
+    let base = dynray::procedural::Procedural::Twister
         .build(2_000, 3)
         .unwrap();
     let f0 = base.frame();

@@ -5,13 +5,13 @@
 mod common;
 use common::{reference_hits, tally};
 
-use dynray::accel::{Accel, AccelKind, Grid, GridConfig, GridScratch, TileRays, Traversal};
 use dynray::glam::Vec3A;
-use dynray::math::{Hit, Ray};
-use dynray::scene::procedural::{Procedural, Rng};
-use dynray::scene::{Camera, Frame};
-use dynray::simd::Ray4;
+use dynray::procedural::{Procedural, Rng};
 use dynray::verify::{compare, Tally};
+use dynray::Ray4;
+use dynray::{Accel, AccelKind, Grid, GridConfig, GridScratch, TileRays, Traversal};
+use dynray::{Camera, Frame};
+use dynray::{Hit, Ray};
 
 const PACKETS: [u32; 4] = [2, 4, 8, 16];
 
@@ -266,7 +266,7 @@ fn far_from_origin_and_flat() {
         // No cracks: the same hits as f32 brute force with the same kernel, ray by ray (rays at
         // the sheet's outer edge may miss in both by the f32 rounding of their directions).
         let mut s = GridScratch::default();
-        let brute = dynray::accel::BruteF32::default();
+        let brute = dynray::BruteF32::default();
         let mut c = Default::default();
         let mut hits = 0;
         for r in &rays {
@@ -600,7 +600,7 @@ fn thread_count_does_not_change_hits() {
     let mut frame = scene.frame();
     scene.evaluate(0.6, &mut frame);
     let cam = scene.camera.at(0.6);
-    let settings = dynray::render::RenderSettings {
+    let settings = dynray::RenderSettings {
         width: 64,
         height: 48,
         tiles_per_thread: 3,
@@ -615,7 +615,7 @@ fn thread_count_does_not_change_hits() {
         let hits = pool.install(|| {
             let mut g = Grid::cgt(8).unwrap();
             g.update(&frame).unwrap();
-            let mut r = dynray::render::Renderer::new();
+            let mut r = dynray::Renderer::new();
             r.trace(&g, &frame, &cam, &settings).unwrap();
             r.hits_row_major()
         });
@@ -626,25 +626,8 @@ fn thread_count_does_not_change_hits() {
 }
 
 #[test]
-fn resolution_formula_and_kinds() {
-    use dynray::accel::grid::resolution;
-    use dynray::glam::DVec3;
-    // A cube: ≈ λN cells, equal axes.
-    let r = resolution(DVec3::splat(2.0), 1000, 8.0);
-    assert_eq!(r, [20, 20, 20]);
-    let r = resolution(DVec3::new(1.0, 2.0, 4.0), 1000, 1.0);
-    assert_eq!(r, [5, 10, 20]);
-    // Flat: the square root over the two live axes.
-    let r = resolution(DVec3::new(4.0, 1.0, 0.0), 100, 4.0);
-    assert_eq!(r, [40, 10, 1]);
-    // Empty and degenerate inputs.
-    assert_eq!(resolution(DVec3::ZERO, 10, 4.0), [1, 1, 1]);
-    assert_eq!(resolution(DVec3::ONE, 0, 4.0), [1, 1, 1]);
-    assert_eq!(resolution(DVec3::ONE, 10, f64::NAN), [1, 1, 1]);
-    // Huge counts stay within the cell budget.
-    let r = resolution(DVec3::new(1.0, 1e-3, 1.0), 4_000_000, 1000.0);
-    assert!(r.iter().map(|&x| x as usize).product::<usize>() <= dynray::accel::grid::MAX_CELLS);
-
+fn grid_kinds_and_configs() {
+    // The resolution formula itself: a unit test in src/accel/grid/build.rs.
     assert_eq!(AccelKind::parse("grid").unwrap(), AccelKind::Grid);
     assert_eq!(
         AccelKind::parse("grid-cgt").unwrap(),

@@ -4,17 +4,15 @@
 mod common;
 use common::{reference_hits, tally};
 
-use dynray::accel::kdtree::{
-    BoxPrims, KdMode, KdParams, KdTree, KdTreeAccel, TriangleBoxPrims, TrianglePrims,
-};
-use dynray::accel::{Accel, Counters, TileRays};
 use dynray::glam::Vec3A;
-use dynray::math::{Aabb, Hit, Ray};
-use dynray::render::{Aovs, RenderSettings, Renderer};
-use dynray::scene::procedural::{Procedural, Rng};
-use dynray::scene::Frame;
-use dynray::simd::Ray4;
+use dynray::procedural::{Procedural, Rng};
 use dynray::verify::Tally;
+use dynray::Frame;
+use dynray::Ray4;
+use dynray::{Aabb, Hit, Ray};
+use dynray::{Accel, Counters, TileRays};
+use dynray::{Aovs, RenderSettings, Renderer};
+use dynray::{BoxPrims, KdMode, KdParams, KdTree, KdTreeAccel, TriangleBoxPrims, TrianglePrims};
 
 const MODES: [KdMode; 3] = [KdMode::Single, KdMode::Packet, KdMode::Frustum];
 
@@ -195,7 +193,7 @@ fn eye_inside_root_box_frustum() {
         -Vec3A::Z,
         Vec3A::new(1.0, -1.0, 0.5),
     ] {
-        let cam = dynray::scene::Camera {
+        let cam = dynray::Camera {
             eye,
             target: eye + target,
             up: if target.y.abs() > 0.5 {

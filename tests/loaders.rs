@@ -6,8 +6,8 @@ mod common;
 use common::{assets, b64, b64_encode};
 use dynray::glam::{Mat4, Quat, Vec3, Vec3A};
 use dynray::io::{self, LoadOptions};
-use dynray::scene::MotionKind;
 use dynray::Error;
+use dynray::MotionKind;
 use std::path::{Path, PathBuf};
 
 /// (file, triangles per INDEX.md, clips, shortest and longest clip duration, geometry moves).
@@ -766,7 +766,7 @@ fn mutation_smoke_test_never_panics() {
         }
         prev(info);
     }));
-    let mut rng = dynray::scene::procedural::Rng::new(0x5eed);
+    let mut rng = dynray::procedural::Rng::new(0x5eed);
     let (mut ok, mut refused) = (0, 0);
     for f in files {
         let path = dir.join(f);

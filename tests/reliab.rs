@@ -401,13 +401,14 @@ fn output_to_a_closed_pipe_ends_quietly() {
 
 #[test]
 fn coincident_triangles_keep_the_grid_linear_and_exact() {
-    use dynray::accel::{Accel, AccelKind, AccelVisitor, Reference};
-    use dynray::math::Ray;
-    use dynray::scene::Frame;
+    use dynray::Ray;
+    use dynray::{Accel, AccelKind, AccelVisitor, Reference};
+    use dynray::{Frame, Scene};
     use glam::Vec3A;
     let n = 3000u32;
     let pos = vec![Vec3A::ZERO, Vec3A::X, Vec3A::Y];
-    let frame = Frame::from_triangles(pos, (0..n).map(|_| [0, 1, 2]).collect());
+    let scene = Scene::from_triangles(pos, (0..n).map(|_| [0, 1, 2]).collect()).unwrap();
+    let frame = scene.frame();
     let rays: Vec<Ray> = (0..64)
         .map(|i| {
             let (x, y) = ((i % 8) as f32 / 8.0 + 0.03, (i / 8) as f32 / 8.0 + 0.02);
@@ -436,7 +437,8 @@ fn coincident_triangles_keep_the_grid_linear_and_exact() {
     for kind in ["grid", "grid-cgt"] {
         AccelKind::parse(kind)
             .unwrap()
-            .visit(Check(&frame, &rays, n));
+            .visit(&scene, Check(&frame, &rays, n))
+            .unwrap();
     }
 }
 

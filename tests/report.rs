@@ -1,11 +1,11 @@
 //! `dynray bench` and the report: files written, CSV shape, one row per structure, disagreeing
 //! structures flagged rather than hidden.
 
-use dynray::accel::{Accel, AccelKind, BruteF32, Counters, UpdateStats};
-use dynray::math::{Hit, Ray};
+use dynray::procedural::Procedural;
 use dynray::report::{run_structure, BenchConfig, Fixture, Report, CSV_HEADER};
-use dynray::scene::procedural::Procedural;
-use dynray::scene::Frame;
+use dynray::Frame;
+use dynray::{Accel, AccelKind, BruteF32, Counters, UpdateStats};
+use dynray::{Hit, Ray};
 use std::path::Path;
 use std::process::Command;
 

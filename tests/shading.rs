@@ -4,12 +4,12 @@
 
 mod common;
 
-use dynray::accel::{Accel, AccelKind, AccelVisitor, Reference};
-use dynray::geom::geometric_normal;
-use dynray::math::Ray;
-use dynray::render::{Aovs, Film, Light, RenderSettings, Renderer, Shading, SHADOW_SLACK};
-use dynray::scene::procedural::Procedural;
-use dynray::scene::{Camera, CameraTrack, Frame, Mesh, Scene, StaticPositions};
+use dynray::kernels::geometric_normal;
+use dynray::procedural::Procedural;
+use dynray::Ray;
+use dynray::{Accel, AccelKind, AccelVisitor, Reference};
+use dynray::{Aovs, Film, Light, RenderSettings, Renderer, Shading, SHADOW_SLACK};
+use dynray::{Camera, CameraTrack, Frame, Mesh, Scene, StaticPositions};
 use glam::Vec3A;
 use std::sync::Arc;
 
@@ -34,7 +34,7 @@ fn reference_lit(
     n: u32,
     x: u32,
     y: u32,
-    hit: dynray::math::Hit,
+    hit: dynray::Hit,
     light: &Light,
 ) -> bool {
     let b = cam.basis(n, n);
@@ -122,7 +122,7 @@ fn shadows_agree_with_the_reference_for_every_structure() {
                 continue;
             }
             let (lit, dark) = kind
-                .visit_scene(
+                .visit(
                     scene,
                     CheckShadows {
                         scene,
@@ -154,7 +154,7 @@ fn convex_surfaces_do_not_shadow_themselves() {
     };
     let scene = static_scene(pos, tris, cam);
     let frame = scene.frame();
-    let mut g = dynray::accel::Grid::cgt(16).unwrap();
+    let mut g = dynray::Grid::cgt(16).unwrap();
     g.update(&frame).unwrap();
     let mut r = Renderer::new();
     let mut film = Film::default();
@@ -277,7 +277,7 @@ fn an_occluder_casts_its_shadow() {
     };
     let scene = static_scene(pos, tris, cam);
     let frame = scene.frame();
-    let mut g = dynray::accel::Grid::cgt(16).unwrap();
+    let mut g = dynray::Grid::cgt(16).unwrap();
     g.update(&frame).unwrap();
     for light in [
         Light::point(Vec3A::new(0.0, 20.0, 0.0), 1.0),
@@ -287,13 +287,7 @@ fn an_occluder_casts_its_shadow() {
     }
 }
 
-fn occluder_shadow(
-    scene: &Scene,
-    frame: &Frame,
-    g: &dynray::accel::Grid,
-    cam: &Camera,
-    light: Light,
-) {
+fn occluder_shadow(scene: &Scene, frame: &Frame, g: &dynray::Grid, cam: &Camera, light: Light) {
     let shading = Shading {
         lights: vec![light],
         ..Shading::default()

@@ -2,13 +2,14 @@
 //! triangle tests against the scalar kernels, the cases B1–B13 / T1–T13 of docs/algorithms.md §7,
 //! and the f32 slab test as a superset of the f64 answer on tiny far boxes.
 
-use dynray::geom::watertight::{intersect_f32, RayPre};
-use dynray::math::{Aabb, Ray};
-use dynray::scene::procedural::Rng;
-use dynray::simd::{
+use dynray::kernels::{intersect_f32, RayPre};
+use dynray::kernels::{
     intersect_tri4, intersect_tri4_permuted, intersect_tri4_shared, scalar, slab4, slab4_signs,
-    F32x4, M32x4, PermutedTri, Ray4, RayPre4, SharedTri, BACKEND,
+    F32x4, M32x4, PermutedTri, RayPre4, SharedTri, BACKEND,
 };
+use dynray::procedural::Rng;
+use dynray::Ray4;
+use dynray::{Aabb, Ray};
 use glam::Vec3A;
 use rayon::prelude::*;
 
@@ -670,7 +671,7 @@ fn raypre4_from_dirs_matches_rays() {
         let pre = RayPre4::from_dirs(o, &dirs, lanes);
         let rays: Vec<Ray> = dirs[..lanes].iter().map(|&d| Ray::new(o, d)).collect();
         let want = RayPre4::new(&Ray4::from_slice(&rays));
-        let (_, valid) = dynray::simd::dirs_soa(&dirs);
+        let (_, valid) = dynray::kernels::dirs_soa(&dirs);
         for (i, ray) in rays.iter().enumerate() {
             assert_eq!(valid.lane(i), ray.is_valid(), "{:?}", ray.dir);
             if !ray.is_valid() {
@@ -923,7 +924,7 @@ fn tri_cases_t1_to_t13() {
 // ---------------------------------------------------------------------------------------------
 // Wide packets (AVX2 / AVX-512 / 4-lane chunks)
 
-use dynray::simd::{intersect_tri_n_isa, slab_n_isa, Isa, RayN, RayPreN};
+use dynray::kernels::{intersect_tri_n_isa, slab_n_isa, Isa, RayN, RayPreN};
 
 fn check_wide<const N: usize>(isa: Isa, seed: u64, packets: usize) -> (usize, usize) {
     let mut r = Rng::new(seed);

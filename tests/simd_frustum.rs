@@ -2,10 +2,10 @@
 //! (packet, box) and (packet, triangle) pairs, false-positive rates printed, and the corner-only
 //! test's false negative on the notes' counterexample.
 
-use dynray::geom::watertight::{intersect_f32, intersect_f64, RayPre, RayPre64};
-use dynray::math::{Aabb, Ray};
-use dynray::scene::procedural::Rng;
-use dynray::simd::Frustum;
+use dynray::kernels::Frustum;
+use dynray::kernels::{intersect_f32, intersect_f64, RayPre, RayPre64};
+use dynray::procedural::Rng;
+use dynray::{Aabb, Ray};
 use glam::Vec3A;
 use rayon::prelude::*;
 

@@ -2,13 +2,13 @@
 //! scenes, cluster seams, near-singular cluster motion, the rigid decomposition, and the error
 //! left between sampled frames (measured and printed).
 
-use dynray::accel::spacetime::{ClusterParams, PerFrameBoxKd, SpaceTimeKd, SpaceTimeParams};
-use dynray::accel::{Accel, BruteF32, Counters, Reference, Scratch, TileRays};
-use dynray::math::Ray;
-use dynray::scene::procedural::Procedural;
-use dynray::scene::{Camera, CameraTrack, Frame, Keyframes, Mesh, MotionKind, Scene};
+use dynray::procedural::Procedural;
 use dynray::verify::{check_rays, Tally};
-use glam::{DVec3, Vec3A};
+use dynray::Ray;
+use dynray::{Accel, BruteF32, Counters, Reference, Scratch, TileRays};
+use dynray::{Camera, CameraTrack, Frame, Keyframes, Mesh, MotionKind, Scene};
+use dynray::{ClusterParams, PerFrameBoxKd, SpaceTimeKd, SpaceTimeParams};
+use glam::Vec3A;
 use std::sync::Arc;
 
 fn camera_rays(scene: &Scene, t: f32, res: u32) -> Vec<Ray> {
@@ -18,7 +18,7 @@ fn camera_rays(scene: &Scene, t: f32, res: u32) -> Vec<Ray> {
         .collect()
 }
 
-fn trace<A: Accel>(a: &A, frame: &Frame, rays: &[Ray]) -> Vec<Option<dynray::math::Hit>> {
+fn trace<A: Accel>(a: &A, frame: &Frame, rays: &[Ray]) -> Vec<Option<dynray::Hit>> {
     let mut s = A::Scratch::default();
     rays.iter().map(|r| a.intersect(frame, r, &mut s)).collect()
 }
@@ -31,7 +31,7 @@ fn trace_tiles<A: Accel>(
     t: f32,
     res: u32,
     (tw, th): (u32, u32),
-) -> Vec<Option<dynray::math::Hit>> {
+) -> Vec<Option<dynray::Hit>> {
     let b = scene.camera.at(t).basis(res, res);
     let mut out = vec![None; (res * res) as usize];
     let mut s = A::Scratch::default();
@@ -461,46 +461,6 @@ fn near_singular_cluster_motion_is_handled() {
     }
     let tally = check_sampled(&scene, &mut st, 48);
     println!("collapse: {} clusters, {tally}", st.cluster_count());
-}
-
-#[test]
-fn cluster_space_ray_keeps_t() {
-    // H9: o' + t·d' = M⁻¹(o + t·d − b) without renormalising, for random affine maps.
-    use dynray::accel::spacetime::Affine64;
-    use glam::DMat3;
-    let mut rng = dynray::scene::procedural::Rng::new(9);
-    for _ in 0..200 {
-        let mut r = || rng.range(-1.0, 1.0) as f64;
-        let m = DMat3::from_cols(
-            DVec3::new(1.0 + r(), r() * 0.5, r() * 0.5),
-            DVec3::new(r() * 0.5, 1.0 + r(), r() * 0.5),
-            DVec3::new(r() * 0.5, r() * 0.5, 1.0 + r()),
-        );
-        let a = Affine64 {
-            m,
-            b: DVec3::new(r(), r(), r()) * 10.0,
-        };
-        let Some(inv) = a.inverse() else {
-            continue;
-        };
-        let (o, d) = (DVec3::new(r(), r(), r()) * 5.0, DVec3::new(r(), r(), r()));
-        let t = r().abs() * 10.0;
-        let world = o + d * t;
-        let local = inv.apply(o) + inv.apply_dir(d) * t;
-        let back = a.apply(local);
-        assert!((back - world).length() <= 1e-9 * (1.0 + world.length()) * a.condition());
-    }
-    // Near-singular maps are rejected.
-    let flat = Affine64 {
-        m: DMat3::from_diagonal(DVec3::new(1.0, 1e-6, 1.0)),
-        b: DVec3::ZERO,
-    };
-    assert!(flat.inverse().is_none());
-    let tiny = Affine64 {
-        m: DMat3::from_diagonal(DVec3::splat(1e-6)),
-        b: DVec3::ZERO,
-    };
-    assert!(tiny.inverse().is_none());
 }
 
 #[test]

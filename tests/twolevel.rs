@@ -2,11 +2,11 @@
 //! `--accel auto` against the flat f32 brute force (the same watertight kernel, so hits must be
 //! bit-identical) and the f64 reference.
 
-use dynray::accel::{Accel, BruteF32, Plan, TileRays, TwoLevel};
 use dynray::io::{load_scene, LoadOptions};
-use dynray::math::{Hit, Ray};
-use dynray::scene::{Animation, Camera, CameraTrack, Frame, Mesh, MeshMotion, MotionKind, Scene};
 use dynray::verify::check_rays;
+use dynray::{Accel, BruteF32, Plan, TileRays, TwoLevel};
+use dynray::{Animation, Camera, CameraTrack, Frame, Mesh, MeshMotion, MotionKind, Scene};
+use dynray::{Hit, Ray};
 use glam::{Mat4, Vec3, Vec3A};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -197,7 +197,7 @@ fn gltf_triangles_follow_the_scene_node_order() {
     assert_eq!(s.meshes[0].tris, 0..192);
 }
 
-fn camera_rays(scene: &Scene, t: f32, res: u32) -> (Vec<Ray>, dynray::scene::CameraBasis) {
+fn camera_rays(scene: &Scene, t: f32, res: u32) -> (Vec<Ray>, dynray::CameraBasis) {
     let b = scene.camera.at(t).basis(res, res);
     let rays = (0..res * res)
         .map(|i| Ray::new(b.eye, b.dir(i % res, i / res)))
@@ -209,7 +209,7 @@ fn camera_rays(scene: &Scene, t: f32, res: u32) -> (Vec<Ray>, dynray::scene::Cam
 fn tiles<A: Accel>(
     a: &A,
     frame: &Frame,
-    b: &dynray::scene::CameraBasis,
+    b: &dynray::CameraBasis,
     res: u32,
     tile: u32,
 ) -> Vec<Option<Hit>> {
@@ -419,7 +419,7 @@ fn auto_plan_splits_only_where_it_pays() {
     let stage_scene = load("composite_stage/composite_stage.glb", None);
     let stage = Plan::for_scene(&stage_scene);
     assert!(stage.is_flat(), "{}", stage.describe());
-    assert_eq!(stage.parts[0].bottom, dynray::accel::BottomKind::Bvh);
+    assert_eq!(stage.parts[0].bottom, dynray::BottomKind::Bvh);
     let split = Plan::split(&stage_scene);
     assert!(!split.is_flat(), "{}", split.describe());
     assert_eq!(split.moving_triangles(), 134690 - 79883);
@@ -429,13 +429,9 @@ fn auto_plan_splits_only_where_it_pays() {
     ] {
         let p = Plan::for_scene(&load(file, None));
         assert!(p.is_flat(), "{file}: {}", p.describe());
-        assert_eq!(
-            p.parts[0].bottom,
-            dynray::accel::BottomKind::GridCgt,
-            "{file}"
-        );
+        assert_eq!(p.parts[0].bottom, dynray::BottomKind::GridCgt, "{file}");
     }
-    let twister = dynray::scene::procedural::Procedural::Twister
+    let twister = dynray::procedural::Procedural::Twister
         .build(4000, 1)
         .unwrap();
     assert!(Plan::for_scene(&twister).is_flat());

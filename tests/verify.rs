@@ -5,12 +5,12 @@
 
 mod common;
 
-use dynray::accel::{Accel, BruteF32, GridKernel, Kernel, ObvhsBvh, ObvhsMode, Reference};
-use dynray::geom::kernel::{MollerTrumbore, WatertightNoFallback};
-use dynray::geom::watertight::{intersect_f32, RayPre, RayPre64};
-use dynray::math::{Hit, Ray};
-use dynray::scene::Frame;
+use dynray::kernels::{intersect_f32, RayPre, RayPre64};
+use dynray::kernels::{MollerTrumbore, WatertightNoFallback};
 use dynray::verify::{check_rays, compare, kernel_bound, Verdict};
+use dynray::Frame;
+use dynray::{Accel, BruteF32, GridKernel, Kernel, ObvhsBvh, ObvhsMode, Reference};
+use dynray::{Hit, Ray};
 use glam::Vec3A;
 
 fn hit(tri: u32, t: f32) -> Hit {
@@ -120,7 +120,7 @@ fn holes_and_false_hits_are_told_apart_from_silhouette_rounding() {
 /// these incidences, unlike a fixed tolerance it adapts to).
 #[test]
 fn the_derived_bound_covers_the_f32_kernel() {
-    let mut rng = dynray::scene::procedural::Rng::new(7);
+    let mut rng = dynray::procedural::Rng::new(7);
     let mut f = || (rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0;
     let (mut flips, mut hits) = (0, 0);
     let mut rel = Vec::new();
@@ -252,7 +252,7 @@ fn moller_trumbore_rows_show_their_leaks_and_the_watertight_ones_none() {
 #[cfg(feature = "embree")]
 #[test]
 fn the_horse_crack_of_issue_18_is_a_leak() {
-    use dynray::accel::{EmbreeAccel, EmbreeBuild, EmbreePacket};
+    use dynray::{EmbreeAccel, EmbreeBuild, EmbreePacket};
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/seq_horse_gallop");
     if !path.exists() {

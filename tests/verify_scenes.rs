@@ -2,8 +2,8 @@
 //! reference and through every exact structure (`AccelKind::is_exact`), as `dynray verify` does;
 //! 0 disagreements allowed.
 
-use dynray::accel::AccelKind;
 use dynray::report::{is_brute_force, BenchConfig, Report};
+use dynray::AccelKind;
 use std::path::Path;
 
 #[test]

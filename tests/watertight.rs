@@ -1,12 +1,12 @@
 //! Hard cases of the watertight kernel (docs/algorithms.md §7.2, T1–T13, H7): rays through shared
 //! edges and vertices never escape; degenerate and non-finite triangles never hit.
 
-use dynray::accel::{Accel, BruteF32, Counters, Kernel, Reference};
-use dynray::geom::moller;
-use dynray::geom::watertight::{intersect_f32, intersect_f64, RayPre, RayPre64};
-use dynray::math::Ray;
-use dynray::scene::procedural::Rng;
-use dynray::scene::Frame;
+use dynray::kernels::moller_trumbore;
+use dynray::kernels::{intersect_f32, intersect_f64, RayPre, RayPre64};
+use dynray::procedural::Rng;
+use dynray::Frame;
+use dynray::Ray;
+use dynray::{Accel, BruteF32, Counters, Kernel, Reference};
 use glam::Vec3A;
 
 fn hit32(ray: &Ray, t: [Vec3A; 3]) -> Option<f32> {
@@ -63,8 +63,8 @@ fn t2_rays_at_the_shared_diagonal_never_escape() {
             hit32(&ray, a).is_some() || hit32(&ray, b).is_some(),
             "escape: {ray:?}"
         );
-        if moller::intersect(&ray, a[0], a[1], a[2]).is_none()
-            && moller::intersect(&ray, b[0], b[1], b[2]).is_none()
+        if moller_trumbore(&ray, a[0], a[1], a[2]).is_none()
+            && moller_trumbore(&ray, b[0], b[1], b[2]).is_none()
         {
             mt_escapes += 1;
         }
@@ -289,7 +289,7 @@ fn t9_degenerate_triangles_never_hit() {
             let ray = Ray::new(o, target - o);
             // The raw kernels can see a tiny non-zero determinant from the rounded shear; the
             // structures skip exactly-degenerate triangles (`geom::is_degenerate`).
-            assert!(dynray::geom::is_degenerate(tri[0], tri[1], tri[2]));
+            assert!(dynray::kernels::is_degenerate(tri[0], tri[1], tri[2]));
             if let Some(t) = hit32(&ray, tri) {
                 assert!(t.is_finite());
             }
@@ -456,7 +456,7 @@ fn h7_non_finite_vertices_never_hit_and_never_panic() {
 
 #[test]
 fn slab_cases_b1_to_b12() {
-    use dynray::math::Aabb;
+    use dynray::Aabb;
     let b = Aabb::new(Vec3A::ZERO, Vec3A::ONE);
     let perms: [[usize; 3]; 6] = [
         [0, 1, 2],
@@ -538,7 +538,7 @@ fn slab_cases_b1_to_b12() {
 
 #[test]
 fn b10_slab_is_a_superset_of_the_f64_answer_on_tiny_far_boxes() {
-    use dynray::math::Aabb;
+    use dynray::Aabb;
     let mut rng = Rng::new(10);
     let mut exact_hits = 0;
     for _ in 0..200_000 {

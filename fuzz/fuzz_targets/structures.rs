@@ -6,9 +6,9 @@
 //! and `occluded` must agree with `intersect`.
 #![no_main]
 
-use dynray::accel::{Accel, AccelKind, AccelVisitor, Reference};
-use dynray::math::Ray;
-use dynray::scene::Frame;
+use dynray::{Accel, AccelKind, AccelVisitor, Reference};
+use dynray::Ray;
+use dynray::{Frame, Scene};
 use glam::Vec3A;
 use libfuzzer_sys::fuzz_target;
 
@@ -69,7 +69,11 @@ fuzz_target!(|data: &[u8]| {
     let (geo, rays) = rest.split_at(tris * 9);
     let positions: Vec<Vec3A> = geo.chunks_exact(3).map(vec).collect();
     let triangles: Vec<[u32; 3]> = (0..tris as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
-    let frame = Frame::from_triangles(positions, triangles);
+    // Out-of-range indices and non-finite positions are refused here, once, for every structure.
+    let Ok(scene) = Scene::from_triangles(positions, triangles) else {
+        return;
+    };
+    let frame = scene.frame();
     let rays: Vec<Ray> = rays
         .chunks_exact(6)
         .take(64)
@@ -80,10 +84,13 @@ fuzz_target!(|data: &[u8]| {
         .collect();
     for &kind in AccelKind::ALL {
         if !kind.preprocesses() {
-            kind.visit(Check {
-                frame: &frame,
-                rays: &rays,
-            });
+            let _ = kind.visit(
+                &scene,
+                Check {
+                    frame: &frame,
+                    rays: &rays,
+                },
+            );
         }
     }
 });

@@ -9,6 +9,7 @@ use crate::scene::Frame;
 
 /// Which ray/triangle kernel a structure uses.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum Kernel {
     /// Woop et al. 2013, f32 with the f64 fallback: watertight (the default).
     #[default]
@@ -20,6 +21,7 @@ pub enum Kernel {
 /// Brute force over all triangles in f32.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct BruteF32 {
+    /// The triangle test.
     pub kernel: Kernel,
 }
 

@@ -36,10 +36,11 @@ use std::marker::PhantomData;
 /// Leaf boxes are grown by this fraction of the scene's largest absolute coordinate (plus one), a
 /// few hundred ulps: more than the rounding of obvhs's f32 slab test for origins within the scene's
 /// scale.
-pub const BOX_PAD_REL: f32 = 64.0 * f32::EPSILON;
+pub(crate) const BOX_PAD_REL: f32 = 64.0 * f32::EPSILON;
 
 /// How the obvhs baseline follows the animation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum ObvhsMode {
     /// Bvh2 rebuilt every frame with `BvhBuildParams::fastest_build()`.
     Rebuild,

@@ -23,6 +23,7 @@ use embree3::{
 
 /// How the Embree scene follows the animation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum EmbreeBuild {
     /// `RTC_BUILD_QUALITY_LOW`: a fast rebuild every frame.
     Low,
@@ -32,6 +33,7 @@ pub enum EmbreeBuild {
 
 /// Which Embree query traces a tile.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum EmbreePacket {
     /// `rtcIntersect1` per ray.
     Single,

@@ -18,6 +18,7 @@ use crate::scene::Scene;
 
 /// The structures the CLI and the report can run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum AccelKind {
     /// f64 brute force: the truth.
     Reference,
@@ -63,11 +64,11 @@ pub enum AccelKind {
     /// Our 4-wide BVH rebuilt every frame.
     BvhRebuild,
     /// Space-time kd-tree by motion decomposition: built once from the whole scene, so it needs
-    /// [`AccelKind::visit_scene`].
+    /// [`AccelKind::visit`].
     SpaceTime,
     /// Chosen per part by motion class and size ([`Plan`]): static meshes in a kd-tree built
     /// once, moving ones in a grid rebuilt per frame, or the flat grid when that does not pay.
-    /// Needs [`AccelKind::visit_scene`].
+    /// Needs [`AccelKind::visit`].
     Auto,
     /// Inexact knob: the per-frame grid traced per ray with Möller–Trumbore.
     GridMt,
@@ -235,16 +236,17 @@ impl AccelKind {
             })
     }
 
-    /// Builds the structure (empty; call [`Accel::update`]) and hands it to `v`.
-    pub fn visit<V: AccelVisitor>(self, v: V) -> V::Output {
-        match self {
+    /// The structures that need no scene: built empty, hands them to `v`. Errors for
+    /// [`AccelKind::preprocesses`] kinds and for a packet size [`Grid::cgt`] refuses.
+    fn visit_empty<V: AccelVisitor>(self, v: V) -> Result<V::Output> {
+        Ok(match self {
             AccelKind::Reference => v.visit(Reference),
             AccelKind::Brute => v.visit(BruteF32::default()),
             AccelKind::BruteMt => v.visit(BruteF32 {
                 kernel: Kernel::MollerTrumbore,
             }),
             AccelKind::Grid => v.visit(Grid::dda()),
-            AccelKind::GridCgt(n) => v.visit(Grid::cgt(n).unwrap_or_default()),
+            AccelKind::GridCgt(n) => v.visit(Grid::cgt(n)?),
             AccelKind::KdTree => v.visit(KdTreeAccel::new(KdMode::Single)),
             AccelKind::KdTreePacket => v.visit(KdTreeAccel::new(KdMode::Packet)),
             AccelKind::KdTreeFrustum => v.visit(KdTreeAccel::new(KdMode::Frustum)),
@@ -297,10 +299,16 @@ impl AccelKind {
             AccelKind::EmbreeRobustRefit16 => {
                 v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Packet16).robust(true))
             }
-        }
+            AccelKind::SpaceTime | AccelKind::SpaceTimeCoarse | AccelKind::Auto => {
+                return Err(Error::arg(
+                    "accel",
+                    format!("`{}` is built from the whole scene", self.name()),
+                ))
+            }
+        })
     }
 
-    /// True for the structures built once from the whole animation ([`AccelKind::visit_scene`]
+    /// True for the structures built once from the whole animation ([`AccelKind::visit`]
     /// preprocesses them).
     pub fn preprocesses(self) -> bool {
         matches!(
@@ -309,9 +317,12 @@ impl AccelKind {
         )
     }
 
-    /// Like [`AccelKind::visit`], but structures that preprocess the whole animation (the
-    /// space-time kd-tree) are built from `scene` first.
-    pub fn visit_scene<V: AccelVisitor>(self, scene: &Scene, v: V) -> Result<V::Output> {
+    /// Prepares the structure for `scene` and hands it to `v`: the one entry point for every
+    /// kind. Structures that preprocess the whole animation (the space-time kd-tree, `auto`)
+    /// are built from `scene` here; the others start empty. Either way the rule of [`Accel`]
+    /// holds: call [`Accel::update`] with a frame of `scene` before tracing it. An invalid
+    /// packet size (`GridCgt(3)`) is an error.
+    pub fn visit<V: AccelVisitor>(self, scene: &Scene, v: V) -> Result<V::Output> {
         match self {
             AccelKind::SpaceTime => {
                 Ok(v.visit(SpaceTimeKd::build(scene, SpaceTimeParams::default())?))
@@ -324,13 +335,43 @@ impl AccelKind {
                 };
                 Ok(v.visit(SpaceTimeKd::build(scene, params)?))
             }
-            k => Ok(k.visit(v)),
+            k => k.visit_empty(v),
         }
     }
 }
 
 /// Code that runs with a concrete structure chosen at run time.
 pub trait AccelVisitor {
+    /// What [`AccelVisitor::visit`] returns.
     type Output;
+    /// Runs with the concrete structure.
     fn visit<A: Accel + 'static>(self, accel: A) -> Self::Output;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Name;
+    impl AccelVisitor for Name {
+        type Output = String;
+        fn visit<A: Accel + 'static>(self, accel: A) -> String {
+            accel.name()
+        }
+    }
+
+    /// One entry point for every kind: each builds for a scene, and a packet size the grid does
+    /// not support is an error rather than a silent 16×16.
+    #[test]
+    fn visit_builds_every_kind_and_refuses_bad_packets() {
+        let scene = crate::scene::procedural::Procedural::Wave
+            .build(500, 2)
+            .expect("scene");
+        for &k in AccelKind::ALL {
+            assert!(k.visit(&scene, Name).is_ok(), "{}", k.name());
+        }
+        for n in [0, 3, 5, 32] {
+            assert!(AccelKind::GridCgt(n).visit(&scene, Name).is_err(), "{n}");
+        }
+    }
 }

@@ -5,18 +5,18 @@
 //! same closest hits as the f64 [`Reference`] (tie rule: [`Hit::closer_than`]).
 
 mod brute;
-pub mod bvh;
+pub(crate) mod bvh;
 #[cfg(feature = "obvhs")]
 mod bvh_obvhs;
 mod counters;
 #[cfg(feature = "embree")]
 mod embree;
-pub mod grid;
-pub mod kdtree;
+pub(crate) mod grid;
+pub(crate) mod kdtree;
 mod kind;
 mod reference;
-pub mod spacetime;
-pub mod twolevel;
+pub(crate) mod spacetime;
+pub(crate) mod twolevel;
 
 pub use brute::{BruteF32, Kernel};
 pub use bvh::{Bvh, BvhAccel, BvhMode};
@@ -26,9 +26,13 @@ pub use counters::{Counters, Scratch};
 #[cfg(feature = "embree")]
 pub use embree::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 pub use grid::{Grid, GridConfig, GridKernel, GridScratch, Traversal};
+pub use kdtree::{
+    BoxPrims, KdBuildStats, KdMode, KdParams, KdPrimitives, KdTree, KdTreeAccel, TriangleBoxPrims,
+    TrianglePrims,
+};
 pub use kind::{AccelKind, AccelVisitor, SPACETIME_COARSE_SAMPLES};
 pub use reference::{RefHit, Reference};
-pub use spacetime::{SpaceTimeKd, SpaceTimeParams};
+pub use spacetime::{ClusterParams, PerFrameBoxKd, SpaceTimeKd, SpaceTimeParams};
 pub use twolevel::{BottomKind, Plan, TwoLevel, UpdateSplit};
 
 use crate::error::Result;
@@ -38,8 +42,6 @@ use crate::simd::Ray4;
 use glam::Vec3A;
 
 /// Adds to a traversal counter when the `stats` feature is on; compiles to nothing otherwise.
-#[macro_export]
-#[doc(hidden)]
 macro_rules! count {
     ($s:expr, $field:ident += $n:expr) => {{
         #[cfg(feature = "stats")]
@@ -52,6 +54,7 @@ macro_rules! count {
         }
     }};
 }
+pub(crate) use count;
 
 /// What an update did: sizes worth reporting.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -71,9 +74,13 @@ pub type Hit4 = [Option<Hit>; 4];
 /// row-major, `width` rays per row: what frustum methods need and plain methods can ignore.
 #[derive(Clone, Copy, Debug)]
 pub struct TileRays<'a> {
+    /// The rays' common origin.
     pub origin: Vec3A,
+    /// Directions, row-major, `width` per row (need not be normalised).
     pub dirs: &'a [Vec3A],
+    /// Rays per row.
     pub width: u32,
+    /// The far end of every ray's range (`t_min` is 0).
     pub t_max: f32,
 }
 
@@ -92,6 +99,14 @@ impl TileRays<'_> {
 }
 
 /// The contract of every acceleration structure.
+///
+/// **Lifecycle.** A structure belongs to one [`Scene`](crate::Scene): it is created for it (its
+/// constructor, or [`AccelKind::visit`] with the scene), then [`Accel::update`] is called with a
+/// [`Frame`] of that scene, once per frame and before any trace of it. Trace only the frame of
+/// the last successful update: the structure reads that frame's vertices at trace time. Per-frame
+/// structures rebuild or refit from whatever frame they are given; the structures built from
+/// the whole animation ([`SpaceTimeKd`], [`TwoLevel`]) accept any time of their scene and
+/// refuse, with an error, a frame whose triangle count differs from it.
 pub trait Accel: Send + Sync {
     /// Per-thread state: mailboxes, stacks, counters.
     type Scratch: Scratch;

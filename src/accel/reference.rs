@@ -16,7 +16,9 @@ pub struct Reference;
 /// A reference hit with its distance in f64.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RefHit {
+    /// The hit, its distance rounded to f32.
     pub hit: Hit,
+    /// The distance in f64.
     pub t64: f64,
 }
 

@@ -5,19 +5,20 @@
 //! * [`moller`]: Möller–Trumbore (1997), not watertight: offered as a measured knob.
 //! * [`kernel`]: the kernels as types ([`kernel::TriKernel`]), one instantiation per structure.
 
-pub mod kernel;
-pub mod moller;
-pub mod watertight;
-
-pub use watertight::{intersect_f32, intersect_f64, RayPre, RayPre64};
+pub(crate) mod kernel;
+pub(crate) mod moller;
+pub(crate) mod watertight;
 
 use glam::Vec3A;
 
 /// A triangle hit: distance and the barycentric weights of vertices 1 and 2.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TriHit {
+    /// Distance along the ray.
     pub t: f32,
+    /// Barycentric weight of vertex 1.
     pub u: f32,
+    /// Barycentric weight of vertex 2.
     pub v: f32,
 }
 

@@ -19,20 +19,29 @@ use glam::{DVec3, Vec3A};
 /// (swapped to keep the winding when `d[kz] < 0`) and the shear constants.
 #[derive(Clone, Copy, Debug)]
 pub struct RayPre {
+    /// Ray origin.
     pub org: Vec3A,
+    /// First axis of the ray's shear frame.
     pub kx: usize,
+    /// Second axis of the ray's shear frame.
     pub ky: usize,
+    /// The direction's dominant axis.
     pub kz: usize,
+    /// Shear `-d[kx]/d[kz]`.
     pub sx: f32,
+    /// Shear `-d[ky]/d[kz]`.
     pub sy: f32,
+    /// Scale `1/d[kz]`.
     pub sz: f32,
+    /// Near end of the ray's range.
     pub t_min: f32,
+    /// Far end of the ray's range.
     pub t_max: f32,
 }
 
 /// The axis of largest |d| (ties: the lower axis), and the two others in winding order.
 #[inline]
-pub fn axes(d: [f64; 3]) -> (usize, usize, usize) {
+pub(crate) fn axes(d: [f64; 3]) -> (usize, usize, usize) {
     let a = [d[0].abs(), d[1].abs(), d[2].abs()];
     let kz = if a[0] >= a[1] && a[0] >= a[2] {
         0
@@ -96,7 +105,12 @@ pub fn intersect_f32(p: &RayPre, v0: Vec3A, v1: Vec3A, v2: Vec3A) -> Option<TriH
 /// (an edge function that rounds to exactly zero keeps that value, so a ray on a shared edge can
 /// be inside both triangles or neither).
 #[inline]
-pub fn intersect_f32_no_fallback(p: &RayPre, v0: Vec3A, v1: Vec3A, v2: Vec3A) -> Option<TriHit> {
+pub(crate) fn intersect_f32_no_fallback(
+    p: &RayPre,
+    v0: Vec3A,
+    v1: Vec3A,
+    v2: Vec3A,
+) -> Option<TriHit> {
     let a = v0 - p.org;
     let b = v1 - p.org;
     let c = v2 - p.org;
@@ -117,7 +131,14 @@ pub fn intersect_f32_no_fallback(p: &RayPre, v0: Vec3A, v1: Vec3A, v2: Vec3A) ->
 /// rounded back to f32. Shared by the scalar kernel and the SIMD fallback lanes, so both agree
 /// bit for bit.
 #[inline]
-pub fn edge_functions_f64(ax: f32, ay: f32, bx: f32, by: f32, cx: f32, cy: f32) -> (f32, f32, f32) {
+pub(crate) fn edge_functions_f64(
+    ax: f32,
+    ay: f32,
+    bx: f32,
+    by: f32,
+    cx: f32,
+    cy: f32,
+) -> (f32, f32, f32) {
     let (ax, ay, bx, by, cx, cy) = (
         ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
     );
@@ -153,14 +174,23 @@ fn finish(p: &RayPre, u: f32, v: f32, w: f32, az: f32, bz: f32, cz: f32) -> Opti
 /// Per-ray precomputation of the f64 test.
 #[derive(Clone, Copy, Debug)]
 pub struct RayPre64 {
+    /// Ray origin.
     pub org: DVec3,
+    /// First axis of the ray's shear frame.
     pub kx: usize,
+    /// Second axis of the ray's shear frame.
     pub ky: usize,
+    /// The direction's dominant axis.
     pub kz: usize,
+    /// Shear `-d[kx]/d[kz]`.
     pub sx: f64,
+    /// Shear `-d[ky]/d[kz]`.
     pub sy: f64,
+    /// Scale `1/d[kz]`.
     pub sz: f64,
+    /// Near end of the ray's range.
     pub t_min: f64,
+    /// Far end of the ray's range.
     pub t_max: f64,
 }
 
@@ -186,16 +216,20 @@ impl RayPre64 {
 /// A hit of the f64 test: distance and barycentrics in f64.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TriHit64 {
+    /// Distance along the ray.
     pub t: f64,
+    /// Barycentric weight of vertex 0.
     pub b0: f64,
+    /// Barycentric weight of vertex 1.
     pub b1: f64,
+    /// Barycentric weight of vertex 2.
     pub b2: f64,
 }
 
 /// Signed barycentric weights of the ray's crossing of the triangle's plane, in f64, normalised
 /// so that they sum to 1 (`None` when the ray is parallel to the plane or the triangle is
 /// degenerate). Used to measure how far a ray passes from a triangle's edges.
-pub fn barycentrics_f64(p: &RayPre64, v0: Vec3A, v1: Vec3A, v2: Vec3A) -> Option<[f64; 3]> {
+pub(crate) fn barycentrics_f64(p: &RayPre64, v0: Vec3A, v1: Vec3A, v2: Vec3A) -> Option<[f64; 3]> {
     let (u, v, w, _, _, _) = edges64(p, v0, v1, v2);
     let det = u + v + w;
     if det == 0.0 || !det.is_finite() {

@@ -24,6 +24,7 @@ fn exr_err(path: &Path, e: impl std::fmt::Display) -> Error {
 
 /// EXR compression of [`write_exr_with`]. All are lossless.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum ExrCompression {
     /// Run-length encoding in 64×64 tiles: fast, mild compression (the default).
     #[default]

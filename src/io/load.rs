@@ -21,6 +21,7 @@ pub struct LoadOptions {
 /// One animation clip of a file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ClipInfo {
+    /// The clip's name in the file.
     pub name: String,
     /// The longest sampler input of the clip, in seconds.
     pub duration: f32,
@@ -37,6 +38,7 @@ pub struct LoadInfo {
     pub document_triangles: usize,
     /// Largest joint count of a skin.
     pub joints: usize,
+    /// Skins.
     pub skins: usize,
     /// Largest morph target count of a primitive.
     pub morph_targets: usize,
@@ -56,7 +58,9 @@ pub struct LoadInfo {
 /// A loaded scene and what the loader found.
 #[derive(Clone, Debug)]
 pub struct Loaded {
+    /// The scene.
     pub scene: Scene,
+    /// What the file held.
     pub info: LoadInfo,
 }
 

@@ -21,7 +21,9 @@ use std::sync::Arc;
 pub struct ObjGeometry {
     /// Object / group names with their triangle ranges.
     pub models: Vec<(String, std::ops::Range<u32>)>,
+    /// Vertex positions.
     pub positions: Vec<Vec3A>,
+    /// Triangles as indices into `positions`.
     pub triangles: Vec<[u32; 3]>,
 }
 

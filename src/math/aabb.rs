@@ -4,7 +4,9 @@ use glam::Vec3A;
 /// gives the point's box. NaN coordinates are ignored by [`Aabb::grow`] (`f32::min` is minNum).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Aabb {
+    /// Lower corner.
     pub min: Vec3A,
+    /// Upper corner.
     pub max: Vec3A,
 }
 

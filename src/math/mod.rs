@@ -9,11 +9,11 @@ pub use ray::{Hit, Ray};
 /// `gamma(n) = n·ε / (1 − n·ε)` with `ε = 2⁻²⁴` (pbrt-v4, §6.8.1): the relative error bound of
 /// `n` successive f32 roundings.
 #[inline]
-pub const fn gamma(n: i32) -> f32 {
+pub(crate) const fn gamma(n: i32) -> f32 {
     let e = f32::EPSILON * 0.5;
     (n as f32 * e) / (1.0 - n as f32 * e)
 }
 
 /// The factor by which slab-test exit distances are scaled so that rounding never produces a
 /// false miss: `1 + 2·gamma(3)` (pbrt-v4 `Bounds3::IntersectP`; Ize, JCGT 2013).
-pub const SLAB_EXIT_SCALE: f32 = 1.0 + 2.0 * gamma(3);
+pub(crate) const SLAB_EXIT_SCALE: f32 = 1.0 + 2.0 * gamma(3);

@@ -4,9 +4,13 @@ use glam::Vec3A;
 /// units of `dir`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ray {
+    /// Origin.
     pub origin: Vec3A,
+    /// Direction (need not be normalised; `t` is in its units).
     pub dir: Vec3A,
+    /// Near end of the range.
     pub t_min: f32,
+    /// Far end of the range.
     pub t_max: f32,
 }
 
@@ -63,10 +67,15 @@ impl Ray {
 /// ray by ray.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Hit {
+    /// Distance along the ray, in units of its direction.
     pub t: f32,
+    /// Triangle index in the frame.
     pub tri: u32,
+    /// Mesh index in the scene.
     pub mesh: u32,
+    /// Barycentric weight of the triangle's vertex 1.
     pub u: f32,
+    /// Barycentric weight of the triangle's vertex 2.
     pub v: f32,
 }
 

@@ -95,12 +95,19 @@ impl Aovs {
 /// Rendered channels of one frame, row-major. Only the channels asked for are allocated.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Film {
+    /// Width in pixels.
     pub width: u32,
+    /// Height in pixels.
     pub height: u32,
+    /// Linear RGBA, row-major (when asked for).
     pub color: Option<Vec<[f32; 4]>>,
+    /// Hit distance, `inf` for a miss (when asked for).
     pub depth: Option<Vec<f32>>,
+    /// Geometric normal of the hit triangle (when asked for).
     pub normal: Option<Vec<[f32; 3]>>,
+    /// Triangle index, `u32::MAX` for a miss (when asked for).
     pub tri_id: Option<Vec<u32>>,
+    /// Mesh index, `u32::MAX` for a miss (when asked for).
     pub mesh_id: Option<Vec<u32>>,
     /// Base colour (full mode).
     pub albedo: Option<Vec<[f32; 3]>>,

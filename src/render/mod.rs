@@ -10,7 +10,8 @@ mod tiles;
 pub use film::{Aovs, Film};
 pub use light::{Light, ShadeMode, Shading};
 pub use shaded::SHADOW_SLACK;
-pub use tiles::{TileLayout, DEFAULT_TILES_PER_THREAD};
+pub(crate) use tiles::TileLayout;
+pub use tiles::DEFAULT_TILES_PER_THREAD;
 
 use crate::accel::{Accel, Counters, Scratch, TileRays};
 use crate::error::{Error, Result};
@@ -23,10 +24,13 @@ use std::sync::Mutex;
 /// What to render.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderSettings {
+    /// Image width in pixels.
     pub width: u32,
+    /// Image height in pixels.
     pub height: u32,
     /// `k` in `k·n` tiles (n = threads of the current rayon pool).
     pub tiles_per_thread: u32,
+    /// The channels to fill.
     pub aovs: Aovs,
 }
 
@@ -79,7 +83,7 @@ impl<S: Default> Slot<S> {
 }
 
 /// Most lights the full mode shades with (one visibility bit each).
-pub const MAX_LIGHTS: usize = 32;
+pub(crate) const MAX_LIGHTS: usize = 32;
 
 /// Renders frames with one structure, keeping per-thread scratch state and the hit buffer
 /// between frames (no per-frame allocation once sizes are stable).

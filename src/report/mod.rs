@@ -36,7 +36,9 @@ use std::time::Instant;
 pub struct BenchConfig {
     /// Name of the scene (for the report).
     pub scene_name: String,
+    /// Image width of the traced frames.
     pub width: u32,
+    /// Image height of the traced frames.
     pub height: u32,
     /// Frame numbers to run, in order (each structure is updated on each, in this order).
     pub frames: Vec<u32>,
@@ -160,12 +162,17 @@ pub struct Oracle {
 /// The whole report.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Report {
+    /// The configuration the report was made with.
     pub config: BenchConfig,
+    /// Triangles in the scene.
     pub triangles: usize,
+    /// Threads of the pool.
     pub threads: usize,
     /// True when built with the `stats` feature (tests and steps per ray are counted).
     pub stats: bool,
+    /// One row per structure.
     pub rows: Vec<Row>,
+    /// The oracle floor, when measured.
     pub oracle: Option<Oracle>,
     /// Structures not run, with the reason.
     pub skipped: Vec<(String, String)>,
@@ -176,6 +183,7 @@ pub struct Report {
 /// Frames evaluated once and shared by every structure, with the sampled rays and their
 /// reference hits.
 pub struct Fixture {
+    /// The frames to trace.
     pub frames: Vec<Frame>,
     /// Per frame: sampled pixel indices (row-major), their rays and reference hits.
     pub samples: Vec<Sample>,
@@ -184,8 +192,11 @@ pub struct Fixture {
 
 /// The checked rays of one frame.
 pub struct Sample {
+    /// Sampled pixel indices.
     pub pixels: Vec<usize>,
+    /// Their camera rays.
     pub rays: Vec<Ray>,
+    /// The reference's hits.
     pub want: Vec<Option<Hit>>,
 }
 
@@ -428,7 +439,7 @@ struct RunKind<'a> {
     fixture: &'a Fixture,
     config: &'a BenchConfig,
     keep: bool,
-    /// When `visit_scene` was called: the time to the visit is the preprocessing.
+    /// When `visit` was called: the time to the visit is the preprocessing.
     start: Instant,
 }
 
@@ -480,9 +491,9 @@ impl Report {
             }
             started(kind);
             let keep = report.oracle.is_none();
-            // `visit_scene`: the space-time kd-tree preprocesses the whole animation first.
+            // `visit`: the space-time kd-tree preprocesses the whole animation first.
             let start = Instant::now();
-            let (mut row, hits) = kind.visit_scene(
+            let (mut row, hits) = kind.visit(
                 scene,
                 RunKind {
                     name: kind.name(),

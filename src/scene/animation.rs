@@ -9,6 +9,7 @@ use glam::{Mat4, Vec3A};
 /// `Skinned` or `Morph`; per-vertex animations (OBJ sequences, procedural scenes) report the
 /// scene's kind for every mesh.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum MotionKind {
     /// Nothing moves.
     Static,

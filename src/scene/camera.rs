@@ -5,15 +5,20 @@ use glam::Vec3A;
 /// The aspect ratio comes from the image size at render time.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
+    /// Eye position.
     pub eye: Vec3A,
+    /// The point looked at.
     pub target: Vec3A,
+    /// Up direction (need not be orthogonal to the view).
     pub up: Vec3A,
+    /// Vertical field of view in degrees.
     pub vfov_deg: f32,
 }
 
 /// The camera's orthonormal frame and image-plane scale for one image size.
 #[derive(Clone, Copy, Debug)]
 pub struct CameraBasis {
+    /// Eye position.
     pub eye: Vec3A,
     /// Direction through the image centre (unit).
     pub forward: Vec3A,
@@ -91,8 +96,11 @@ impl CameraBasis {
 
 /// A camera over time: one fixed camera or keyed cameras interpolated linearly.
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub enum CameraTrack {
+    /// One camera for every time.
     Fixed(Camera),
+    /// Keyed cameras `(time, camera)`, sorted by time, interpolated between keys.
     Keys(Vec<(f32, Camera)>),
 }
 

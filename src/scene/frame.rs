@@ -5,7 +5,9 @@ use std::sync::Arc;
 /// Where a mesh's triangles start in the frame's triangle array.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct MeshRange {
+    /// Index of the mesh's first triangle.
     pub first_tri: u32,
+    /// Mesh index in the scene.
     pub mesh: u32,
 }
 
@@ -13,9 +15,13 @@ pub struct MeshRange {
 /// structure reads vertices from here at trace time, so one buffer serves them all.
 #[derive(Clone, Debug)]
 pub struct Frame {
+    /// The time the frame was evaluated at.
     pub time: f32,
+    /// World-space vertex positions.
     pub positions: Vec<Vec3A>,
+    /// Triangles as indices into `positions`, shared by every frame of a scene.
     pub triangles: Arc<[[u32; 3]]>,
+    /// Triangle ranges of the meshes, by first triangle.
     pub mesh_of: Arc<[MeshRange]>,
 }
 

@@ -22,7 +22,9 @@ use std::sync::Arc;
 /// and vertices.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Mesh {
+    /// Name (from the file, or generated).
     pub name: String,
+    /// Base colour, linear RGB.
     pub color: [f32; 3],
     /// Triangles `tris.start..tris.end` of the scene belong to this mesh.
     pub tris: std::ops::Range<u32>,
@@ -33,13 +35,17 @@ pub struct Mesh {
 /// An animated scene: constant connectivity, positions from an [`Animation`].
 #[derive(Clone)]
 pub struct Scene {
+    /// Name (from the file, or the procedural scene's).
     pub name: String,
+    /// Meshes, in triangle order.
     pub meshes: Vec<Mesh>,
     /// Scene-wide vertex indices (`[u32; 3]` per triangle), constant over the animation.
     pub triangles: Arc<[[u32; 3]]>,
     /// Mesh index of every triangle (derived from `meshes`).
     pub mesh_of: Arc<[MeshRange]>,
+    /// Evaluates every vertex at a time.
     pub animation: Arc<dyn Animation>,
+    /// The camera over time.
     pub camera: CameraTrack,
     /// Time range of the animation in seconds.
     pub time_range: (f32, f32),
@@ -61,6 +67,46 @@ impl std::fmt::Debug for Scene {
 }
 
 impl Scene {
+    /// A static scene of one mesh from explicit geometry (tests, simple uses, fuzzing): checked
+    /// like [`Scene::new`] (every index below `positions.len()`), and every position must be
+    /// finite. The camera looks down `-z` at the geometry's bounds.
+    pub fn from_triangles(positions: Vec<Vec3A>, triangles: Vec<[u32; 3]>) -> Result<Self> {
+        if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
+            return Err(Error::InvalidScene(format!(
+                "vertex {i} is not finite: {:?}",
+                positions[i]
+            )));
+        }
+        let b = Aabb::from_points(positions.iter().copied());
+        let (center, radius) = if b.is_valid() {
+            (b.center(), (0.5 * b.extent().length()).max(1e-3))
+        } else {
+            (Vec3A::ZERO, 1.0)
+        };
+        let camera = CameraTrack::Fixed(Camera {
+            eye: center + Vec3A::new(0.0, 0.0, 3.0 * radius),
+            target: center,
+            up: Vec3A::Y,
+            vfov_deg: 45.0,
+        });
+        let mesh = Mesh {
+            name: "triangles".into(),
+            color: [0.8, 0.8, 0.8],
+            tris: 0..triangles.len() as u32,
+            verts: 0..positions.len() as u32,
+        };
+        let animation = Arc::new(StaticPositions(positions));
+        Self::new(
+            "triangles",
+            vec![mesh],
+            triangles,
+            animation,
+            camera,
+            (0.0, 0.0),
+            30.0,
+        )
+    }
+
     /// Assembles a scene and checks its invariants: every index is below the animation's vertex
     /// count, mesh ranges tile the triangle and vertex arrays, the time range is finite and
     /// ordered, and the frame rate is positive.

@@ -34,7 +34,7 @@ use crate::math::{Aabb, Ray};
 use glam::Vec3A;
 
 /// Relative margin of the culling decisions (see the module docs).
-pub const FRUSTUM_EPS: f32 = 4.0 * f32::EPSILON;
+pub(crate) const FRUSTUM_EPS: f32 = 4.0 * f32::EPSILON;
 /// Absolute margin (covers denormal products).
 const TINY: f32 = 1e-37;
 

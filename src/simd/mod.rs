@@ -68,7 +68,7 @@ pub use scalar::{F32x4, M32x4};
 #[cfg(all(target_arch = "x86_64", not(feature = "force-scalar")))]
 pub use sse::{F32x4, M32x4};
 
-pub use frustum::{Frustum, FRUSTUM_EPS};
+pub use frustum::Frustum;
 pub use ray4::{
     dirs_soa, intersect_tri4, intersect_tri4_permuted, intersect_tri4_shared, slab4, slab4_signs,
     PacketSigns, PermutedTri, Ray4, RayPre4, SharedTri,

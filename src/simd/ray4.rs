@@ -23,11 +23,17 @@ use glam::Vec3A;
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(16))]
 pub struct Ray4 {
+    /// Origins, one array per axis.
     pub o: [[f32; 4]; 3],
+    /// Directions, one array per axis.
     pub d: [[f32; 4]; 3],
+    /// Reciprocal directions, one array per axis.
     pub inv_d: [[f32; 4]; 3],
+    /// Near ends of the ranges.
     pub t_min: [f32; 4],
+    /// Far ends of the ranges.
     pub t_max: [f32; 4],
+    /// Lanes that hold a ray.
     pub active: [bool; 4],
 }
 
@@ -155,6 +161,7 @@ impl Ray4 {
 /// (Williams et al. 2005: `near = bounds[sign]`, `far = bounds[1 - sign]`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PacketSigns {
+    /// Per axis: the direction is negative (of `1/d`, so `-0` counts).
     pub neg: [bool; 3],
 }
 

@@ -18,6 +18,7 @@ use std::sync::atomic::{AtomicU8, Ordering};
 
 /// The instruction set a wide kernel runs on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[non_exhaustive]
 pub enum Isa {
     /// 4-lane [`F32x4`] (SSE2 / NEON / scalar).
     Lane4,
@@ -87,11 +88,17 @@ fn detect_uncached() -> Isa {
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
 pub struct RayN<const N: usize> {
+    /// Origins, one array per axis.
     pub o: [[f32; N]; 3],
+    /// Directions, one array per axis.
     pub d: [[f32; N]; 3],
+    /// Reciprocal directions, one array per axis.
     pub inv_d: [[f32; N]; 3],
+    /// Near ends of the ranges.
     pub t_min: [f32; N],
+    /// Far ends of the ranges.
     pub t_max: [f32; N],
+    /// Bit `i`: lane `i` holds a ray.
     pub active: u32,
 }
 
@@ -159,8 +166,11 @@ impl<const N: usize> RayN<N> {
 /// Output of a wide slab or triangle test: hit bit mask and per-lane values.
 #[derive(Clone, Copy, Debug)]
 pub struct SlabN<const N: usize> {
+    /// Bit `i`: lane `i` meets the box within its range.
     pub hit: u32,
+    /// Entry distances.
     pub t_near: [f32; N],
+    /// Exit distances.
     pub t_far: [f32; N],
 }
 
@@ -327,9 +337,13 @@ fn uniform_perm<const N: usize>(lane_perm: &[[u8; 3]; N], active: u32) -> Option
 /// (unspecified in lanes that miss).
 #[derive(Clone, Copy, Debug)]
 pub struct TriN<const N: usize> {
+    /// Bit `i`: lane `i` hits the triangle.
     pub hit: u32,
+    /// Distances.
     pub t: [f32; N],
+    /// Barycentric weights of vertex 1.
     pub u: [f32; N],
+    /// Barycentric weights of vertex 2.
     pub v: [f32; N],
 }
 

@@ -1,11 +1,11 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use dynray::accel::{Accel, Scratch};
-use dynray::math::{Hit, Ray};
-use dynray::render::{Aovs, RenderSettings, Renderer};
-use dynray::scene::{Camera, Frame};
 use dynray::verify::{check_rays, Tally};
+use dynray::{Accel, Scratch};
+use dynray::{Aovs, RenderSettings, Renderer};
+use dynray::{Camera, Frame};
+use dynray::{Hit, Ray};
 
 /// Camera rays of a `w × h` image, row-major.
 pub fn camera_rays(camera: &Camera, w: u32, h: u32) -> Vec<Ray> {
@@ -55,11 +55,7 @@ pub fn trace_single<A: Accel>(accel: &A, frame: &Frame, rays: &[Ray]) -> Vec<Opt
 pub fn reference_hits(frame: &Frame, rays: &[Ray]) -> Vec<Option<Hit>> {
     use rayon::prelude::*;
     rays.par_iter()
-        .map(|r| {
-            dynray::accel::Reference
-                .intersect64(frame, r)
-                .map(|h| h.hit)
-        })
+        .map(|r| dynray::Reference.intersect64(frame, r).map(|h| h.hit))
         .collect()
 }
 

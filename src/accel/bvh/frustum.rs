@@ -11,10 +11,11 @@
 //! compared with a relative margin `CULL_PAD` that covers the rays' own slab rounding (exit
 //! scale `1 + 2γ(3)`). An axis on which the rays' signs differ gives no bound (the test only
 //! loosens); NaN from `0·inf` is swallowed by the running interval. The four children are
-//! tested at once, one per lane ([`PacketFrustum::cull4`]); [`PacketFrustum::cull_scalar`] is
+//! tested at once, one per lane ([`PacketFrustum::cull4`]); `PacketFrustum::cull_scalar` is
 //! the scalar twin.
 
 use super::node::Node4;
+#[cfg(test)]
 use crate::math::Aabb;
 use crate::simd::F32x4;
 use glam::Vec3A;
@@ -24,7 +25,7 @@ const CULL_PAD: f32 = 1e-6;
 
 /// The interval bounds of a packet's directions (common origin).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PacketFrustum {
+pub(crate) struct PacketFrustum {
     origin: Vec3A,
     inv_min: [f32; 3],
     inv_max: [f32; 3],
@@ -37,7 +38,7 @@ pub struct PacketFrustum {
 impl PacketFrustum {
     /// The bounds of the valid directions among `dirs` (finite, non-zero) from `origin`; `None`
     /// when the origin is not finite or no direction is valid.
-    pub fn new(origin: Vec3A, dirs: impl IntoIterator<Item = Vec3A>) -> Option<Self> {
+    pub(crate) fn new(origin: Vec3A, dirs: impl IntoIterator<Item = Vec3A>) -> Option<Self> {
         if !origin.is_finite() {
             return None;
         }
@@ -99,7 +100,8 @@ impl PacketFrustum {
 
     /// Scalar twin of `PacketFrustum::cull4` for one box: `Some(entry bound)` when some ray
     /// may meet `b` within `[0, t_max]`.
-    pub fn cull_scalar(&self, b: &Aabb, t_max: f32) -> Option<f32> {
+    #[cfg(test)]
+    pub(crate) fn cull_scalar(&self, b: &Aabb, t_max: f32) -> Option<f32> {
         let mut enter = 0.0f32;
         let mut exit = t_max;
         for k in 0..3 {

@@ -23,8 +23,6 @@ mod packet;
 mod refit;
 mod traverse;
 
-pub use frustum::PacketFrustum;
-
 use super::{Accel, Counters, TileRays, UpdateStats};
 use crate::error::Result;
 use crate::math::{Hit, Ray};
@@ -35,7 +33,7 @@ use node::Node4;
 
 /// Refitted SAH cost over the cost at the last build past which [`BvhAccel`] rebuilds (measured
 /// over long clips: docs/bvh.md).
-pub const DEFAULT_REBUILD_RATIO: f32 = 1.5;
+pub(crate) const DEFAULT_REBUILD_RATIO: f32 = 1.5;
 
 /// A 4-wide BVH over a set of a frame's triangles.
 #[derive(Debug, Default)]
@@ -213,7 +211,9 @@ pub enum BvhMode {
 /// and tiles as large packets.
 #[derive(Debug)]
 pub struct BvhAccel {
+    /// The tree, refitted or rebuilt by [`Accel::update`].
     pub bvh: Bvh,
+    /// When to rebuild rather than refit.
     pub mode: BvhMode,
     /// See [`DEFAULT_REBUILD_RATIO`].
     pub rebuild_ratio: f32,

@@ -45,7 +45,7 @@ impl Default for Node4 {
 impl Node4 {
     /// The box of child `j`.
     #[inline]
-    pub fn child_box(&self, j: usize) -> Aabb {
+    pub(crate) fn child_box(&self, j: usize) -> Aabb {
         Aabb {
             min: glam::Vec3A::new(self.bmin[0][j], self.bmin[1][j], self.bmin[2][j]),
             max: glam::Vec3A::new(self.bmax[0][j], self.bmax[1][j], self.bmax[2][j]),
@@ -54,7 +54,7 @@ impl Node4 {
 
     /// Sets the box of child `j`.
     #[inline]
-    pub fn set_box(&mut self, j: usize, b: &Aabb) {
+    pub(crate) fn set_box(&mut self, j: usize, b: &Aabb) {
         for a in 0..3 {
             self.bmin[a][j] = b.min[a];
             self.bmax[a][j] = b.max[a];
@@ -63,7 +63,7 @@ impl Node4 {
 
     /// The union of the four children's boxes (empty slots add nothing).
     #[inline]
-    pub fn bounds(&self) -> Aabb {
+    pub(crate) fn bounds(&self) -> Aabb {
         let lo = |a: usize| F32x4::from_array(self.bmin[a]).hmin();
         let hi = |a: usize| F32x4::from_array(self.bmax[a]).hmax();
         Aabb {
@@ -74,13 +74,13 @@ impl Node4 {
 
     /// Bit `j` set when slot `j` holds a child.
     #[inline(always)]
-    pub fn occupied(&self) -> u32 {
+    pub(crate) fn occupied(&self) -> u32 {
         (0..4).fold(0, |m, j| m | ((self.link[j] != EMPTY) as u32) << j)
     }
 
     /// True when child `j` is a leaf.
     #[inline(always)]
-    pub fn is_leaf(&self, j: usize) -> bool {
+    pub(crate) fn is_leaf(&self, j: usize) -> bool {
         self.count[j] != 0
     }
 }
@@ -98,7 +98,7 @@ pub(crate) struct SlabRay {
 impl SlabRay {
     /// Prepares `ray` (which must be valid).
     #[inline]
-    pub fn new(ray: &Ray) -> Self {
+    pub(crate) fn new(ray: &Ray) -> Self {
         let inv = ray.inv_dir();
         Self {
             o: [0, 1, 2].map(|a| F32x4::splat(ray.origin[a])),
@@ -111,7 +111,7 @@ impl SlabRay {
     /// The ray against the four boxes of `n` with upper bound `t_max`: bit `j` of the mask set
     /// when child `j`'s box is met, and each child's entry distance.
     #[inline(always)]
-    pub fn test(&self, n: &Node4, t_max: f32) -> (u32, F32x4) {
+    pub(crate) fn test(&self, n: &Node4, t_max: f32) -> (u32, F32x4) {
         let g = F32x4::splat(SLAB_EXIT_SCALE);
         let mut t0 = self.t_min;
         let mut t1 = F32x4::splat(t_max);

@@ -30,11 +30,11 @@ use glam::{DVec3, Vec3A};
 /// time = rebuild + CGT 16×16 trace, wave/marbles/twister at 16K and 100K, 1024²); the paper's
 /// range is 3..5. Flat within the machine's noise for λ = 1.5..4, λ = 1 up to 45 % slower
 /// (docs/experiments.md#grid-lambda).
-pub const DEFAULT_LAMBDA: f32 = 2.0;
+pub(crate) const DEFAULT_LAMBDA: f32 = 2.0;
 /// Largest resolution along one axis.
-pub const MAX_RES: u32 = 4096;
+pub(crate) const MAX_RES: u32 = 4096;
 /// Largest number of cells (64 MiB of offsets).
-pub const MAX_CELLS: usize = 1 << 24;
+pub(crate) const MAX_CELLS: usize = 1 << 24;
 
 /// References a chunk's large triangles (past the 2×2×2 path) may add per triangle of the chunk
 /// (plus [`REFS_PER_CELL`] per cell) before the grid is coarsened; normal scenes stay far below.
@@ -50,7 +50,7 @@ const PAR_MIN_TRIS: usize = 8192;
 /// Cells per axis for `n` triangles in a box of extents `extent`, `lambda` cells per triangle.
 /// Axes of zero (or relatively negligible) extent get one cell and the cube root becomes a root
 /// of the remaining dimension, so flat scenes still get `≈ λN` cells; no triangle gives `[1,1,1]`.
-pub fn resolution(extent: DVec3, n: usize, lambda: f64) -> [u32; 3] {
+pub(crate) fn resolution(extent: DVec3, n: usize, lambda: f64) -> [u32; 3] {
     let e = extent.to_array();
     let emax = e.iter().copied().fold(0.0f64, f64::max);
     if n == 0 || !(emax.is_finite() && emax > 0.0) || !(lambda.is_finite() && lambda > 0.0) {
@@ -83,7 +83,7 @@ pub fn resolution(extent: DVec3, n: usize, lambda: f64) -> [u32; 3] {
 
 /// True when the triangle `(a, b, c)` overlaps the closed box `center ± half` (separating axis
 /// test in f64; touching counts as overlap).
-pub fn tri_box_overlap(center: DVec3, half: DVec3, a: DVec3, b: DVec3, c: DVec3) -> bool {
+pub(crate) fn tri_box_overlap(center: DVec3, half: DVec3, a: DVec3, b: DVec3, c: DVec3) -> bool {
     let v = [a - center, b - center, c - center];
     // Box normals.
     for ax in 0..3 {
@@ -866,6 +866,27 @@ impl Grid {
 mod tests {
     use super::*;
     use crate::scene::procedural::Rng;
+
+    /// The resolution formula: ≈ λN cells with equal cell edges, the square root over two live
+    /// axes for flat scenes, one cell for empty or degenerate input, and never past the budget.
+    #[test]
+    fn resolution_formula() {
+        // A cube: ≈ λN cells, equal axes.
+        let r = resolution(DVec3::splat(2.0), 1000, 8.0);
+        assert_eq!(r, [20, 20, 20]);
+        let r = resolution(DVec3::new(1.0, 2.0, 4.0), 1000, 1.0);
+        assert_eq!(r, [5, 10, 20]);
+        // Flat: the square root over the two live axes.
+        let r = resolution(DVec3::new(4.0, 1.0, 0.0), 100, 4.0);
+        assert_eq!(r, [40, 10, 1]);
+        // Empty and degenerate inputs.
+        assert_eq!(resolution(DVec3::ZERO, 10, 4.0), [1, 1, 1]);
+        assert_eq!(resolution(DVec3::ONE, 0, 4.0), [1, 1, 1]);
+        assert_eq!(resolution(DVec3::ONE, 10, f64::NAN), [1, 1, 1]);
+        // Huge counts stay within the cell budget.
+        let r = resolution(DVec3::new(1.0, 1e-3, 1.0), 4_000_000, 1000.0);
+        assert!(r.iter().map(|&x| x as usize).product::<usize>() <= MAX_CELLS);
+    }
 
     /// The f32 cell mapping contains the f64 one (both widened by `CELL_EPS`) for boxes anywhere
     /// in the grid, on cell boundaries, far from the origin and at the largest resolution; it is

@@ -28,18 +28,17 @@ mod traverse;
 
 pub use kernel::GridKernel;
 
-pub use build::{resolution, tri_box_overlap, DEFAULT_LAMBDA, MAX_CELLS, MAX_RES};
-
 use super::{Accel, Counters, Hit4, Scratch, TileRays, UpdateStats};
 use crate::error::{Error, Result};
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
 use crate::simd::Ray4;
+use build::DEFAULT_LAMBDA;
 use glam::DVec3;
 
 /// Margin, in cells, by which triangle boxes are widened at insertion and ray footprints at
 /// traversal: far above the f64 rounding of the cell arithmetic, far below a cell.
-pub const CELL_EPS: f64 = 1e-4;
+pub(crate) const CELL_EPS: f64 = 1e-4;
 
 /// The rectangle `[u_lo, u_hi, v_lo, v_hi]` (inclusive cell coordinates, `u = (a + 1) % 3`,
 /// `v = (a + 2) % 3`) of the non-empty cells of one slice across axis `a`; [`OCC_EMPTY`] when
@@ -59,11 +58,16 @@ pub(crate) fn cell_floor(x: f64, top: f64) -> u32 {
 
 /// How rays walk the grid.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum Traversal {
     /// Amanatides–Woo 3D-DDA, one ray at a time.
     Dda,
     /// Coherent grid traversal of `packet × packet` rays (2, 4, 8 or 16), slice by slice.
-    Cgt { packet: u32 },
+    /// Coherent grid traversal of `packet × packet` ray packets (2, 4, 8 or 16).
+    Cgt {
+        /// Rays per packet side.
+        packet: u32,
+    },
 }
 
 /// Build and traversal knobs.
@@ -124,13 +128,13 @@ impl Layout {
 
     /// Number of cells.
     #[inline]
-    pub fn cells(&self) -> usize {
+    pub(crate) fn cells(&self) -> usize {
         self.res.iter().map(|&r| r as usize).product()
     }
 
     /// Flat index of cell `c`.
     #[inline]
-    pub fn index(&self, c: [u32; 3]) -> usize {
+    pub(crate) fn index(&self, c: [u32; 3]) -> usize {
         c[0] as usize * self.stride[0]
             + c[1] as usize * self.stride[1]
             + c[2] as usize * self.stride[2]
@@ -139,7 +143,7 @@ impl Layout {
     /// The two axes other than [`Layout::outer`] as `(mid, inner)`: larger stride first (the
     /// inner axis has stride 1).
     #[inline]
-    pub fn mid_inner(&self) -> (usize, usize) {
+    pub(crate) fn mid_inner(&self) -> (usize, usize) {
         let (a, b) = build::others(self.outer);
         if self.stride[a] > self.stride[b] {
             (a, b)
@@ -150,7 +154,7 @@ impl Layout {
 
     /// Grid coordinates of a world point.
     #[inline]
-    pub fn grid_point(&self, p: DVec3) -> DVec3 {
+    pub(crate) fn grid_point(&self, p: DVec3) -> DVec3 {
         (p - self.origin) * self.inv_cell
     }
 }

@@ -169,7 +169,7 @@ fn next_toward_neg(f: f32) -> f32 {
 
 /// Sutherland–Hodgman clip of a triangle against the six planes of the closed `voxel`, in f64;
 /// the polygon's bounds are rounded outwards to f32 and intersected with the voxel.
-pub fn clip_triangle(tri: [Vec3A; 3], voxel: &Aabb) -> Option<Aabb> {
+pub(crate) fn clip_triangle(tri: [Vec3A; 3], voxel: &Aabb) -> Option<Aabb> {
     let mut poly: [DVec3; 9] = [DVec3::ZERO; 9];
     let mut tmp: [DVec3; 9] = [DVec3::ZERO; 9];
     let mut n = 3;
@@ -248,13 +248,14 @@ pub struct KdParams {
     pub empty_bonus: f32,
     /// Depth limit = `depth_base + depth_slope · log2 N`, capped at [`MAX_DEPTH`].
     pub depth_base: f32,
+    /// Depth limit per doubling of the primitive count: `max_depth = depth_base + depth_slope·log2 N`.
     pub depth_slope: f32,
     /// Subtrees with at least this many primitives are built in parallel (feature `parallel`).
     pub parallel_min: usize,
 }
 
 /// Hard cap of the tree depth (the traversal stacks are this deep).
-pub const MAX_DEPTH: u32 = 48;
+pub(crate) const MAX_DEPTH: u32 = 48;
 
 impl Default for KdParams {
     /// Wald & Havran 2006: `K_T = 15`, `K_I = 20`, `λ = 0.8`, depth `8 + 1.3·log2 N`.
@@ -318,9 +319,13 @@ impl KdParams {
 /// What a build produced.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct KdBuildStats {
+    /// Nodes, inner and leaf.
     pub nodes: usize,
+    /// Leaves.
     pub leaves: usize,
+    /// Primitive references in the leaves.
     pub refs: usize,
+    /// Depth of the deepest leaf.
     pub depth: u32,
 }
 
@@ -380,7 +385,7 @@ fn sort_events(v: &mut [Event]) {
 
 /// Recycled vectors of the builder, kept across rebuilds.
 #[derive(Debug, Default)]
-pub struct BuildPool {
+pub(crate) struct BuildPool {
     events: Vec<Vec<Event>>,
     words: Vec<Vec<u32>>,
 }

@@ -34,7 +34,7 @@ const CULL_PAD: f32 = 1e-6;
 
 /// Interval bounds of a beam of rays with a common origin and equal direction signs.
 #[derive(Clone, Copy, Debug)]
-pub struct Beam {
+pub(crate) struct Beam {
     pub origin: Vec3A,
     pub inv_min: Vec3A,
     pub inv_max: Vec3A,
@@ -42,55 +42,14 @@ pub struct Beam {
     pub negative: [bool; 3],
     pub t_max: f32,
     /// Optional side planes of the same rays (the SIMD core's [`Frustum`], p-vertex test),
-    /// tested in addition to the intervals when set (`None` from [`Beam::new`]).
+    /// tested in addition to the intervals when set (`None` from `Beam::of_block`).
     pub planes: Option<Frustum>,
 }
 
 impl Beam {
-    /// The beam of `dirs` from `origin`; `None` when a direction is invalid or the directions'
-    /// signs (of `1/d`, so `−0` counts as negative) differ on some axis.
-    pub fn new(origin: Vec3A, dirs: impl IntoIterator<Item = Vec3A>, t_max: f32) -> Option<Beam> {
-        if !origin.is_finite() || t_max.is_nan() {
-            return None;
-        }
-        let mut it = dirs.into_iter();
-        let d0 = it.next()?;
-        let valid = |d: Vec3A| d.is_finite() && d != Vec3A::ZERO;
-        if !valid(d0) {
-            return None;
-        }
-        let i0 = Vec3A::ONE / d0;
-        let negative = [
-            i0.x.is_sign_negative(),
-            i0.y.is_sign_negative(),
-            i0.z.is_sign_negative(),
-        ];
-        let (mut lo, mut hi) = (i0, i0);
-        for d in it {
-            if !valid(d) {
-                return None;
-            }
-            let inv = Vec3A::ONE / d;
-            for k in 0..3 {
-                if inv[k].is_sign_negative() != negative[k] {
-                    return None;
-                }
-            }
-            lo = lo.min(inv);
-            hi = hi.max(inv);
-        }
-        Some(Beam {
-            origin,
-            inv_min: lo,
-            inv_max: hi,
-            negative,
-            t_max,
-            planes: None,
-        })
-    }
-
-    /// The beam of the rays of the rectangle `(x0, y0, w, h)` of `tile`; `None` as for
-    /// [`Beam::new`] (an invalid direction or mixed signs). No division per ray: `1/d` is
+    /// The beam of the rays of the rectangle `(x0, y0, w, h)` of `tile`; `None` when a
+    /// direction is invalid or the directions' signs (of `1/d`, so `−0` counts as negative)
+    /// differ on some axis. No division per ray: `1/d` is
     /// decreasing on each sign's half-line and rounding is monotonic, so over rays of one sign
     /// `min_r fl(1/d_r) = fl(1/max_r d_r)` and `max_r fl(1/d_r) = fl(1/min_r d_r)` (zeros give
     /// the same infinities as [`Ray::inv_dir`](crate::math::Ray::inv_dir)).
@@ -128,7 +87,7 @@ impl Beam {
     }
 
     /// The beam of the rays of both beams (`None` when their direction signs differ).
-    pub fn merge(&self, o: &Beam) -> Option<Beam> {
+    pub(crate) fn merge(&self, o: &Beam) -> Option<Beam> {
         (self.negative == o.negative && self.origin == o.origin).then(|| Beam {
             inv_min: self.inv_min.min(o.inv_min),
             inv_max: self.inv_max.max(o.inv_max),
@@ -140,7 +99,7 @@ impl Beam {
 
     /// True when no ray of the beam can meet the closed box `b` within `[0, t_max]`.
     #[inline]
-    pub fn culls(&self, b: &Aabb) -> bool {
+    pub(crate) fn culls(&self, b: &Aabb) -> bool {
         let mut enter = 0.0f32;
         let mut exit = self.t_max;
         for k in 0..3 {

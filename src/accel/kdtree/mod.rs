@@ -21,13 +21,11 @@ mod packet;
 mod traverse;
 mod validate;
 
-pub use build::{
-    clip_triangle, BoxPrims, KdBuildStats, KdParams, KdPrimitives, TriangleBoxPrims, TrianglePrims,
-    MAX_DEPTH,
-};
+pub use build::{BoxPrims, KdBuildStats, KdParams, KdPrimitives, TriangleBoxPrims, TrianglePrims};
 pub(crate) use frustum::block_rays;
-pub use frustum::Beam;
-pub use node::{split_voxel, KdNode, KdTree};
+pub(crate) use frustum::Beam;
+pub use node::KdTree;
+pub(crate) use node::{split_voxel, KdNode};
 
 use super::{Accel, Counters, Hit4, TileRays, UpdateStats};
 use crate::error::Result;
@@ -37,6 +35,7 @@ use crate::simd::Ray4;
 
 /// How a [`KdTreeAccel`] traces packets and tiles.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum KdMode {
     /// Every ray on its own (`intersect4` and `trace_tile` loop over single rays).
     #[default]
@@ -51,8 +50,11 @@ pub enum KdMode {
 /// A kd-tree over the frame's triangles, rebuilt in every [`Accel::update`].
 #[derive(Debug, Default)]
 pub struct KdTreeAccel {
+    /// The tree of the last update.
     pub tree: KdTree,
+    /// Build parameters.
     pub params: KdParams,
+    /// How tiles are traced.
     pub mode: KdMode,
     /// Clip triangles to voxels (perfect splits); `false` clips their boxes only.
     pub box_clipping: bool,

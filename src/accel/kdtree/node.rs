@@ -17,7 +17,7 @@ pub struct KdNode {
 const _: () = assert!(std::mem::size_of::<KdNode>() == 8);
 
 /// Largest child index or leaf count a node can encode (30 bits).
-pub const MAX_NODE_FIELD: u32 = (1 << 30) - 1;
+pub(crate) const MAX_NODE_FIELD: u32 = (1 << 30) - 1;
 
 impl KdNode {
     /// An inner node splitting `axis` at `split`; children at `child` and `child + 1`.
@@ -97,7 +97,7 @@ impl KdNode {
 
 /// The two child boxes of `voxel` cut at `split` on `axis` (below, above).
 #[inline]
-pub fn split_voxel(voxel: &Aabb, axis: usize, split: f32) -> (Aabb, Aabb) {
+pub(crate) fn split_voxel(voxel: &Aabb, axis: usize, split: f32) -> (Aabb, Aabb) {
     let mut l = *voxel;
     let mut r = *voxel;
     l.max[axis] = split;

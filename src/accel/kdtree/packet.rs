@@ -43,7 +43,7 @@ pub(super) struct PacketHits<const N: usize> {
 
 impl<const N: usize> PacketHits<N> {
     /// No hits yet; `t` starts at each lane's `t_max`.
-    pub fn new(rays: &RayN<N>) -> Self {
+    pub(crate) fn new(rays: &RayN<N>) -> Self {
         Self {
             t: rays.t_max,
             tri: [u32::MAX; N],
@@ -54,7 +54,7 @@ impl<const N: usize> PacketHits<N> {
 
     /// Lane `i`'s hit (mesh id filled in from `frame`).
     #[inline]
-    pub fn hit(&self, frame: &Frame, i: usize) -> Option<Hit> {
+    pub(crate) fn hit(&self, frame: &Frame, i: usize) -> Option<Hit> {
         (self.tri[i] != u32::MAX).then(|| Hit {
             t: self.t[i],
             tri: self.tri[i],

@@ -11,7 +11,7 @@ use crate::error::Result;
 use crate::math::Aabb;
 
 /// A node (the kd-tree's 8-byte node): children adjacent at `child`, `child + 1`.
-pub type Node = KdNode;
+pub(crate) type Node = KdNode;
 
 /// A cluster's tree: nodes, scene-wide triangle ids of the leaves, and the root box.
 #[derive(Debug, Default)]

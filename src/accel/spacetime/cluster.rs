@@ -144,7 +144,7 @@ pub struct GrowthStep {
 
 /// The result: a cluster per triangle and the transforms of every cluster at every sampled frame.
 #[derive(Clone, Debug)]
-pub struct Decomposition {
+pub(crate) struct Decomposition {
     /// Cluster of every triangle.
     pub cluster_of: Vec<u32>,
     /// `transforms[c][f]`: rest pose (sampled frame 0) to sampled frame `f`.
@@ -157,7 +157,7 @@ pub struct Decomposition {
 
 impl Decomposition {
     /// Number of clusters.
-    pub fn cluster_count(&self) -> usize {
+    pub(crate) fn cluster_count(&self) -> usize {
         self.transforms.len()
     }
 }
@@ -438,7 +438,7 @@ fn compact(cluster_of: &mut [u32], k: usize) -> usize {
 /// The space-time box of every triangle in its cluster's rest space: the bounds of
 /// `A_C^f⁻¹·v^f` over the sampled frames `f`, computed in f64 and rounded outwards.
 /// `inverses[c][f]` are the inverse transforms.
-pub fn spacetime_boxes(
+pub(crate) fn spacetime_boxes(
     samples: &[Vec<Vec3A>],
     tris: &[[u32; 3]],
     cluster_of: &[u32],
@@ -468,7 +468,7 @@ pub fn spacetime_boxes(
 /// The f64 box `[lo, hi]` as an f32 box that contains it: padded by `2.5·10⁻⁷` of its magnitude
 /// (more than the f32 rounding, half an ulp ≈ `6·10⁻⁸`, plus the f64 transform's error), so
 /// rounding the padded bounds to f32 still encloses `[lo, hi]`.
-pub fn round_out(lo: DVec3, hi: DVec3) -> Aabb {
+pub(crate) fn round_out(lo: DVec3, hi: DVec3) -> Aabb {
     if !(lo.cmple(hi).all() && lo.is_finite() && hi.is_finite()) {
         return Aabb::EMPTY;
     }
@@ -487,7 +487,7 @@ const C_TRI: f64 = 20.0;
 /// tests every cluster's world box (`C_TOP·K`); a ray reaching cluster `C` (probability
 /// `SA_world(C)/SA_scene`) pays the entry and a descent of `log₂ N_C` steps; and the expected
 /// triangle tests are the space-time boxes it pierces, `Σ_t SA(B_t)/SA(R_C)` per cluster reached.
-pub fn two_level_cost(
+pub(crate) fn two_level_cost(
     samples: &[Vec<Vec3A>],
     tris: &[[u32; 3]],
     cluster_of: &[u32],
@@ -530,7 +530,7 @@ pub fn two_level_cost(
 
 /// The world box of the rest-space box `b` under `a`: the bounds of its 8 transformed corners,
 /// rounded outwards.
-pub fn world_box(b: &Aabb, a: &Affine64) -> Aabb {
+pub(crate) fn world_box(b: &Aabb, a: &Affine64) -> Aabb {
     if !b.is_valid() {
         return Aabb::EMPTY;
     }
@@ -551,7 +551,7 @@ pub fn world_box(b: &Aabb, a: &Affine64) -> Aabb {
 
 /// Inverses of every transform; a transform without a usable inverse never reaches here (the fit
 /// falls back to translation, which always inverts), but the identity stands in if it did.
-pub fn inverses(transforms: &[Vec<Affine64>]) -> Vec<Vec<Affine64>> {
+pub(crate) fn inverses(transforms: &[Vec<Affine64>]) -> Vec<Vec<Affine64>> {
     transforms
         .iter()
         .map(|v| {
@@ -564,7 +564,11 @@ pub fn inverses(transforms: &[Vec<Affine64>]) -> Vec<Vec<Affine64>> {
 
 /// Decomposes the motion of `tris` over `samples` (positions at every sampled frame; frame 0 is
 /// the rest pose).
-pub fn decompose(samples: &[Vec<Vec3A>], tris: &[[u32; 3]], p: &ClusterParams) -> Decomposition {
+pub(crate) fn decompose(
+    samples: &[Vec<Vec3A>],
+    tris: &[[u32; 3]],
+    p: &ClusterParams,
+) -> Decomposition {
     let nt = tris.len();
     let nf = samples.len();
     // Clustering frames: evenly spread, always including the rest pose and the last frame.

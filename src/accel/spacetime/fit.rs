@@ -12,11 +12,11 @@
 use glam::{DMat3, DVec3};
 
 /// Ridge weight `ε` of the regularisation, relative to the trace of the scatter matrix.
-pub const RIDGE: f64 = 1e-9;
+pub(crate) const RIDGE: f64 = 1e-9;
 /// Largest accepted condition number `‖M‖_F·‖M⁻¹‖_F` of a fitted (or interpolated) transform.
-pub const MAX_CONDITION: f64 = 1e4;
+pub(crate) const MAX_CONDITION: f64 = 1e4;
 /// Smallest accepted mean scale `|det M|^(1/3)` of a transform (and the inverse of the largest).
-pub const MIN_SCALE: f64 = 1e-3;
+pub(crate) const MIN_SCALE: f64 = 1e-3;
 
 /// An affine map `x ↦ m·x + b` in f64.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -33,7 +33,7 @@ impl Default for Affine64 {
 
 /// How a transform was obtained.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum FitKind {
+pub(crate) enum FitKind {
     /// Full affine least squares (with the tiny ridge term).
     Affine,
     /// The fitted `M` was near singular or not finite: translation only.
@@ -120,7 +120,7 @@ impl Affine64 {
 /// Running sums of the normal equations for one cluster and frame, so that points can be added
 /// one at a time without storing them.
 #[derive(Clone, Copy, Debug)]
-pub struct FitAccum {
+pub(crate) struct FitAccum {
     n: f64,
     sp: DVec3,
     sq: DVec3,
@@ -156,7 +156,7 @@ fn outer(a: DVec3, b: DVec3) -> DMat3 {
 impl FitAccum {
     /// Adds a rest point `p` and its position `q` in the frame.
     #[inline]
-    pub fn add(&mut self, p: DVec3, q: DVec3) {
+    pub(crate) fn add(&mut self, p: DVec3, q: DVec3) {
         let (sp, sq) = match self.shift_p {
             Some(s) => (s, self.shift_q),
             None => {
@@ -174,12 +174,12 @@ impl FitAccum {
     }
 
     /// Number of points added.
-    pub fn count(&self) -> usize {
+    pub(crate) fn count(&self) -> usize {
         self.n as usize
     }
 
     /// The least-squares affine map and how it was obtained (identity for no points).
-    pub fn solve(&self) -> (Affine64, FitKind) {
+    pub(crate) fn solve(&self) -> (Affine64, FitKind) {
         let Some(shift_p) = self.shift_p else {
             return (Affine64::IDENTITY, FitKind::Translation);
         };
@@ -217,7 +217,8 @@ impl FitAccum {
 }
 
 /// Fits the affine map taking `rest[i]` to `cur[i]` (see the module docs).
-pub fn fit_affine(rest: &[DVec3], cur: &[DVec3]) -> (Affine64, FitKind) {
+#[cfg(test)]
+pub(crate) fn fit_affine(rest: &[DVec3], cur: &[DVec3]) -> (Affine64, FitKind) {
     let mut acc = FitAccum::default();
     for (&p, &q) in rest.iter().zip(cur) {
         acc.add(p, q);
@@ -228,6 +229,44 @@ pub fn fit_affine(rest: &[DVec3], cur: &[DVec3]) -> (Affine64, FitKind) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cluster_space_ray_keeps_t() {
+        // H9: o' + t·d' = M⁻¹(o + t·d − b) without renormalising, for random affine maps.
+        let mut rng = crate::scene::procedural::Rng::new(9);
+        for _ in 0..200 {
+            let mut r = || rng.range(-1.0, 1.0) as f64;
+            let m = DMat3::from_cols(
+                DVec3::new(1.0 + r(), r() * 0.5, r() * 0.5),
+                DVec3::new(r() * 0.5, 1.0 + r(), r() * 0.5),
+                DVec3::new(r() * 0.5, r() * 0.5, 1.0 + r()),
+            );
+            let a = Affine64 {
+                m,
+                b: DVec3::new(r(), r(), r()) * 10.0,
+            };
+            let Some(inv) = a.inverse() else {
+                continue;
+            };
+            let (o, d) = (DVec3::new(r(), r(), r()) * 5.0, DVec3::new(r(), r(), r()));
+            let t = r().abs() * 10.0;
+            let world = o + d * t;
+            let local = inv.apply(o) + inv.apply_dir(d) * t;
+            let back = a.apply(local);
+            assert!((back - world).length() <= 1e-9 * (1.0 + world.length()) * a.condition());
+        }
+        // Near-singular maps are rejected.
+        let flat = Affine64 {
+            m: DMat3::from_diagonal(DVec3::new(1.0, 1e-6, 1.0)),
+            b: DVec3::ZERO,
+        };
+        assert!(flat.inverse().is_none());
+        let tiny = Affine64 {
+            m: DMat3::from_diagonal(DVec3::splat(1e-6)),
+            b: DVec3::ZERO,
+        };
+        assert!(tiny.inverse().is_none());
+    }
 
     fn pts() -> Vec<DVec3> {
         let mut v = Vec::new();

@@ -64,15 +64,16 @@
 //! part of its frame (1M triangles at 256²); at 16K–100K and 1024² the grid's frame is 2–4×
 //! faster. The measurements: docs/experiments.md#spacetime-measured.
 
-pub mod build;
-pub mod cluster;
-pub mod fit;
-pub mod packet;
-pub mod traverse;
+pub(crate) mod build;
+pub(crate) mod cluster;
+pub(crate) mod fit;
+pub(crate) mod packet;
+pub(crate) mod traverse;
 
-pub use build::KdTree;
-pub use cluster::{ClusterParams, Decomposition, GrowthStep};
-pub use fit::{Affine64, FitKind};
+pub(crate) use build::KdTree;
+pub use cluster::ClusterParams;
+pub(crate) use cluster::GrowthStep;
+pub(crate) use fit::Affine64;
 
 use super::{Accel, Counters, Scratch, TileRays, UpdateStats};
 use crate::error::{Error, Result};
@@ -84,13 +85,13 @@ use std::time::Instant;
 use traverse::{ClusterFrame, LocalOrigin};
 
 /// Entries of the per-ray mailbox (recently tested triangles).
-pub const MAILBOX: usize = 16;
+pub(crate) const MAILBOX: usize = 16;
 
 /// Default [`SpaceTimeParams::segment_frames`], chosen by measurement (the module docs' segment
 /// table): it cuts wave's and twister's trace time 2–2.5× at 1/4 to 1/6 of the memory of
 /// 49 per-frame trees; shorter segments trace deforming motion faster still but cost more
 /// memory and preprocessing than they save.
-pub const DEFAULT_SEGMENT_FRAMES: usize = 8;
+pub(crate) const DEFAULT_SEGMENT_FRAMES: usize = 8;
 
 /// Knobs of the space-time kd-tree.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -519,7 +520,7 @@ impl Accel for SpaceTimeKd {
             return Err(Error::arg(
                 "accel",
                 "the space-time kd-tree is built from the whole animation: use \
-                 SpaceTimeKd::build(scene, params) (AccelKind::visit_scene)",
+                 SpaceTimeKd::build(scene, params) (AccelKind::visit)",
             ));
         }
         if frame.len() != self.triangle_count {

@@ -52,7 +52,7 @@ use glam::Vec3A;
 
 /// Side of the sub-tiles whose beam culls the clusters and finds their entry points.
 /// 16 took the fewest instructions of 8, 16 and 32 (docs/experiments.md#spacetime-sub-tiles).
-pub const SUB: usize = 16;
+pub(crate) const SUB: usize = 16;
 
 /// Where a sub-tile's packets start in a cluster's tree: node `node` with its voxel grown by the
 /// fat-ray radius `δ` (the box whose slab gives each lane's starting interval).
@@ -107,7 +107,7 @@ pub(crate) fn slab4_common(
 }
 
 /// Closest hits of a tile (see the module docs).
-pub fn trace_tile(
+pub(crate) fn trace_tile(
     trees: &[KdTree],
     frames: &[ClusterFrame],
     frame: &Frame,

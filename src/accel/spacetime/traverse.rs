@@ -28,11 +28,11 @@ use crate::scene::Frame;
 use glam::Vec3A;
 
 /// Relative radius of the fat ray (see the module docs).
-pub const FAT_REL: f32 = 4e-6;
+pub(crate) const FAT_REL: f32 = 4e-6;
 
 /// A cluster's per-frame state.
 #[derive(Clone, Copy, Debug)]
-pub struct ClusterFrame {
+pub(crate) struct ClusterFrame {
     /// World box this frame (empty for an empty cluster).
     pub world: Aabb,
     /// World to rest space.
@@ -43,7 +43,7 @@ pub struct ClusterFrame {
 }
 
 /// The closest hit of `ray` over `clusters` (trees and frame state in the same order).
-pub fn intersect(
+pub(crate) fn intersect(
     trees: &[KdTree],
     frames: &[ClusterFrame],
     frame: &Frame,
@@ -135,7 +135,7 @@ impl Entry for (f32, u32) {
 /// A ray origin taken into a cluster's rest space, with the fat-ray radius and the fattened root
 /// box: shared by every ray from that origin (a tile's rays).
 #[derive(Clone, Copy, Debug)]
-pub struct LocalOrigin {
+pub(crate) struct LocalOrigin {
     /// `M⁻¹(o − b)`, computed in f64 and rounded.
     pub o: Vec3A,
     /// The fat-ray radius `δ`.
@@ -147,7 +147,7 @@ pub struct LocalOrigin {
 impl LocalOrigin {
     /// `None` when the transformed origin is not finite.
     #[inline]
-    pub fn new(tree: &KdTree, cf: &ClusterFrame, origin: Vec3A) -> Option<Self> {
+    pub(crate) fn new(tree: &KdTree, cf: &ClusterFrame, origin: Vec3A) -> Option<Self> {
         let o = cf.inv.apply(origin.as_dvec3()).as_vec3a();
         if !o.is_finite() {
             return None;
@@ -165,7 +165,7 @@ impl LocalOrigin {
 
     /// `M⁻¹d` in f64, rounded; `None` when not finite or zero.
     #[inline]
-    pub fn local_dir(&self, inv: &Affine64, dir: Vec3A) -> Option<Vec3A> {
+    pub(crate) fn local_dir(&self, inv: &Affine64, dir: Vec3A) -> Option<Vec3A> {
         let d = inv.apply_dir(dir.as_dvec3()).as_vec3a();
         (d.is_finite() && d != Vec3A::ZERO).then_some(d)
     }

@@ -43,7 +43,7 @@ pub(crate) enum Bottom {
 
 impl Bottom {
     /// An empty structure of `kind` (call [`Bottom::update`]).
-    pub fn new(kind: BottomKind) -> Bottom {
+    pub(crate) fn new(kind: BottomKind) -> Bottom {
         match kind {
             BottomKind::KdFull => Bottom::Kd(Box::new(KdTreeAccel {
                 params: KdParams::wald_havran(),
@@ -54,7 +54,7 @@ impl Bottom {
         }
     }
 
-    pub fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
+    pub(crate) fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
         match self {
             Bottom::Kd(k) => k.update(frame),
             Bottom::Grid(g) => g.update(frame),
@@ -63,7 +63,12 @@ impl Bottom {
     }
 
     #[inline]
-    pub fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut TwoLevelScratch) -> Option<Hit> {
+    pub(crate) fn intersect(
+        &self,
+        frame: &Frame,
+        ray: &Ray,
+        s: &mut TwoLevelScratch,
+    ) -> Option<Hit> {
         match self {
             Bottom::Kd(k) => k.intersect(frame, ray, &mut s.kd),
             Bottom::Grid(g) => g.intersect(frame, ray, &mut s.grid),
@@ -71,7 +76,7 @@ impl Bottom {
         }
     }
 
-    pub fn trace_tile(
+    pub(crate) fn trace_tile(
         &self,
         frame: &Frame,
         tile: &TileRays,

@@ -14,7 +14,7 @@
 //! overlapping moving meshes, so the update is proportional to the moving triangles. Rigid meshes are in the moving part for now (their
 //! object-space bottom level with a conservatively transformed ray is not built yet, see the
 //! README). The structure needs the scene before the first frame: [`TwoLevel::build`], called
-//! by [`AccelKind::visit_scene`](crate::accel::AccelKind::visit_scene).
+//! by [`AccelKind::visit`](crate::accel::AccelKind::visit).
 //!
 //! Exactness: each part traces the flat scene's own world-space vertices (bit-identical
 //! copies) with the unchanged ray, so a part's hits are those a flat structure finds among its
@@ -27,7 +27,7 @@ mod part;
 mod plan;
 
 pub use bottom::BottomKind;
-pub use plan::{Plan, PlanPart, MIN_STATIC_SHARE, MIN_STATIC_TRIANGLES};
+pub use plan::Plan;
 
 use super::{Accel, Counters, GridScratch, Scratch, TileRays, UpdateStats};
 use crate::error::{Error, Result};
@@ -162,7 +162,7 @@ impl Accel for TwoLevel {
             return Err(Error::arg(
                 "accel",
                 "the two-level scene is partitioned from the scene's motion classes: use \
-                 TwoLevel::build(scene, plan) (AccelKind::visit_scene)",
+                 TwoLevel::build(scene, plan) (AccelKind::visit)",
             ));
         }
         if frame.len() != self.triangle_count {

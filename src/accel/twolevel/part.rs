@@ -38,7 +38,7 @@ pub(crate) struct Part {
 impl Part {
     /// The part of the scene's meshes `meshes` (increasing mesh indices), positions from
     /// `flat`.
-    pub fn new(
+    pub(crate) fn new(
         scene: &Scene,
         meshes: &[usize],
         flat: &Frame,
@@ -95,7 +95,7 @@ impl Part {
 
     /// Copies the part's vertices from the flat frame (no allocation after the first frame) and
     /// recomputes its bounds.
-    pub fn copy_vertices(&mut self, flat: &Frame) {
+    pub(crate) fn copy_vertices(&mut self, flat: &Frame) {
         let dst = &mut self.frame.positions;
         dst.clear();
         for r in &self.vert_runs {
@@ -113,20 +113,25 @@ impl Part {
     }
 
     /// Rebuilds or refits the bottom level over the part's current frame.
-    pub fn update(&mut self) -> Result<UpdateStats> {
+    pub(crate) fn update(&mut self) -> Result<UpdateStats> {
         self.bottom.update(&self.frame)
     }
 
     /// The closest hit of `ray` in this part, with flat triangle ids.
     #[inline]
-    pub fn intersect(&self, ray: &Ray, s: &mut TwoLevelScratch) -> Option<Hit> {
+    pub(crate) fn intersect(&self, ray: &Ray, s: &mut TwoLevelScratch) -> Option<Hit> {
         let mut h = self.bottom.intersect(&self.frame, ray, s)?;
         h.tri = self.tri_ids[h.tri as usize];
         Some(h)
     }
 
     /// Closest hits of a tile in this part, with flat triangle ids.
-    pub fn trace_tile(&self, tile: &TileRays, out: &mut [Option<Hit>], s: &mut TwoLevelScratch) {
+    pub(crate) fn trace_tile(
+        &self,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut TwoLevelScratch,
+    ) {
         self.bottom.trace_tile(&self.frame, tile, out, s);
         for h in out.iter_mut().flatten() {
             h.tri = self.tri_ids[h.tri as usize];

@@ -25,12 +25,12 @@ use crate::scene::{MotionKind, Scene};
 use std::fmt::Write as _;
 
 /// Fewest static triangles for which the static part pays.
-pub const MIN_STATIC_TRIANGLES: usize = 4096;
+pub(crate) const MIN_STATIC_TRIANGLES: usize = 4096;
 /// Smallest share of the scene's triangles in the static part for which the partition pays.
-pub const MIN_STATIC_SHARE: f64 = 0.25;
+pub(crate) const MIN_STATIC_SHARE: f64 = 0.25;
 /// Triangles from which a scene gets the flat `bvh` whatever its motion (the twister at 1M:
 /// frame 26 / 63 ms at 256² / 1024² against `grid-cgt`'s 45 / 69).
-pub const LARGE_SCENE: usize = 500_000;
+pub(crate) const LARGE_SCENE: usize = 500_000;
 
 /// One part of a plan.
 #[derive(Clone, Debug, PartialEq)]

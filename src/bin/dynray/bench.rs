@@ -4,10 +4,10 @@
 use crate::args::{parse_frames, parse_size};
 use crate::scene_arg::{self, SceneArgs};
 use anyhow::{bail, Context, Result};
-use dynray::accel::AccelKind;
-use dynray::render::DEFAULT_TILES_PER_THREAD;
 use dynray::report::{BenchConfig, Report};
-use dynray::scene::Scene;
+use dynray::AccelKind;
+use dynray::Scene;
+use dynray::DEFAULT_TILES_PER_THREAD;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -126,7 +126,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
 /// Parses and validates the arguments, loads and frames the scene.
 pub fn prepare(a: &BenchArgs) -> Result<Prepared> {
     let (width, height) = parse_size(&a.size)?;
-    dynray::render::ShadeMode::parse(&a.shade)
+    dynray::ShadeMode::parse(&a.shade)
         .map_err(|_| anyhow::anyhow!("--shade `{}`: not one of eye, full", a.shade))?;
     let frames = parse_frames(&a.frames)?;
     let check_rays = parse_check_rays(&a.check_rays)?;

@@ -7,7 +7,7 @@
 use crate::args::{frame_path, parse_frames};
 use crate::scene_arg::{self, SceneArgs};
 use anyhow::{bail, Context, Result};
-use dynray::scene::{Frame, Scene};
+use dynray::{Frame, Scene};
 use std::io::Write as _;
 use std::path::Path;
 

@@ -3,7 +3,7 @@
 use crate::scene_arg::{self, SceneArgs};
 use anyhow::Result;
 use dynray::io::LoadInfo;
-use dynray::scene::{MotionKind, Scene};
+use dynray::{MotionKind, Scene};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -27,6 +27,7 @@ fn motion_text(m: MotionKind) -> &'static str {
         MotionKind::Incoherent => "arbitrary per-vertex",
         MotionKind::Skinned => "skinned deformation",
         MotionKind::Morph => "morph target deformation",
+        _ => "other motion",
     }
 }
 
@@ -139,7 +140,7 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
             k.name()
         );
     }
-    s.push_str(&dynray::accel::Plan::for_scene(scene).describe());
+    s.push_str(&dynray::Plan::for_scene(scene).describe());
     for w in &info.warnings {
         let _ = writeln!(s, "warning     {w}");
     }
@@ -148,7 +149,7 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
 
 pub fn run(a: InfoArgs) -> Result<()> {
     let (scene, info) = match a.scene.scene.as_deref() {
-        Some(name) if dynray::scene::procedural::Procedural::from_name(name).is_none() => {
+        Some(name) if dynray::procedural::Procedural::from_name(name).is_none() => {
             let l = scene_arg::load_file_info(Path::new(name), &a.scene)?;
             (l.scene, l.info)
         }

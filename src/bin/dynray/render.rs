@@ -3,14 +3,12 @@
 use crate::args::{frame_path, parse_frames, parse_shard, parse_size};
 use crate::scene_arg::{self, SceneArgs};
 use anyhow::{bail, Context, Result};
-use dynray::accel::{Accel, AccelKind, AccelVisitor};
 use dynray::io::exr::{
     channel_names, check_exr, check_png, write_exr_with, write_png, ExrCompression,
 };
-use dynray::render::{
-    Aovs, Film, RenderSettings, Renderer, ShadeMode, Shading, DEFAULT_TILES_PER_THREAD,
-};
-use dynray::scene::Scene;
+use dynray::Scene;
+use dynray::{Accel, AccelKind, AccelVisitor};
+use dynray::{Aovs, Film, RenderSettings, Renderer, ShadeMode, Shading, DEFAULT_TILES_PER_THREAD};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -201,7 +199,7 @@ fn implicit_range(scene: &Scene) -> Result<std::ops::Range<u32>> {
 }
 
 /// Refuses a frame with a coordinate beyond [`MAX_COORDINATE`] (where f32 tests overflow).
-fn check_coordinates(scene: &Scene, frame: &dynray::scene::Frame, f: u32) -> Result<()> {
+fn check_coordinates(scene: &Scene, frame: &dynray::Frame, f: u32) -> Result<()> {
     let big = frame
         .positions
         .iter()
@@ -335,7 +333,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     }
     let pool = pool.build().context("starting the thread pool")?;
     pool.install(|| {
-        kind.visit_scene(
+        kind.visit(
             &scene,
             RenderJob {
                 scene: &scene,

@@ -1,8 +1,8 @@
 //! The SCENE argument: a built-in procedural scene name, or a scene file.
 
 use anyhow::{bail, Context, Result};
-use dynray::scene::procedural::{default_scene, Procedural};
-use dynray::scene::{fit_camera, Fit, Scene};
+use dynray::procedural::{default_scene, Procedural};
+use dynray::{fit_camera, Fit, Scene};
 use std::path::Path;
 
 /// Frames the automatic camera is fitted to at most (evenly spaced over the range, first and last
@@ -16,7 +16,7 @@ pub struct SceneArgs {
     /// animation (twister, 16K triangles).
     pub scene: Option<String>,
     /// Triangle count of a built-in scene.
-    #[arg(long, default_value_t = dynray::scene::procedural::DEFAULT_TRIANGLES)]
+    #[arg(long, default_value_t = dynray::procedural::DEFAULT_TRIANGLES)]
     pub triangles: usize,
     /// Seed of a built-in scene.
     #[arg(long, default_value_t = 1)]

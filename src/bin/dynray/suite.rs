@@ -87,7 +87,7 @@ fn parse_list(path: &Path) -> Result<List> {
 
 /// A scene path relative to the list's folder; built-in scene names stay as they are.
 fn resolve(dir: &Path, scene: &str) -> String {
-    if dynray::scene::procedural::Procedural::from_name(scene).is_some() {
+    if dynray::procedural::Procedural::from_name(scene).is_some() {
         return scene.to_string();
     }
     let p = Path::new(scene);
@@ -138,7 +138,7 @@ pub fn run(s: SuiteRun) -> Result<()> {
             continue;
         }
         let scene_path = e.args.scene.scene.clone().unwrap_or_default();
-        if dynray::scene::procedural::Procedural::from_name(&scene_path).is_none()
+        if dynray::procedural::Procedural::from_name(&scene_path).is_none()
             && !Path::new(&scene_path).exists()
         {
             eprintln!("suite: {} skipped: {scene_path} not found", e.name);

@@ -5,9 +5,9 @@
 use crate::args::{parse_frames, parse_size};
 use crate::scene_arg::{self, SceneArgs};
 use anyhow::{bail, Context, Result};
-use dynray::accel::AccelKind;
-use dynray::render::DEFAULT_TILES_PER_THREAD;
 use dynray::report::{is_brute_force, BenchConfig, Fixture, Report};
+use dynray::AccelKind;
+use dynray::DEFAULT_TILES_PER_THREAD;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 

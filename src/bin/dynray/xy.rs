@@ -7,8 +7,8 @@
 
 use crate::bench::Prepared;
 use anyhow::{Context, Result};
-use dynray::accel::{Accel, AccelVisitor};
-use dynray::render::{Film, RenderSettings, Renderer, Shading};
+use dynray::{Accel, AccelVisitor};
+use dynray::{Film, RenderSettings, Renderer, Shading};
 use std::fmt::Write as _;
 use std::time::Instant;
 
@@ -100,7 +100,7 @@ pub fn measure(p: &Prepared, threads: Option<usize>) -> Result<Vec<XyRow>> {
             continue;
         }
         let row = pool.install(|| {
-            kind.visit_scene(
+            kind.visit(
                 &p.scene,
                 RunXy {
                     p,

@@ -48,7 +48,7 @@ pub(crate) struct Channel {
 impl Channel {
     /// Writes the channel's value at `t` into `out` (`out.len() == width`). Clamped outside the
     /// key range; a non-finite `t` gives the first key.
-    pub fn sample(&self, t: f32, out: &mut [f32]) {
+    pub(crate) fn sample(&self, t: f32, out: &mut [f32]) {
         let w = self.width;
         let n = self.times.len();
         let stride = if self.interp == Interp::Cubic { 3 } else { 1 };

@@ -17,7 +17,7 @@ pub(crate) struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    pub fn err(&self, msg: impl Into<String>) -> Error {
+    pub(crate) fn err(&self, msg: impl Into<String>) -> Error {
         Error::invalid_file(self.path, msg)
     }
 }

@@ -48,7 +48,7 @@ impl Animation for Explode {
     }
 }
 
-pub fn build(triangles: usize, seed: u64) -> Result<Scene> {
+pub(crate) fn build(triangles: usize, seed: u64) -> Result<Scene> {
     let (seg, rings) = sphere_res(triangles);
     let (p, t) = uv_sphere(seg, rings);
     let mut rng = Rng::new(seed);

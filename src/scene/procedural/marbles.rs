@@ -65,7 +65,7 @@ impl Animation for Marbles {
     }
 }
 
-pub fn build(triangles: usize, seed: u64) -> Result<Scene> {
+pub(crate) fn build(triangles: usize, seed: u64) -> Result<Scene> {
     // About 16..=2000 marbles; each sphere has at least ~60 triangles.
     let count = (triangles / 600).clamp(16, 2000).min(triangles / 60).max(1);
     let (seg, rings) = sphere_res((triangles - 2) / count);

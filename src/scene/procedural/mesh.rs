@@ -4,7 +4,7 @@ use glam::Vec3A;
 
 /// A UV sphere of unit radius with `seg` segments and `rings` rings: `2·seg·(rings−1)`
 /// triangles, closed (poles are fans around one vertex). Outward winding.
-pub fn uv_sphere(seg: u32, rings: u32) -> (Vec<Vec3A>, Vec<[u32; 3]>) {
+pub(crate) fn uv_sphere(seg: u32, rings: u32) -> (Vec<Vec3A>, Vec<[u32; 3]>) {
     let seg = seg.max(3);
     let rings = rings.max(2);
     let mut p = vec![Vec3A::Y];
@@ -45,7 +45,7 @@ pub fn uv_sphere(seg: u32, rings: u32) -> (Vec<Vec3A>, Vec<[u32; 3]>) {
 }
 
 /// `(seg, rings)` of a UV sphere with about `n` triangles (`rings = seg / 2`).
-pub fn sphere_res(n: usize) -> (u32, u32) {
+pub(crate) fn sphere_res(n: usize) -> (u32, u32) {
     // 2·seg·(seg/2 − 1) ≈ seg² − 2·seg = n
     let seg = ((1.0 + (1.0 + n as f64).sqrt()).round() as u32).max(4);
     (seg, (seg / 2).max(2))

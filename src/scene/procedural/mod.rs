@@ -24,10 +24,15 @@ use crate::error::{Error, Result};
 
 /// The procedural scenes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum Procedural {
+    /// A rippling sheet.
     Wave,
+    /// Spheres falling and bouncing in a box.
     Marbles,
+    /// A twisting, bending column.
     Twister,
+    /// A sphere of triangles flying apart.
     Explode,
 }
 

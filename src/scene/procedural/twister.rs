@@ -104,7 +104,7 @@ fn weights(h: f32) -> (u8, u8, f32) {
     }
 }
 
-pub fn build(triangles: usize) -> Result<Scene> {
+pub(crate) fn build(triangles: usize) -> Result<Scene> {
     let per_chain = (triangles / CHAINS).max(16);
     // 2·s·rings triangles per tube (with caps): rings ≈ 2·s.
     let s = (((per_chain as f64) / 4.0).sqrt().round() as u32).max(4);

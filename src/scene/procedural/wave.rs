@@ -34,7 +34,7 @@ impl Animation for Wave {
     }
 }
 
-pub fn build(triangles: usize) -> Result<Scene> {
+pub(crate) fn build(triangles: usize) -> Result<Scene> {
     let n = ((triangles as f64 / 2.0).sqrt().round() as u32).max(2);
     let n1 = n + 1;
     let mut tris = Vec::with_capacity((2 * n * n) as usize);
