@@ -6,12 +6,12 @@
 //!
 //! The budget is process-wide, so every test here holds one lock while it changes it.
 
-use dynray::accel::kdtree::{KdMode, KdTreeAccel};
-use dynray::accel::{Accel, ObvhsBvh, ObvhsMode, SpaceTimeKd, SpaceTimeParams};
 use dynray::budget::set_max_memory;
-use dynray::error::Error;
-use dynray::scene::procedural::Procedural;
-use dynray::scene::Scene;
+use dynray::procedural::Procedural;
+use dynray::Error;
+use dynray::Scene;
+use dynray::{Accel, ObvhsBvh, ObvhsMode, SpaceTimeKd, SpaceTimeParams};
+use dynray::{KdMode, KdTreeAccel};
 use std::path::Path;
 use std::sync::Mutex;
 

@@ -2,7 +2,7 @@
 //! by name or index (the file's first camera node is the scene's default camera), and the
 //! conflicts with `--fit`.
 
-use dynray::scene::Camera;
+use dynray::Camera;
 use glam::Vec3A;
 use std::path::Path;
 use std::process::Command;

@@ -6,11 +6,11 @@
 
 mod common;
 
-use dynray::accel::kdtree::{KdMode, KdTreeAccel};
-use dynray::accel::{Accel, AccelKind, BvhAccel, BvhMode, KeyLerp, Reference, TileRays};
-use dynray::scene::procedural::Procedural;
-use dynray::scene::Frame;
+use dynray::procedural::Procedural;
 use dynray::verify::{compare, Verdict};
+use dynray::Frame;
+use dynray::{Accel, AccelKind, BvhAccel, BvhMode, KeyLerp, Reference, TileRays};
+use dynray::{KdMode, KdTreeAccel};
 use glam::Vec3A;
 
 #[test]

@@ -2,10 +2,10 @@
 //! used instead of the key light: the bevy cube's three coloured spot lights colour the faces
 //! they aim at.
 
-use dynray::accel::{Accel, Reference};
 use dynray::io::LoadOptions;
-use dynray::render::{Aovs, Film, RenderSettings, Renderer, Shading};
-use dynray::scene::PunctualKind;
+use dynray::PunctualKind;
+use dynray::{Accel, Reference};
+use dynray::{Aovs, Film, RenderSettings, Renderer, Shading};
 use std::path::Path;
 
 #[test]

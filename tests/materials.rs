@@ -3,11 +3,11 @@
 //! models' textures; and the documented fallbacks for images that cannot be used (missing,
 //! undecodable, a 40000×40000 declaration), none of which panics or allocates the declared size.
 
-use dynray::accel::{Accel, Reference};
 use dynray::io::gltf;
 use dynray::io::LoadOptions;
-use dynray::render::{Aovs, Film, RenderSettings, Renderer, Shading};
-use dynray::scene::{AlphaMode, Filter, Wrap};
+use dynray::{Accel, Reference};
+use dynray::{AlphaMode, Filter, Wrap};
+use dynray::{Aovs, Film, RenderSettings, Renderer, Shading};
 use std::path::Path;
 
 /// Base64 of `b` (standard alphabet, padded).

@@ -252,7 +252,7 @@ impl Accel for EmbreeInstanced {
             return Err(Error::arg(
                 "accel",
                 "embree-inst-16 is built from the scene's motion classes: use \
-                 EmbreeInstanced::build(scene) (AccelKind::visit_scene)",
+                 EmbreeInstanced::build(scene) (AccelKind::visit)",
             ));
         };
         if frame.len() != self.triangles {

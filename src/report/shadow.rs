@@ -116,7 +116,7 @@ pub fn run_shadow_row(kind: AccelKind, fixture: &Fixture, config: &BenchConfig) 
         let basis = camera.basis(config.width, config.height);
         let light = match Light::key_light(camera) {
             Light::Point { position, .. } => position,
-            Light::Directional { .. } => continue,
+            Light::Directional { .. } | Light::Punctual { .. } => continue,
         };
         let set = ShadowSet::new(
             frame,

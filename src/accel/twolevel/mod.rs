@@ -17,7 +17,7 @@
 //! world space); deforming triangles go into structures rebuilt or refitted per frame, one per
 //! cluster of overlapping moving meshes, so the update is proportional to the deforming
 //! triangles. The structure needs the scene before the first frame: [`TwoLevel::build`], called
-//! by [`AccelKind::visit_scene`](crate::accel::AccelKind::visit_scene).
+//! by [`AccelKind::visit`](crate::accel::AccelKind::visit).
 //!
 //! Exactness: each part traces the flat scene's own world-space vertices (bit-identical
 //! copies) with the unchanged ray, so a part's hits are those a flat structure finds among its
@@ -31,7 +31,7 @@ mod part;
 mod plan;
 
 pub use bottom::BottomKind;
-pub use plan::{Plan, PlanPart, MIN_STATIC_SHARE, MIN_STATIC_TRIANGLES};
+pub use plan::Plan;
 
 use super::{Accel, Counters, GridScratch, Scratch, TileRays, UpdateStats};
 use crate::error::{Error, Result};
@@ -188,7 +188,7 @@ impl Accel for TwoLevel {
             return Err(Error::arg(
                 "accel",
                 "the two-level scene is partitioned from the scene's motion classes: use \
-                 TwoLevel::build(scene, plan) (AccelKind::visit_scene)",
+                 TwoLevel::build(scene, plan) (AccelKind::visit)",
             ));
         }
         if frame.len() != self.triangle_count {

@@ -3,7 +3,7 @@
 use crate::scene_arg::{self, SceneArgs};
 use anyhow::Result;
 use dynray::io::LoadInfo;
-use dynray::scene::{MotionKind, Scene};
+use dynray::{MotionKind, Scene};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -27,6 +27,7 @@ fn motion_text(m: MotionKind) -> &'static str {
         MotionKind::Incoherent => "arbitrary per-vertex",
         MotionKind::Skinned => "skinned deformation",
         MotionKind::Morph => "morph target deformation",
+        _ => "other motion",
     }
 }
 
@@ -139,8 +140,8 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
             k.name()
         );
     }
-    s.push_str(&dynray::accel::Plan::for_scene(scene).describe());
-    s.push_str(&dynray::accel::Plan::split(scene).describe_as("two-level"));
+    s.push_str(&dynray::Plan::for_scene(scene).describe());
+    s.push_str(&dynray::Plan::split(scene).describe_as("two-level"));
     s.push_str(&appearance_text(&scene.appearance));
     if !scene.lights.is_empty() {
         let list: Vec<String> = scene
@@ -148,8 +149,8 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
             .iter()
             .map(|l| {
                 let kind = match l.source.kind {
-                    dynray::scene::PunctualKind::Point => "point",
-                    dynray::scene::PunctualKind::Spot { .. } => "spot",
+                    dynray::PunctualKind::Point => "point",
+                    dynray::PunctualKind::Spot { .. } => "spot",
                     _ => "directional",
                 };
                 format!("{kind} `{}`", l.name)
@@ -176,7 +177,7 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
 }
 
 /// The materials line of `dynray info`, and what the materials use that is not modelled.
-fn appearance_text(app: &dynray::scene::Appearance) -> String {
+fn appearance_text(app: &dynray::Appearance) -> String {
     let mut s = String::new();
     if app.materials.is_empty() {
         return s;
@@ -207,7 +208,7 @@ fn appearance_text(app: &dynray::scene::Appearance) -> String {
 
 pub fn run(a: InfoArgs) -> Result<()> {
     let (scene, info) = match a.scene.scene.as_deref() {
-        Some(name) if dynray::scene::procedural::Procedural::from_name(name).is_none() => {
+        Some(name) if dynray::procedural::Procedural::from_name(name).is_none() => {
             let l = scene_arg::load_file_info(Path::new(name), &a.scene)?;
             (l.scene, l.info)
         }

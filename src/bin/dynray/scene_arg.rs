@@ -1,8 +1,8 @@
 //! The SCENE argument: a built-in procedural scene name, or a scene file.
 
 use anyhow::{bail, Context, Result};
-use dynray::scene::procedural::{default_scene, Procedural};
-use dynray::scene::{fit_camera, Fit, Scene};
+use dynray::procedural::{default_scene, Procedural};
+use dynray::{fit_camera, Fit, Scene};
 use std::path::Path;
 
 /// Frames the automatic camera is fitted to at most (evenly spaced over the range, first and last
@@ -16,7 +16,7 @@ pub struct SceneArgs {
     /// animation (twister, 16K triangles).
     pub scene: Option<String>,
     /// Triangle count of a built-in scene.
-    #[arg(long, default_value_t = dynray::scene::procedural::DEFAULT_TRIANGLES)]
+    #[arg(long, default_value_t = dynray::procedural::DEFAULT_TRIANGLES)]
     pub triangles: usize,
     /// Seed of a built-in scene.
     #[arg(long, default_value_t = 1)]
@@ -35,15 +35,15 @@ pub struct SceneArgs {
     /// A fixed camera: `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG]` (up +Y and a 40° vertical
     /// field of view by default). Replaces the file's camera and the automatic fit.
     #[arg(long, value_parser = parse_camera, conflicts_with_all = ["fit", "camera_node"])]
-    pub camera: Option<dynray::scene::Camera>,
+    pub camera: Option<dynray::Camera>,
     /// A glTF camera node, by name or node index, animated with its node (`dynray info` lists
     /// them). Replaces the scene's first camera and the automatic fit.
     #[arg(long, conflicts_with = "fit")]
     pub camera_node: Option<String>,
 }
 
-fn parse_camera(s: &str) -> std::result::Result<dynray::scene::Camera, String> {
-    dynray::scene::Camera::parse(s).map_err(|e| e.to_string())
+fn parse_camera(s: &str) -> std::result::Result<dynray::Camera, String> {
+    dynray::Camera::parse(s).map_err(|e| e.to_string())
 }
 
 fn parse_fit(s: &str) -> std::result::Result<Fit, String> {
@@ -99,14 +99,14 @@ pub fn load(a: &SceneArgs) -> Result<Scene> {
 pub fn load_scene(a: &SceneArgs) -> Result<LoadedScene> {
     let mut l = load_scene_own(a)?;
     if let Some(c) = a.camera {
-        l.scene.camera = dynray::scene::CameraTrack::Fixed(c);
+        l.scene.camera = dynray::CameraTrack::Fixed(c);
         l.own_camera = true;
     }
     Ok(l)
 }
 
 /// The camera node `sel` (a node name, else a node index) of `info`.
-fn pick_camera_node(info: &dynray::io::LoadInfo, sel: &str) -> Result<dynray::scene::CameraTrack> {
+fn pick_camera_node(info: &dynray::io::LoadInfo, sel: &str) -> Result<dynray::CameraTrack> {
     let found = info.cameras.iter().find(|c| c.name == sel).or_else(|| {
         let i: u32 = sel.parse().ok()?;
         info.cameras.iter().find(|c| c.node == i)

@@ -17,8 +17,8 @@
 use crate::bench::{self, BenchArgs};
 use anyhow::{bail, Context, Result};
 use clap::Parser;
-use dynray::accel::AccelKind;
 use dynray::report::Report;
+use dynray::AccelKind;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -89,7 +89,7 @@ fn parse_list(path: &Path) -> Result<List> {
 
 /// A scene path relative to the list's folder; built-in scene names stay as they are.
 fn resolve(dir: &Path, scene: &str) -> String {
-    if dynray::scene::procedural::Procedural::from_name(scene).is_some() {
+    if dynray::procedural::Procedural::from_name(scene).is_some() {
         return scene.to_string();
     }
     let p = Path::new(scene);
@@ -140,7 +140,7 @@ pub fn run(s: SuiteRun) -> Result<()> {
             continue;
         }
         let scene_path = e.args.scene.scene.clone().unwrap_or_default();
-        if dynray::scene::procedural::Procedural::from_name(&scene_path).is_none()
+        if dynray::procedural::Procedural::from_name(&scene_path).is_none()
             && !Path::new(&scene_path).exists()
         {
             eprintln!("suite: {} skipped: {scene_path} not found", e.name);
