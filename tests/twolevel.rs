@@ -593,14 +593,17 @@ fn embree_instanced_hits_map_to_flat_ids_and_are_classified() {
             let tiled = tiles(&e, &frame, &basis, 32, 16);
             let mut s = Default::default();
             for (r, got) in rays.iter().zip(&tiled) {
+                // Embree's single-ray and 16-ray kernels may pick different neighbours at an
+                // edge: both are classified.
                 let single = e.intersect(&frame, r, &mut s);
-                assert_eq!(single.map(|h| h.tri), got.map(|h| h.tri), "{name}");
-                if let Some(h) = got {
-                    assert_eq!(frame.mesh_of(h.tri), h.mesh, "{name}");
-                }
                 let want = Reference.intersect64(&frame, r).map(|h| h.hit);
-                let (v, err) = compare(&frame, r, got.as_ref(), want.as_ref());
-                tally.add(v, err);
+                for h in [got, &single] {
+                    if let Some(h) = h {
+                        assert_eq!(frame.mesh_of(h.tri), h.mesh, "{name}");
+                    }
+                    let (v, err) = compare(&frame, r, h.as_ref(), want.as_ref());
+                    tally.add(v, err);
+                }
             }
         }
         println!("{name} embree-inst-16: {tally}");
