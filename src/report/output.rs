@@ -210,18 +210,24 @@ Update split (ms per frame) and the triangles updated per frame, of ",
             self.triangles
         );
         s.push_str(
-            "| structure | update ms | top ms | rigid ms | deforming ms | moving triangles |
+            "| structure | update ms | top ms | rigid ms | deforming ms | moving triangles | rigid triangles |
 ",
         );
         s.push_str(
-            "|---|---:|---:|---:|---:|---:|
+            "|---|---:|---:|---:|---:|---:|---:|
 ",
         );
         for (r, u) in rows {
             let _ = writeln!(
                 s,
-                "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {} |",
-                r.structure, r.update_ms, u.top_ms, u.rigid_ms, u.deforming_ms, u.moving_triangles
+                "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} |",
+                r.structure,
+                r.update_ms,
+                u.top_ms,
+                u.rigid_ms,
+                u.deforming_ms,
+                u.moving_triangles,
+                u.rigid_triangles
             );
         }
     }
@@ -249,6 +255,7 @@ Update split (ms per frame) and the triangles updated per frame, of ",
                         "rigid_ms": u.rigid_ms,
                         "deforming_ms": u.deforming_ms,
                         "moving_triangles": u.moving_triangles,
+                        "rigid_triangles": u.rigid_triangles,
                     })),
                     "checked_rays": t.rays,
                     "agree": t.agree,
