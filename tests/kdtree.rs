@@ -42,7 +42,8 @@ fn trace_all(acc: &KdTreeAccel, frame: &Frame, rays: &[Ray], mode: KdMode) -> Ve
                 h.into_iter().take(c.len()).collect::<Vec<_>>()
             })
             .collect(),
-        KdMode::Frustum => {
+        // `KdMode::Frustum` and any later tile mode.
+        _ => {
             let o = rays[0].origin;
             if !rays.iter().all(|r| r.origin == o && r.t_min == 0.0) {
                 // Not a common-origin set: one tile per ray.

@@ -274,9 +274,6 @@ impl AccelKind {
             AccelKind::EmbreeRefit16 => {
                 v.visit(EmbreeAccel::new(EmbreeBuild::Refit, EmbreePacket::Packet16))
             }
-            // Not preprocessed: its `update` reports that it needs the scene.
-            AccelKind::Auto => v.visit(TwoLevel::default()),
-            AccelKind::SpaceTime | AccelKind::SpaceTimeCoarse => v.visit(SpaceTimeKd::default()),
             AccelKind::GridMt => v.visit(GridKernel::<MollerTrumbore>::default()),
             AccelKind::GridNoFallback => v.visit(GridKernel::<WatertightNoFallback>::default()),
             #[cfg(feature = "obvhs")]
