@@ -34,7 +34,7 @@ pub struct Watertight;
 pub struct MollerTrumbore;
 
 /// The watertight f32 kernel without its f64 fallback
-/// ([`watertight::intersect_f32_no_fallback`]).
+/// (`watertight::intersect_f32_no_fallback`).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct WatertightNoFallback;
 

@@ -117,7 +117,7 @@ impl Aabb {
     }
 
     /// Robust scalar slab test (Tavian Barnes 2022, inclusive form; exit distances scaled by
-    /// [`SLAB_EXIT_SCALE`](crate::math::SLAB_EXIT_SCALE)). Returns `(t_enter, t_exit)` clipped to
+    /// `SLAB_EXIT_SCALE`). Returns `(t_enter, t_exit)` clipped to
     /// `[t_min, t_max]` when the ray touches the closed box.
     ///
     /// Boundary policy: a ray that touches a face, edge or corner counts as a hit; a ray lying in

@@ -247,7 +247,7 @@ pub fn dirs_soa(d: &[Vec3A; 4]) -> ([F32x4; 3], M32x4) {
 /// Per-packet precomputation of the watertight test: for each lane what [`RayPre`] holds for that
 /// lane (dominant axis `kz`, `kx`/`ky` in winding order, shear `sx, sy, sz`), in SoA form,
 /// computed lane-parallel ([`RayPre4::from_soa`]): the axis choice compares `|d|` exactly as
-/// [`axes`](crate::geom::watertight::axes) does, and the three divisions are IEEE-exact, so every lane holds the bits of the
+/// `axes` does, and the three divisions are IEEE-exact, so every lane holds the bits of the
 /// scalar [`RayPre::new`].
 ///
 /// **Mixed dominant axes** are handled by a per-lane permutation: when the active lanes do not
@@ -503,7 +503,7 @@ fn permute3<T: Copy>(w: [T; 3], p: (usize, usize, usize)) -> [T; 3] {
 /// Per lane, bit for bit equal to [`intersect_f32`](crate::geom::watertight::intersect_f32) with
 /// `RayPre { t_max: t_max[i], ..RayPre::new(&rays.lane(i)) }` (hit, and the bits of t, u, v):
 /// same operations in the same order, no FMA contraction, and lanes with an exactly zero edge
-/// function recompute all three edge functions with the same [`edge_functions_f64`].
+/// function recompute all three edge functions with the same `edge_functions_f64`.
 #[inline(always)]
 pub fn intersect_tri4(
     p: &RayPre4,

@@ -215,7 +215,7 @@ pub struct BvhAccel {
     pub bvh: Bvh,
     /// When to rebuild rather than refit.
     pub mode: BvhMode,
-    /// See [`DEFAULT_REBUILD_RATIO`].
+    /// See `DEFAULT_REBUILD_RATIO`.
     pub rebuild_ratio: f32,
     /// Rebuilds done by [`Accel::update`] (the first build included).
     pub rebuilds: u32,

@@ -246,7 +246,7 @@ pub struct KdParams {
     pub k_i: f32,
     /// Cost factor `λ` when one side of a split is empty (0.8 = a 20% bonus).
     pub empty_bonus: f32,
-    /// Depth limit = `depth_base + depth_slope · log2 N`, capped at [`MAX_DEPTH`].
+    /// Depth limit = `depth_base + depth_slope · log2 N`, capped at `MAX_DEPTH`.
     pub depth_base: f32,
     /// Depth limit per doubling of the primitive count: `max_depth = depth_base + depth_slope·log2 N`.
     pub depth_slope: f32,

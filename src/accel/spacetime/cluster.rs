@@ -96,7 +96,7 @@ pub struct ClusterParams {
     pub patience: usize,
     /// See `patience`.
     pub min_improvement: f64,
-    /// Weight `w` of the spatial term of the k-means distance (see [`decompose`]): without it a
+    /// Weight `w` of the spatial term of the k-means distance (see `decompose`): without it a
     /// cluster that fits well steals triangles from all over the scene whose motion it happens
     /// to explain better than a poor compromise fit, and its box grows to the whole scene.
     pub spatial_weight: f64,
