@@ -9,7 +9,7 @@ use crate::scene::Image;
 
 /// The largest texture side accepted (that of common GPU texture limits); larger images are
 /// refused before they are decoded.
-pub const MAX_TEXTURE_SIDE: u32 = 16384;
+pub(crate) const MAX_TEXTURE_SIDE: u32 = 16384;
 
 /// Decodes a PNG or JPEG image (`what` names it in errors).
 pub(crate) fn decode(bytes: &[u8], what: &str) -> Result<Image> {

@@ -32,13 +32,13 @@ use std::time::Instant;
 
 /// The parametric offset of `bvh-shadow-eps`: the ray from the point towards the light starts at
 /// `t = SHADOW_EPS` of the way.
-pub const SHADOW_EPS: f32 = 1e-3;
+pub(super) const SHADOW_EPS: f32 = 1e-3;
 
 /// Screen tile and shadow tile width (the renderer's packing).
 const TILE: usize = 16;
 
 /// True for the kinds this module measures (on shadow rays, not camera rays).
-pub fn on_shadow_rays(kind: AccelKind) -> bool {
+pub(super) fn on_shadow_rays(kind: AccelKind) -> bool {
     matches!(
         kind,
         AccelKind::KdTreeFrustumCorners | AccelKind::BvhShadowEps
@@ -97,7 +97,11 @@ impl ShadowSet {
 }
 
 /// Runs `kind` (one of [`on_shadow_rays`]) over the fixture's frames on shadow rays.
-pub fn run_shadow_row(kind: AccelKind, fixture: &Fixture, config: &BenchConfig) -> Result<Row> {
+pub(super) fn run_shadow_row(
+    kind: AccelKind,
+    fixture: &Fixture,
+    config: &BenchConfig,
+) -> Result<Row> {
     let settings = config.settings();
     let mut camera_bvh = BvhAccel::new(BvhMode::Refit);
     let mut renderer = Renderer::<BvhAccel>::new();

@@ -40,12 +40,12 @@ pub(crate) struct CoRays16 {
 
 impl CoRays16 {
     /// A chunk with no active lane, on the widest ISA of this CPU.
-    pub fn new() -> Self {
+    pub(crate) fn new() -> Self {
         Self::new_on(Isa::detect())
     }
 
     /// A chunk with no active lane, on `isa` (or the widest available when this CPU lacks it).
-    pub fn new_on(isa: Isa) -> Self {
+    pub(crate) fn new_on(isa: Isa) -> Self {
         Self {
             d: [[0.0; 16]; 3],
             inv_d: [[0.0; 16]; 3],
@@ -64,7 +64,7 @@ impl CoRays16 {
     /// direction is not finite or zero, and all lanes when `origin` or `t_min` is not valid,
     /// are inactive.
     #[inline]
-    pub fn fill(&mut self, origin: Vec3A, t_min: f32, dirs: &[Vec3A; 16], lanes: u32) {
+    pub(crate) fn fill(&mut self, origin: Vec3A, t_min: f32, dirs: &[Vec3A; 16], lanes: u32) {
         let one = F32x4::splat(1.0);
         let mut valid = 0;
         for (g, q) in dirs.chunks_exact(4).enumerate() {
@@ -86,7 +86,7 @@ impl CoRays16 {
     /// The lanes whose ray meets `b` within `[t_min, t_max[i]]`: per lane the hit bit of
     /// [`Aabb::intersect_ray`] (and of [`super::slab_n`]).
     #[inline]
-    pub fn hits(&self, b: &Aabb, t_max: &[f32; 16]) -> u32 {
+    pub(crate) fn hits(&self, b: &Aabb, t_max: &[f32; 16]) -> u32 {
         let lo = (b.min - self.origin).to_array();
         let hi = (b.max - self.origin).to_array();
         self.hits_rel(lo, hi, t_max)
@@ -95,7 +95,7 @@ impl CoRays16 {
     /// [`CoRays16::hits`] of the box with corners `origin + lo`, `origin + hi` (given as the
     /// f32 differences `b − origin`).
     #[inline]
-    pub fn hits_rel(&self, lo: [f32; 3], hi: [f32; 3], t_max: &[f32; 16]) -> u32 {
+    pub(crate) fn hits_rel(&self, lo: [f32; 3], hi: [f32; 3], t_max: &[f32; 16]) -> u32 {
         #[cfg(all(target_arch = "x86_64", not(feature = "force-scalar")))]
         match self.isa {
             // SAFETY: `isa` came from `Isa::detect`, so the CPU has AVX-512F.
@@ -125,7 +125,7 @@ impl CoRays16 {
     /// `hi[axis][j]`, corners minus the origin), that some active lane meets: bit `j` set when
     /// [`CoRays16::hits_rel`] of box `j` is not 0.
     #[inline]
-    pub fn meets4(
+    pub(crate) fn meets4(
         &self,
         lo: &[[f32; 4]; 3],
         hi: &[[f32; 4]; 3],
@@ -172,7 +172,7 @@ pub(crate) struct CoPre16 {
 
 impl CoPre16 {
     /// A set-up with no active lane.
-    pub fn new() -> Self {
+    pub(crate) fn new() -> Self {
         let mut p = Self {
             shear: ShearN::new(&[[1.0; 16]; 3]),
             perm: None,
@@ -189,7 +189,7 @@ impl CoPre16 {
 
     /// Sets up the lanes of `r`, in place (the 4-lane set-up only when it is needed).
     #[inline]
-    pub fn set(&mut self, r: &CoRays16) {
+    pub(crate) fn set(&mut self, r: &CoRays16) {
         self.shear = ShearN::new(&r.d);
         self.perm = self.shear.uniform_axes(r.active);
         self.origin = r.origin;
@@ -211,7 +211,7 @@ impl CoPre16 {
     /// `[t_min, t_max[i]]`, with `t, u, v` in `out` (unspecified in the other lanes): per lane
     /// bit for bit [`intersect_f32`](crate::geom::watertight::intersect_f32).
     #[inline]
-    pub fn tri(
+    pub(crate) fn tri(
         &self,
         [v0, v1, v2]: [Vec3A; 3],
         t_max: &[f32; 16],

@@ -25,7 +25,7 @@ pub(crate) struct Shear4 {
 impl Shear4 {
     /// The axes of the directions `d` (SoA).
     #[inline(always)]
-    pub fn new(d: [F32x4; 3]) -> Self {
+    pub(super) fn new(d: [F32x4; 3]) -> Self {
         let [ax, ay, az] = d.map(F32x4::abs);
         // `axes`: kz = 0 if a0 >= a1 && a0 >= a2, else 1 if a1 >= a2, else 2.
         let z0 = ax.cmpge(ay) & ax.cmpge(az);
@@ -63,7 +63,7 @@ pub(crate) struct ShearN<const N: usize> {
 impl<const N: usize> ShearN<N> {
     /// The shear of the directions `d` (SoA; `N` a multiple of 4).
     #[inline]
-    pub fn new(d: &[[f32; N]; 3]) -> Self {
+    pub(super) fn new(d: &[[f32; N]; 3]) -> Self {
         let mut s = Self {
             sx: [0.0; N],
             sy: [0.0; N],
@@ -89,7 +89,7 @@ impl<const N: usize> ShearN<N> {
 
     /// `(kx, ky, kz)` of lane `i`.
     #[inline]
-    pub fn axes(&self, i: usize) -> [usize; 3] {
+    pub(super) fn axes(&self, i: usize) -> [usize; 3] {
         let kz = if self.kz0 >> i & 1 != 0 {
             0
         } else if self.kz1 >> i & 1 != 0 {
@@ -108,7 +108,7 @@ impl<const N: usize> ShearN<N> {
     /// The axes shared by the lanes of `active` (`[0, 1, 2]` when none is set), or `None`
     /// when they differ.
     #[inline]
-    pub fn uniform_axes(&self, active: u32) -> Option<[usize; 3]> {
+    pub(super) fn uniform_axes(&self, active: u32) -> Option<[usize; 3]> {
         if active == 0 {
             return Some([0, 1, 2]);
         }

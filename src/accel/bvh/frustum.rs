@@ -38,6 +38,7 @@ pub(crate) struct PacketFrustum {
 impl PacketFrustum {
     /// The bounds of the valid directions among `dirs` (finite, non-zero) from `origin`; `None`
     /// when the origin is not finite or no direction is valid.
+    #[cfg(test)]
     pub(crate) fn new(origin: Vec3A, dirs: impl IntoIterator<Item = Vec3A>) -> Option<Self> {
         if !origin.is_finite() {
             return None;
@@ -71,7 +72,7 @@ impl PacketFrustum {
         })
     }
 
-    /// [`PacketFrustum::new`] over the active lanes of chunks of 16 rays (`(d[axis][lane],
+    /// `PacketFrustum::new` (the scalar twin) over the active lanes of chunks of 16 rays (`(d[axis][lane],
     /// active bits)`; an active lane's direction must be finite and non-zero), four lanes at a
     /// time: the same bounds and signs.
     pub(crate) fn from_chunks<'a>(

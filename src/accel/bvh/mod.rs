@@ -26,7 +26,6 @@ mod placed;
 mod refit;
 mod traverse;
 
-pub(crate) use frustum::PacketFrustum;
 pub(crate) use placed::{placed_stack, PlacedRay, PlacedStack};
 
 use super::{Accel, Counters, TileRays, UpdateStats};

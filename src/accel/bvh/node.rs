@@ -75,7 +75,7 @@ impl Node4 {
     /// The four children's boxes relative to `o`: `bmin − o`, `bmax − o` per axis and child
     /// (the differences every slab test of a ray from `o` starts with).
     #[inline(always)]
-    pub fn relative(&self, o: glam::Vec3A) -> RelBoxes {
+    pub(crate) fn relative(&self, o: glam::Vec3A) -> RelBoxes {
         let rel = |b: &[[f32; 4]; 3]| {
             [0, 1, 2].map(|a| (F32x4::from_array(b[a]) - F32x4::splat(o[a])).to_array())
         };

@@ -44,7 +44,7 @@ pub(crate) struct PlacedRay {
 impl PlacedRay {
     /// The object-space ray `origin + t·dir` (`t` over `[t_min, ..]`) with box margin `margin`.
     #[inline]
-    pub fn new(origin: [f32; 3], dir: [f32; 3], t_min: f32, margin: f32) -> Self {
+    pub(crate) fn new(origin: [f32; 3], dir: [f32; 3], t_min: f32, margin: f32) -> Self {
         let inv = dir.map(|d| 1.0 / d);
         Self {
             o: origin.map(F32x4::splat),

@@ -23,7 +23,6 @@ mod validate;
 
 pub(crate) use build::estimate_bytes;
 pub use build::{BoxPrims, KdBuildStats, KdParams, KdPrimitives, TriangleBoxPrims, TrianglePrims};
-pub(crate) use frustum::block_rays;
 pub(crate) use frustum::Beam;
 pub use node::KdTree;
 pub(crate) use node::{split_voxel, KdNode};

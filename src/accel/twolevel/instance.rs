@@ -111,7 +111,7 @@ fn local_tris(scene: &Scene, m: usize) -> Option<Vec<[u32; 3]>> {
 
 impl Instances {
     /// The instances of `meshes` (all [`instanceable`]), one tree per distinct shape.
-    pub fn build(scene: &Scene, meshes: &[usize]) -> Result<Instances> {
+    pub(super) fn build(scene: &Scene, meshes: &[usize]) -> Result<Instances> {
         let mut shapes: Vec<Shape> = Vec::new();
         let mut keys: Vec<(u32, usize)> = Vec::new();
         let mut insts = Vec::new();
@@ -154,18 +154,18 @@ impl Instances {
     }
 
     /// Shapes (object-space trees) held.
-    pub fn shape_count(&self) -> usize {
+    pub(super) fn shape_count(&self) -> usize {
         self.shapes.len()
     }
 
     /// Instances held.
-    pub fn instance_count(&self) -> usize {
+    pub(super) fn instance_count(&self) -> usize {
         self.insts.len()
     }
 
     /// Places every instance for `frame` (which must be the scene's evaluation at `frame.time`:
     /// checked on each instance's first vertex).
-    pub fn update(&mut self, frame: &Frame) -> Result<()> {
+    pub(super) fn update(&mut self, frame: &Frame) -> Result<()> {
         if !self.anim.mesh_transforms(frame.time, &mut self.mats) {
             return Err(Error::arg(
                 "accel",
@@ -194,7 +194,13 @@ impl Instances {
     }
 
     /// Merges into `best` the closest hit of `ray` among the instances.
-    pub fn intersect(&self, frame: &Frame, ray: &Ray, best: &mut Option<Hit>, s: &mut Counters) {
+    pub(super) fn intersect(
+        &self,
+        frame: &Frame,
+        ray: &Ray,
+        best: &mut Option<Hit>,
+        s: &mut Counters,
+    ) {
         if !ray.is_valid() {
             return;
         }
@@ -208,7 +214,7 @@ impl Instances {
 
     /// Merges into `best[k]` the closest hit of the block's ray `k` among the instances; the
     /// block's rays have the frustum `frustum`.
-    pub fn trace_block(
+    pub(super) fn trace_block(
         &self,
         frame: &Frame,
         block: &TileRays,
