@@ -43,6 +43,7 @@
 //! | `cli` | yes | the `dynray` binary (clap, anyhow, indicatif) |
 //! | `gltf` | yes | glTF 2.0 / GLB loader |
 //! | `obj` | yes | OBJ loader (files and numbered sequences) |
+//! | `textures` | with `gltf` | PNG/JPEG texture decoding (the `image` crate) |
 //! | `exr` | yes | OpenEXR writer and PNG previews |
 //! | `parallel` | yes | parallel per-frame builds |
 //! | `report` | with `cli` | the speed-against-error report (plotters, serde_json) |

@@ -198,6 +198,8 @@ mod load;
 #[cfg(feature = "obj")]
 pub mod obj;
 #[cfg(feature = "textures")]
+// Used by the glTF loader; the feature alone builds it for its unit tests.
+#[cfg_attr(not(feature = "gltf"), allow(dead_code))]
 pub(crate) mod texture;
 
 pub use load::{
