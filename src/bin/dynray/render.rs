@@ -446,6 +446,7 @@ impl AccelVisitor for RenderJob<'_> {
             start.elapsed().as_secs_f64(),
             Path::new(&job.out)
                 .parent()
+                .filter(|p| !p.as_os_str().is_empty())
                 .map_or(".".into(), |p| p.display().to_string())
         );
         Ok(())
