@@ -423,6 +423,10 @@ pub fn compare(frame: &Frame, ray: &Ray, got: Option<&Hit>, want: Option<&Hit>) 
                 (Verdict::Tie, rel)
             } else if bg.grazes() && (bw.grazes() || same_point(&bg, tw, bw.delta_t)) {
                 (Verdict::EdgeAmbiguous, rel)
+            } else if bg.at_range_end(p.t_min, p.t_max) || bw.at_range_end(p.t_min, p.t_max) {
+                // Both at the same distance and one of them at an end of the range: the side
+                // that kept it and the side that cut it off see the same two surfaces.
+                (Verdict::EdgeAmbiguous, rel)
             } else {
                 (Verdict::WrongTriangle, rel)
             }
