@@ -20,8 +20,8 @@
 //!   classification.
 //!
 //! ```
-//! use dynray::math::{Aabb, Ray};
-//! use dynray::simd::{intersect_tri4, slab4, F32x4, Frustum, Ray4, RayPre4};
+//! use dynray::{Aabb, Ray, Ray4};
+//! use dynray::kernels::{intersect_tri4, slab4, F32x4, Frustum, RayPre4};
 //! use glam::Vec3A;
 //!
 //! let o = Vec3A::new(0.5, 0.5, -1.0);

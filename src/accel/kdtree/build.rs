@@ -20,8 +20,8 @@
 //! a fuzzy kd-tree). Building over boxes:
 //!
 //! ```
-//! use dynray::accel::kdtree::{BoxPrims, KdParams, KdTree};
-//! use dynray::math::Aabb;
+//! use dynray::{BoxPrims, KdParams, KdTree};
+//! use dynray::Aabb;
 //! use dynray::glam::Vec3A;
 //!
 //! let boxes: Vec<Aabb> = (0..100)
