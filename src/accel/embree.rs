@@ -212,12 +212,7 @@ impl Accel for EmbreeAccel {
         }
         crate::count!(s, rays += 1);
         let mut ctx = IntersectContext::coherent();
-        let mut rh = RayHit::from_ray(embree3::Ray::segment(
-            ray.origin.to_array(),
-            ray.dir.to_array(),
-            ray.t_min,
-            ray.t_max,
-        ));
+        let mut rh = ray_hit(ray);
         scene.intersect(&mut ctx, &mut rh);
         Self::hit_of(
             frame,
@@ -302,4 +297,14 @@ impl Accel for EmbreeAccel {
             out[p] = self.intersect(frame, &tile.ray(p), s);
         }
     }
+}
+
+/// Embree's ray-hit record for `ray` over its range (single-ray queries of every Embree row).
+pub(super) fn ray_hit(ray: &Ray) -> RayHit {
+    RayHit::from_ray(embree3::Ray::segment(
+        ray.origin.to_array(),
+        ray.dir.to_array(),
+        ray.t_min,
+        ray.t_max,
+    ))
 }

@@ -16,7 +16,7 @@ use crate::math::{Hit, Ray};
 use crate::scene::{Animation, Frame, MotionKind, Scene};
 use embree3::{
     BufferUsage, BuildQuality, Device, Format, GeometryKind, Hit16, IntersectContext, Ray16,
-    RayHit, RayHit16, SceneFlags, ValidMask, ValidMaskN, INVALID_ID,
+    RayHit16, SceneFlags, ValidMask, ValidMaskN, INVALID_ID,
 };
 use glam::{Mat4, Vec3A};
 use std::sync::Arc;
@@ -297,12 +297,7 @@ impl Accel for EmbreeInstanced {
         }
         crate::count!(s, rays += 1);
         let mut ctx = IntersectContext::coherent();
-        let mut rh = RayHit::from_ray(embree3::Ray::segment(
-            ray.origin.to_array(),
-            ray.dir.to_array(),
-            ray.t_min,
-            ray.t_max,
-        ));
+        let mut rh = super::embree::ray_hit(ray);
         top.intersect(&mut ctx, &mut rh);
         let h = &rh.hit;
         (h.geomID != INVALID_ID)
