@@ -1,4 +1,4 @@
-//! Ray-by-ray comparison of a structure's hits with the f64 [`Reference`], with verdicts that
+//! Ray-by-ray comparison of a structure's hits with the f64 [`Reference`](crate::Reference), with verdicts that
 //! cannot excuse an error: a disagreement counts as *edge-ambiguous* only inside a bound derived
 //! from the f32 rounding of the watertight kernel (Woop, Benthin and Wald, JCGT 2013; the error
 //! analysis of Pharr, Jakob and Humphreys, *Physically Based Rendering* 3rd ed., §3.9.6
@@ -41,7 +41,7 @@
 //!   is within its `δt` of an end of the range and the ray is inside it (within `δe`)
 //!   ([`KernelBound::at_range_end`]).
 
-use crate::accel::Reference;
+use crate::accel::ReferenceIndex;
 use crate::geom::watertight::{barycentrics_f64, RayPre64};
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
@@ -434,7 +434,7 @@ pub fn compare(frame: &Frame, ray: &Ray, got: Option<&Hit>, want: Option<&Hit>) 
     }
 }
 
-/// Compares `hits` with the [`Reference`]'s hits of `rays` and tallies the verdicts (parallel);
+/// Compares `hits` with the [`Reference`](crate::Reference)'s hits of `rays` and tallies the verdicts (parallel);
 /// also returns the indices and verdicts of the real disagreements.
 pub fn check_rays(
     frame: &Frame,
@@ -442,13 +442,13 @@ pub fn check_rays(
     hits: &[Option<Hit>],
 ) -> (Tally, Vec<(usize, Verdict)>) {
     use rayon::prelude::*;
-    let reference = Reference;
+    let reference = ReferenceIndex::new(frame);
     let results: Vec<(usize, Verdict, f64)> = rays
         .par_iter()
         .zip(hits.par_iter())
         .enumerate()
         .map(|(i, (r, h))| {
-            let want = reference.intersect64(frame, r).map(|x| x.hit);
+            let want = reference.intersect(frame, r);
             let (v, e) = compare(frame, r, h.as_ref(), want.as_ref());
             (i, v, e)
         })

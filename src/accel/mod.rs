@@ -18,6 +18,7 @@ pub(crate) mod kdtree;
 mod kind;
 mod lerp;
 mod reference;
+mod reference_index;
 pub(crate) mod spacetime;
 pub(crate) mod twolevel;
 
@@ -38,6 +39,7 @@ pub use kdtree::{
 pub use kind::{AccelKind, AccelVisitor, SPACETIME_COARSE_SAMPLES};
 pub use lerp::{KeyLerp, LERP_KEY_STEP};
 pub use reference::{RefHit, Reference};
+pub(crate) use reference_index::ReferenceIndex;
 pub use spacetime::{ClusterParams, PerFrameBoxKd, SpaceTimeKd, SpaceTimeParams};
 pub use twolevel::{BottomKind, Plan, TwoLevel, UpdateSplit};
 

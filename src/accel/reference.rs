@@ -5,7 +5,7 @@
 use super::{Accel, Counters, UpdateStats};
 use crate::error::Result;
 use crate::geom::is_degenerate;
-use crate::geom::watertight::{intersect_f64, RayPre64};
+use crate::geom::watertight::{intersect_f64, RayPre64, TriHit64};
 use crate::math::{Hit, Ray};
 use crate::scene::Frame;
 
@@ -29,7 +29,7 @@ impl Reference {
             return None;
         }
         let p = RayPre64::new(ray);
-        let mut best: Option<(u32, crate::geom::watertight::TriHit64)> = None;
+        let mut best: Option<(u32, TriHit64)> = None;
         for i in 0..frame.len() as u32 {
             let [a, b, c] = frame.tri(i);
             if is_degenerate(a, b, c) {
@@ -41,7 +41,12 @@ impl Reference {
                 }
             }
         }
-        best.map(|(i, h)| RefHit {
+        best.map(|(i, h)| Self::ref_hit(frame, i, h))
+    }
+
+    /// The reference hit of triangle `i` from its f64 test result (shared with the index).
+    pub(crate) fn ref_hit(frame: &Frame, i: u32, h: TriHit64) -> RefHit {
+        RefHit {
             hit: Hit {
                 t: h.t as f32,
                 tri: i,
@@ -50,7 +55,7 @@ impl Reference {
                 v: h.b2 as f32,
             },
             t64: h.t,
-        })
+        }
     }
 
     /// All triangles hit by `ray` with their f64 distances, sorted by distance.

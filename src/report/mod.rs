@@ -20,7 +20,7 @@ pub use plot::CLASSES;
 
 pub use output::CSV_HEADER;
 
-use crate::accel::{Accel, AccelKind, AccelVisitor, Reference, TileRays};
+use crate::accel::{Accel, AccelKind, AccelVisitor, ReferenceIndex, TileRays};
 use crate::error::{Error, Result};
 use crate::math::{Hit, Ray};
 use crate::render::{RenderSettings, Renderer, TileLayout};
@@ -242,13 +242,12 @@ impl Fixture {
                     Ray::new(basis.eye, basis.dir(x, y))
                 })
                 .collect();
+            let index = ReferenceIndex::new(&frame);
             let want = rays
                 .par_chunks(1024)
                 .flat_map_iter(|chunk| {
-                    let hits: Vec<Option<Hit>> = chunk
-                        .iter()
-                        .map(|r| Reference.intersect64(&frame, r).map(|h| h.hit))
-                        .collect();
+                    let hits: Vec<Option<Hit>> =
+                        chunk.iter().map(|r| index.intersect(&frame, r)).collect();
                     progress(chunk.len() as u64);
                     hits
                 })

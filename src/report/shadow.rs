@@ -20,7 +20,7 @@
 
 use super::{BenchConfig, Fixture, Row};
 use crate::accel::kdtree::{KdMode, KdTreeAccel};
-use crate::accel::{Accel, AccelKind, BvhAccel, BvhMode, Reference, TileRays};
+use crate::accel::{Accel, AccelKind, BvhAccel, BvhMode, ReferenceIndex, TileRays};
 use crate::error::Result;
 use crate::geom::geometric_normal;
 use crate::math::{Hit, Ray};
@@ -210,11 +210,12 @@ fn check_hits(
     checked: &std::collections::HashSet<usize>,
     tally: &mut Tally,
 ) {
+    let reference = ReferenceIndex::new(frame);
     for ((dirs, pix, _), g) in set.tiles.iter().zip(got) {
         for ((&d, &i), h) in dirs.iter().zip(pix).zip(g) {
             if checked.contains(&i) {
                 let ray = Ray::new(set.light, d).with_range(0.0, 1.0 + SHADOW_SLACK);
-                let want = Reference.intersect64(frame, &ray).map(|x| x.hit);
+                let want = reference.intersect(frame, &ray);
                 let (v, e) = compare(frame, &ray, h.as_ref(), want.as_ref());
                 tally.add(v, e);
             }
@@ -230,11 +231,12 @@ fn check_eps(
     checked: &std::collections::HashSet<usize>,
     tally: &mut Tally,
 ) {
+    let reference = ReferenceIndex::new(frame);
     for ((dirs, pix, hs), l) in set.tiles.iter().zip(lit) {
         for (((&d, &i), h), &lit_eps) in dirs.iter().zip(pix).zip(hs).zip(l) {
             if checked.contains(&i) {
                 let ray = Ray::new(set.light, d).with_range(0.0, 1.0 + SHADOW_SLACK);
-                let want = Reference.intersect64(frame, &ray).map(|x| x.hit);
+                let want = reference.intersect(frame, &ray);
                 let v = match (lit_by(want, h.tri), lit_eps) {
                     (true, false) => Verdict::FalseHit,
                     (false, true) => Verdict::Hole,

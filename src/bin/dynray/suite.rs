@@ -35,6 +35,8 @@ struct Line {
 struct Entry {
     name: String,
     args: BenchArgs,
+    /// The line's own `--sizes` (replaces the suite's for this scene), if it names one.
+    sizes: Option<String>,
     /// Line number in the list file (for errors).
     line: usize,
 }
@@ -75,9 +77,14 @@ fn parse_list(path: &Path) -> Result<List> {
         argv.extend(rest.iter().map(|s| s.to_string()));
         let parsed = Line::try_parse_from(&argv)
             .map_err(|e| anyhow::anyhow!("{}:{}: {}", path.display(), i + 1, e.render()))?;
+        let sizes = rest
+            .iter()
+            .any(|w| *w == "--sizes" || w.starts_with("--sizes="))
+            .then(|| parsed.bench.sizes.clone());
         list.entries.push(Entry {
             name: name.to_string(),
             args: parsed.bench,
+            sizes,
             line: i + 1,
         });
     }
@@ -147,7 +154,13 @@ pub fn run(s: SuiteRun) -> Result<()> {
             skipped.push((e.name.clone(), format!("{scene_path} not found")));
             continue;
         }
-        for size in &sizes {
+        let own: Option<Vec<&str>> = e
+            .sizes
+            .as_deref()
+            .map(|s| s.split(',').map(str::trim).collect());
+        for size in own.as_ref().unwrap_or(&sizes) {
+            crate::args::parse_size(size)
+                .with_context(|| format!("suite line {} ({}): --sizes", e.line, e.name))?;
             eprintln!("suite: {} at {size}", e.name);
             let m = measure(e, size, &s, default_structures.as_deref())
                 .with_context(|| format!("suite line {} ({}) at {size}", e.line, e.name))?;
@@ -529,6 +542,10 @@ mod tests {
             .ends_with("x/horse"));
         assert_eq!(l.entries[1].args.scene.scene.as_deref(), Some("twister"));
         assert_eq!(l.entries[1].args.scene.triangles, 5000);
+        assert_eq!(l.entries[0].sizes, None);
+        std::fs::write(&p, "f twister --sizes 64x64,32x32\n").unwrap();
+        let l = parse_list(&p).unwrap();
+        assert_eq!(l.entries[0].sizes.as_deref(), Some("64x64,32x32"));
         std::fs::write(&p, "lonely\n").unwrap();
         assert!(parse_list(&p).is_err());
         std::fs::write(&p, "x twister --bogus 3\n").unwrap();

@@ -255,19 +255,8 @@ impl GltfAnimation {
     }
 
     /// True when node `n` or one of its ancestors is animated.
-    pub(crate) fn node_animated(&self, mut n: u32) -> bool {
-        // Bounded by the node count: the hierarchy is acyclic (checked at load).
-        for _ in 0..=self.nodes.len() {
-            let node = &self.nodes[n as usize];
-            if !node.channels.is_empty() {
-                return true;
-            }
-            match node.parent {
-                Some(p) => n = p,
-                None => return false,
-            }
-        }
-        false
+    pub(crate) fn node_animated(&self, n: u32) -> bool {
+        super::nodes::node_moves(&self.nodes, n)
     }
 
     fn max_width(&self) -> usize {

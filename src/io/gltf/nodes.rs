@@ -126,6 +126,7 @@ pub(super) fn nodes(
 /// True when node `n` or an ancestor has a channel of the clip (any property: a weights
 /// channel on an ancestor counts, which errs towards `Rigid`).
 pub(super) fn node_moves(nodes: &[Node], mut n: u32) -> bool {
+    // Bounded by the node count: the hierarchy is acyclic (checked at load).
     for _ in 0..=nodes.len() {
         let Some(node) = nodes.get(n as usize) else {
             return false;
