@@ -419,7 +419,9 @@ pub fn compare(frame: &Frame, ray: &Ray, got: Option<&Hit>, want: Option<&Hit>) 
                 return (v, rel);
             }
             let [a, b, c] = frame.tri(g.tri);
-            if crate::geom::watertight::intersect_f64(&p, a, b, c).is_some() {
+            let seen =
+                crate::scene::hit_filter::accept_hit(frame, g.tri, [a, b, c], ray.origin, ray.dir);
+            if seen && crate::geom::watertight::intersect_f64(&p, a, b, c).is_some() {
                 (Verdict::Tie, rel)
             } else if bg.grazes() && (bw.grazes() || same_point(&bg, tw, bw.delta_t)) {
                 (Verdict::EdgeAmbiguous, rel)

@@ -5,6 +5,7 @@ use super::{Accel, Counters, UpdateStats};
 use crate::error::Result;
 use crate::geom::{is_degenerate, moller, watertight};
 use crate::math::{Hit, Ray};
+use crate::scene::hit_filter::accept_hit;
 use crate::scene::Frame;
 
 /// Which ray/triangle kernel a structure uses.
@@ -58,7 +59,7 @@ impl Accel for BruteF32 {
                 }
                 Kernel::MollerTrumbore => moller::intersect(&r, a, b, c),
             };
-            if let Some(h) = h {
+            if let Some(h) = h.filter(|_| accept_hit(frame, i, [a, b, c], ray.origin, ray.dir)) {
                 // Strictly closer only: equal t keeps the earlier (smaller) triangle index.
                 if best.is_none_or(|b| h.t < b.t) {
                     r.t_max = h.t;

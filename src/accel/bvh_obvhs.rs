@@ -21,6 +21,7 @@ use crate::error::Result;
 use crate::geom::is_degenerate;
 use crate::geom::kernel::{TriKernel, Watertight};
 use crate::math::{Hit, Ray};
+use crate::scene::hit_filter::accept_hit;
 use crate::scene::Frame;
 use glam::Vec3A;
 use obvhs::aabb::Aabb as OAabb;
@@ -297,7 +298,8 @@ impl<K: TriKernel> Accel for ObvhsBvh<K> {
             }
             tests += 1;
             let [a, b, c] = frame.tri(tri);
-            if let Some(h) = K::intersect(&pre, a, b, c) {
+            let h = K::intersect(&pre, a, b, c);
+            if let Some(h) = h.filter(|_| accept_hit(frame, tri, [a, b, c], ray.origin, ray.dir)) {
                 let hit = h.hit(tri, frame.mesh_of(tri));
                 if best.is_none_or(|b| hit.closer_than(&b)) {
                     best = Some(hit);

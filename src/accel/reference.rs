@@ -7,6 +7,7 @@ use crate::error::Result;
 use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f64, RayPre64};
 use crate::math::{Hit, Ray};
+use crate::scene::hit_filter::accept_hit;
 use crate::scene::Frame;
 
 /// Brute-force f64 reference. Stateless: `update` does nothing.
@@ -36,6 +37,9 @@ impl Reference {
                 continue;
             }
             if let Some(h) = intersect_f64(&p, a, b, c) {
+                if !accept_hit(frame, i, [a, b, c], ray.origin, ray.dir) {
+                    continue;
+                }
                 if best.is_none_or(|(_, bh)| h.t < bh.t) {
                     best = Some((i, h));
                 }
@@ -65,7 +69,9 @@ impl Reference {
                 if is_degenerate(a, b, c) {
                     return None;
                 }
-                intersect_f64(&p, a, b, c).map(|h| (i, h.t))
+                intersect_f64(&p, a, b, c)
+                    .filter(|_| accept_hit(frame, i, [a, b, c], ray.origin, ray.dir))
+                    .map(|h| (i, h.t))
             })
             .collect();
         v.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));

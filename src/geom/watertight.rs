@@ -238,8 +238,15 @@ pub(crate) fn barycentrics_f64(p: &RayPre64, v0: Vec3A, v1: Vec3A, v2: Vec3A) ->
     Some([u / det, v / det, w / det])
 }
 
+/// The f64 edge functions `(u, v, w)` of the triangle in the ray's shear frame, and the sheared
+/// vertex depths `(az, bz, cz)`.
 #[inline]
-fn edges64(p: &RayPre64, v0: Vec3A, v1: Vec3A, v2: Vec3A) -> (f64, f64, f64, f64, f64, f64) {
+pub(crate) fn edges64(
+    p: &RayPre64,
+    v0: Vec3A,
+    v1: Vec3A,
+    v2: Vec3A,
+) -> (f64, f64, f64, f64, f64, f64) {
     let a = v0.as_dvec3() - p.org;
     let b = v1.as_dvec3() - p.org;
     let c = v2.as_dvec3() - p.org;

@@ -1,3 +1,4 @@
+use super::hit_filter::HitFilter;
 use crate::math::Aabb;
 use glam::Vec3A;
 use std::sync::Arc;
@@ -23,6 +24,9 @@ pub struct Frame {
     pub triangles: Arc<[[u32; 3]]>,
     /// Triangle ranges of the meshes, by first triangle.
     pub mesh_of: Arc<[MeshRange]>,
+    /// Which candidate hits are part of the surface (single-sided and masked materials);
+    /// `None` when every hit is.
+    pub(crate) hit_filter: Option<Arc<HitFilter>>,
 }
 
 impl Frame {
@@ -37,7 +41,14 @@ impl Frame {
                 mesh: 0,
             }]
             .into(),
+            hit_filter: None,
         }
+    }
+
+    /// The side and alpha filter of the frame's triangles (`None`: every candidate hit counts).
+    #[inline]
+    pub(crate) fn hit_filter(&self) -> Option<&HitFilter> {
+        self.hit_filter.as_deref()
     }
 
     /// The three vertices of triangle `i`.

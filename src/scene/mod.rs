@@ -6,6 +6,7 @@ mod animation;
 mod camera;
 mod fit;
 mod frame;
+pub(crate) mod hit_filter;
 mod lights;
 mod material;
 pub mod procedural;
@@ -207,6 +208,7 @@ impl Scene {
             positions: Vec::new(),
             triangles: self.triangles.clone(),
             mesh_of: self.mesh_of.clone(),
+            hit_filter: hit_filter::HitFilter::of_scene(self),
         };
         self.evaluate(self.time_range.0, &mut f);
         f

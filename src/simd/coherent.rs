@@ -39,6 +39,13 @@ pub(crate) struct CoRays16 {
 }
 
 impl CoRays16 {
+    /// Origin and direction of lane `i` (`i < 16`).
+    #[inline]
+    pub(crate) fn lane_ray(&self, i: usize) -> (Vec3A, Vec3A) {
+        let d = &self.d;
+        (self.origin, Vec3A::new(d[0][i], d[1][i], d[2][i]))
+    }
+
     /// A chunk with no active lane, on the widest ISA of this CPU.
     pub(crate) fn new() -> Self {
         Self::new_on(Isa::detect())

@@ -114,6 +114,13 @@ impl<const N: usize> RayN<N> {
         "RayN: N must be 4, 8, …, 32"
     );
 
+    /// Origin and direction of lane `i` (`i < N`).
+    #[inline]
+    pub(crate) fn lane_ray(&self, i: usize) -> (Vec3A, Vec3A) {
+        let at = |a: &[[f32; N]; 3]| Vec3A::new(a[0][i], a[1][i], a[2][i]);
+        (at(&self.o), at(&self.d))
+    }
+
     /// Packs up to `N` rays; missing and invalid rays are inactive lanes.
     pub fn from_rays(rays: &[Ray]) -> Self {
         let () = Self::LANES_OK;

@@ -268,8 +268,8 @@ impl Accel for BvhAccel {
         self.bvh.intersect(frame, ray, s)
     }
 
-    fn occluded(&self, _frame: &Frame, ray: &Ray, s: &mut Counters) -> bool {
-        self.bvh.occluded(ray, s)
+    fn occluded(&self, frame: &Frame, ray: &Ray, s: &mut Counters) -> bool {
+        self.bvh.occluded(frame, ray, s)
     }
 
     fn trace_tile(

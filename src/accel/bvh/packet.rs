@@ -25,6 +25,7 @@ use super::Bvh;
 use crate::accel::{Counters, TileRays};
 use crate::geom::is_degenerate;
 use crate::math::Hit;
+use crate::scene::hit_filter::keep_lanes;
 use crate::scene::Frame;
 use crate::simd::{CoPre16, CoRays16, F32x4, TriN, CO_LANES as LANES};
 use glam::Vec3A;
@@ -214,7 +215,7 @@ impl Bvh {
                         continue;
                     }
                 }
-                self.trace_packet(chunks, fr.as_ref(), &mut stack, s);
+                self.trace_packet(frame, chunks, fr.as_ref(), &mut stack, s);
                 for c in chunks.iter() {
                     c.write_hits(frame, &mut mesh, out);
                 }
@@ -228,6 +229,7 @@ impl Bvh {
     /// One packet through the tree.
     fn trace_packet(
         &self,
+        frame: &Frame,
         ch: &mut [Chunk],
         fr: Option<&PacketFrustum>,
         stack: &mut [Entry; STACK],
@@ -257,7 +259,7 @@ impl Bvh {
                 continue;
             }
             if e.slot != NODE {
-                if self.leaf(ch, e, &mut cmax) {
+                if self.leaf(frame, ch, e, &mut cmax) {
                     max_t = cmax.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
                 }
                 continue;
@@ -301,7 +303,13 @@ impl Bvh {
 
     /// The leaf of entry `e` against the chunks from its first active one; true when a hit
     /// changed (`cmax` keeps each chunk's largest `t`).
-    fn leaf(&self, ch: &mut [Chunk], e: Entry, cmax: &mut [f32; MAX_CHUNKS]) -> bool {
+    fn leaf(
+        &self,
+        frame: &Frame,
+        ch: &mut [Chunk],
+        e: Entry,
+        cmax: &mut [f32; MAX_CHUNKS],
+    ) -> bool {
         let n = &self.nodes[e.node as usize];
         let j = e.slot as usize;
         let b = n.child_box(j);
@@ -331,6 +339,9 @@ impl Bvh {
                 // Degenerate in this frame (the tree is refitted): the reference never hits it.
                 if hm != 0 && is_degenerate(tv[0], tv[1], tv[2]) {
                     continue;
+                }
+                if hm != 0 {
+                    hm = keep_lanes(frame, id, *tv, hm, |i| c.rays.lane_ray(i));
                 }
                 while hm != 0 {
                     let i = hm.trailing_zeros() as usize;

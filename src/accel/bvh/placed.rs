@@ -18,6 +18,7 @@ use crate::accel::Counters;
 use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f32, RayPre};
 use crate::math::{Hit, Ray, SLAB_EXIT_SCALE};
+use crate::scene::hit_filter::accept_hit;
 use crate::scene::Frame;
 use crate::simd::F32x4;
 
@@ -111,7 +112,9 @@ impl Bvh {
                     let id = first_tri + self.ids[k];
                     let [a, b, c] = world.tri(id);
                     pre.t_max = best_t;
-                    if let Some(h) = intersect_f32(pre, a, b, c).filter(|_| !is_degenerate(a, b, c))
+                    let h = intersect_f32(pre, a, b, c).filter(|_| !is_degenerate(a, b, c));
+                    if let Some(h) =
+                        h.filter(|_| accept_hit(world, id, [a, b, c], ray.origin, ray.dir))
                     {
                         let cand = h.hit(id, mesh);
                         if best.is_none_or(|b| cand.closer_than(&b)) {

@@ -12,6 +12,7 @@ use crate::accel::Counters;
 use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f32, RayPre};
 use crate::math::{Hit, Ray};
+use crate::scene::hit_filter::accept_hit;
 use crate::scene::Frame;
 
 /// A stack entry: link, leaf count (0: inner node), entry distance.
@@ -50,6 +51,9 @@ impl Bvh {
                         intersect_f32(&pre, a, b, c).filter(|_| !is_degenerate(a, b, c))
                     {
                         let cand = h.hit(self.ids[k], 0);
+                        if !accept_hit(frame, cand.tri, [a, b, c], ray.origin, ray.dir) {
+                            continue;
+                        }
                         if best.is_none_or(|b| cand.closer_than(&b)) {
                             best_t = cand.t;
                             best = Some(cand);
@@ -70,7 +74,7 @@ impl Bvh {
     }
 
     /// True when some triangle of the tree meets `ray` within its range (any hit).
-    pub fn occluded(&self, ray: &Ray, s: &mut Counters) -> bool {
+    pub fn occluded(&self, frame: &Frame, ray: &Ray, s: &mut Counters) -> bool {
         if !ray.is_valid() || self.nodes.is_empty() {
             return false;
         }
@@ -86,7 +90,10 @@ impl Bvh {
                 let r = link as usize..(link + count) as usize;
                 for k in r {
                     let [a, b, c] = self.verts[k];
-                    if intersect_f32(&pre, a, b, c).is_some() && !is_degenerate(a, b, c) {
+                    if intersect_f32(&pre, a, b, c).is_some()
+                        && !is_degenerate(a, b, c)
+                        && accept_hit(frame, self.ids[k], [a, b, c], ray.origin, ray.dir)
+                    {
                         return true;
                     }
                 }

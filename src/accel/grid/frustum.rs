@@ -39,6 +39,7 @@ use super::traverse::intersect_dda;
 use super::{cell_floor, Grid, GridScratch, Layout, CELL_EPS};
 use crate::accel::TileRays;
 use crate::math::{Hit, Ray};
+use crate::scene::hit_filter::keep_lanes;
 use crate::scene::Frame;
 use crate::simd::{
     dirs_soa, intersect_tri4, intersect_tri4_permuted, intersect_tri4_shared, F32x4, M32x4,
@@ -860,7 +861,13 @@ fn run_packet(
                             (Some(pt), false) => intersect_tri4_permuted(&g.pre, pt, g.t_max),
                             (None, _) => intersect_tri4(&g.pre, t[0], t[1], t[2], g.t_max),
                         };
-                        let m = ok.bitmask() & g.live;
+                        let mut m = ok.bitmask() & g.live;
+                        if m != 0 {
+                            m = keep_lanes(frame, tri, t, m, |i| {
+                                let r = g.ray(i);
+                                (r.origin, r.dir)
+                            });
+                        }
                         if m != 0 {
                             record_hits(g, m, tri, th, tu, tv, &walk, zeta_common, l, k);
                             retire_min = retire_min.min(g.retire_at);

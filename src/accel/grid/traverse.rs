@@ -8,6 +8,7 @@
 use super::{cell_floor, Grid, GridScratch, Layout, CELL_EPS};
 use crate::geom::kernel::{TriKernel, Watertight};
 use crate::math::{Hit, Ray};
+use crate::scene::hit_filter::accept_hit;
 use crate::scene::Frame;
 use glam::DVec3;
 
@@ -86,7 +87,8 @@ pub(super) fn intersect_dda_with<K: TriKernel>(
             *mb = stamp;
             crate::count!(s, tri_tests += 1);
             let [a, b, cc] = frame.tri(tri);
-            if let Some(h) = K::intersect(&pre, a, b, cc) {
+            let h = K::intersect(&pre, a, b, cc);
+            if let Some(h) = h.filter(|_| accept_hit(frame, tri, [a, b, cc], ray.origin, ray.dir)) {
                 let hit = h.hit(tri, 0);
                 if best.is_none_or(|bh| hit.closer_than(&bh)) {
                     K::set_t_max(&mut pre, h.t);

@@ -17,6 +17,7 @@ use super::node::KdTree;
 use super::traverse::STACK;
 use crate::accel::Counters;
 use crate::math::{gamma, Hit};
+use crate::scene::hit_filter::keep_lanes;
 use crate::scene::Frame;
 use crate::simd::{intersect_tri_n, F32x4, RayN, RayPreN};
 
@@ -196,7 +197,7 @@ impl KdTree {
             }
             crate::count!(s, tri_tests += refs.len() * testing.count_ones() as usize);
             if testing != 0 {
-                leaf_n(frame, refs, pre, &mut tmax, best);
+                leaf_n(frame, refs, (rays, pre), &mut tmax, best);
             }
             // Pop the next cell that some lane still needs.
             loop {
@@ -227,7 +228,7 @@ impl KdTree {
 fn leaf_n<const N: usize>(
     frame: &Frame,
     refs: &[u32],
-    pre: &RayPreN<N>,
+    (rays, pre): (&RayN<N>, &RayPreN<N>),
     tmax: &mut [f32; N],
     best: &mut PacketHits<N>,
 ) {
@@ -235,6 +236,9 @@ fn leaf_n<const N: usize>(
         let [a, b, c] = frame.tri(tri);
         let h = intersect_tri_n(pre, a, b, c, tmax);
         let mut m = h.hit;
+        if m != 0 {
+            m = keep_lanes(frame, tri, [a, b, c], m, |i| rays.lane_ray(i));
+        }
         while m != 0 {
             let i = m.trailing_zeros() as usize;
             m &= m - 1;

@@ -14,6 +14,7 @@ use super::node::KdTree;
 use crate::accel::Counters;
 use crate::geom::watertight::{intersect_f32, RayPre};
 use crate::math::{gamma, Hit, Ray};
+use crate::scene::hit_filter::{accept_hit, keep_lanes};
 use crate::scene::Frame;
 use crate::simd::{intersect_tri4, F32x4, Ray4, RayPre4};
 
@@ -54,12 +55,13 @@ pub(super) fn octant_groups(octant: &[u8; 4]) -> impl Iterator<Item = [bool; 4]>
 
 /// Tests `ray` (precomputed in `pre`) against the triangles of a leaf, keeping the closest.
 #[inline(always)]
-fn leaf_hits(frame: &Frame, refs: &[u32], pre: &RayPre, t_max: f32, best: &mut Option<Hit>) {
+fn leaf_hits(frame: &Frame, refs: &[u32], pre: &RayPre, ray: &Ray, best: &mut Option<Hit>) {
     let mut p = *pre;
     for &tri in refs {
-        p.t_max = best.map_or(t_max, |h| h.t);
+        p.t_max = best.map_or(ray.t_max, |h| h.t);
         let [a, b, c] = frame.tri(tri);
-        if let Some(h) = intersect_f32(&p, a, b, c) {
+        let h = intersect_f32(&p, a, b, c);
+        if let Some(h) = h.filter(|_| accept_hit(frame, tri, [a, b, c], ray.origin, ray.dir)) {
             let cand = h.hit(tri, 0);
             if best.is_none_or(|b| cand.closer_than(&b)) {
                 *best = Some(cand);
@@ -91,6 +93,10 @@ fn leaf_hits4(
         if m == 0 {
             continue;
         }
+        m = keep_lanes(frame, tri, [a, b, c], m, |i| {
+            let r = rays.lane(i);
+            (r.origin, r.dir)
+        });
         let (t, u, v) = (t.to_array(), u.to_array(), v.to_array());
         let mut changed = false;
         while m != 0 {
@@ -181,7 +187,7 @@ impl KdTree {
             crate::count!(s, cells += 1);
             let refs = self.leaf_refs(&n);
             crate::count!(s, tri_tests += refs.len());
-            leaf_hits(frame, refs, &pre, ray.t_max, &mut best);
+            leaf_hits(frame, refs, &pre, ray, &mut best);
             if best.is_some_and(|h| h.t <= t1) {
                 break;
             }

@@ -46,6 +46,7 @@ use crate::accel::TileRays;
 use crate::geom::is_degenerate;
 use crate::geom::watertight::RayPre;
 use crate::math::{Aabb, Hit, Ray, SLAB_EXIT_SCALE};
+use crate::scene::hit_filter::keep_lanes;
 use crate::scene::Frame;
 use crate::simd::{intersect_tri4, F32x4, Frustum, M32x4, RayPre4};
 use glam::Vec3A;
@@ -467,7 +468,7 @@ fn trace_packet(
             &lo,
             &lanes,
             (F32x4::select(live, tn, inf), F32x4::select(live, tf, -inf)),
-            frame,
+            (frame, tile.origin, &dirs),
             &p4,
             tile.t_max,
             nvalid,
@@ -494,7 +495,7 @@ fn traverse_cluster4(
     lo: &LocalOrigin,
     lanes: &Lanes,
     root: (F32x4, F32x4),
-    frame: &Frame,
+    (frame, origin, dirs): (&Frame, Vec3A, &[Vec3A; 4]),
     p4: &RayPre4,
     t_max: f32,
     nvalid: usize,
@@ -593,9 +594,12 @@ fn traverse_cluster4(
             if hit.none() || is_degenerate(v0, v1, v2) {
                 continue;
             }
+            let m = keep_lanes(frame, tri, [v0, v1, v2], hit.bitmask(), |l| {
+                (origin, dirs[l])
+            });
             let (t, u, v) = (t.to_array(), u.to_array(), v.to_array());
             for l in 0..4 {
-                if !hit.lane(l) {
+                if m >> l & 1 == 0 {
                     continue;
                 }
                 let h = Hit {

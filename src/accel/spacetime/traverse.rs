@@ -24,6 +24,7 @@ use super::SpaceTimeScratch;
 use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f32, RayPre};
 use crate::math::{Aabb, Hit, Ray};
+use crate::scene::hit_filter::accept_hit;
 use crate::scene::Frame;
 use glam::Vec3A;
 
@@ -267,7 +268,9 @@ fn traverse_cluster(
             let mut p = *pre;
             p.t_max = best.map_or(ray.t_max, |b| b.t);
             // Degenerate at this frame (the reference skips it): checked on a hit only.
-            if let Some(h) = intersect_f32(&p, v0, v1, v2).filter(|_| !is_degenerate(v0, v1, v2)) {
+            let h = intersect_f32(&p, v0, v1, v2).filter(|_| !is_degenerate(v0, v1, v2));
+            if let Some(h) = h.filter(|_| accept_hit(frame, tri, [v0, v1, v2], ray.origin, ray.dir))
+            {
                 let hit = h.hit(tri, frame.mesh_of(tri));
                 if best.is_none_or(|b| hit.closer_than(&b)) {
                     *best = Some(hit);

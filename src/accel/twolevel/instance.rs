@@ -23,6 +23,7 @@ use crate::error::{Error, Result};
 use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f32, RayPre};
 use crate::math::{Aabb, Hit, Ray};
+use crate::scene::hit_filter::accept_hit;
 use crate::scene::{Animation, Frame, MeshRange, Scene};
 use crate::simd::Frustum;
 use glam::{DMat3, DVec3, Mat4, Vec3A};
@@ -319,6 +320,7 @@ impl Shape {
             positions: obj.to_vec(),
             triangles: tris.clone().into(),
             mesh_of: vec![MeshRange { first_tri: 0, mesh }].into(),
+            hit_filter: None,
         };
         let mut bvh = Bvh::default();
         bvh.build(&frame);
@@ -423,7 +425,8 @@ fn brute(frame: &Frame, inst: &Inst, pre: &mut RayPre, ray: &Ray, best: &mut Opt
     for id in inst.first_tri..inst.first_tri + inst.tris {
         let [a, b, c] = frame.tri(id);
         pre.t_max = best.map_or(ray.t_max, |h| h.t.min(ray.t_max));
-        if let Some(h) = intersect_f32(pre, a, b, c).filter(|_| !is_degenerate(a, b, c)) {
+        let h = intersect_f32(pre, a, b, c).filter(|_| !is_degenerate(a, b, c));
+        if let Some(h) = h.filter(|_| accept_hit(frame, id, [a, b, c], ray.origin, ray.dir)) {
             let cand = h.hit(id, inst.mesh);
             if best.is_none_or(|b| cand.closer_than(&b)) {
                 *best = Some(cand);

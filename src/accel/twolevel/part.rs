@@ -14,6 +14,7 @@ use super::TwoLevelScratch;
 use crate::accel::{TileRays, UpdateStats};
 use crate::error::Result;
 use crate::math::{Aabb, Hit, Ray};
+use crate::scene::hit_filter::HitFilter;
 use crate::scene::{Frame, MeshRange, Scene};
 use glam::Vec3A;
 use std::ops::Range;
@@ -81,6 +82,7 @@ impl Part {
                 positions: Vec::with_capacity(used.len()),
                 triangles: triangles.into(),
                 mesh_of: mesh_of.into(),
+                hit_filter: HitFilter::of_scene(scene).and_then(|f| f.subset(&tri_ids)),
             },
             tri_ids,
             vert_runs,

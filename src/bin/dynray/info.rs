@@ -200,6 +200,19 @@ fn appearance_text(app: &dynray::Appearance) -> String {
             ", COLOR_0"
         },
     );
+    let single = app.materials.iter().filter(|m| !m.double_sided).count();
+    let masked = app
+        .materials
+        .iter()
+        .filter(|m| matches!(m.alpha, dynray::AlphaMode::Mask(_)))
+        .count();
+    if single + masked > 0 {
+        let _ = writeln!(
+            s,
+            "culled      {single} single-sided (back faces not hit), {masked} alpha MASK \
+             (texels below the cutoff not hit), in every structure"
+        );
+    }
     for u in &app.unmodelled {
         let _ = writeln!(s, "unmodelled  {u}");
     }

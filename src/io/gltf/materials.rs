@@ -135,15 +135,7 @@ fn image_bytes(ctx: &Ctx, buffers: &[Vec<u8>], img: &gltf::Image, what: &str) ->
 fn unmodelled(doc: &gltf::Document) -> Vec<String> {
     let mut out = Vec::new();
     let count = |f: &dyn Fn(&gltf::Material) -> bool| doc.materials().filter(|m| f(m)).count();
-    let features: [(&str, usize); 8] = [
-        (
-            "doubleSided: false (back faces are hit as well)",
-            count(&|m| !m.double_sided()),
-        ),
-        (
-            "alphaMode MASK (drawn opaque)",
-            count(&|m| m.alpha_mode() == gltf::material::AlphaMode::Mask),
-        ),
+    let features: [(&str, usize); 6] = [
         (
             "metallic-roughness (shading is diffuse)",
             count(&|m| {
