@@ -179,6 +179,9 @@ pub struct Report {
     pub skipped: Vec<(String, String)>,
     /// Which row's per-pixel hits defined the oracle's triangles.
     pub oracle_source: String,
+    /// True when the scene has single-sided or alpha-masked materials, which every structure
+    /// but Embree's honours (`docs/culling.md`).
+    pub culls: bool,
 }
 
 /// Frames evaluated once and shared by every structure, with the sampled rays and their
@@ -473,6 +476,10 @@ impl Report {
         started: &mut dyn FnMut(AccelKind),
     ) -> Result<Report> {
         let mut report = Report::empty(scene.triangle_count(), config.clone());
+        report.culls = fixture
+            .frames
+            .first()
+            .is_some_and(|f| f.hit_filter().is_some());
         let work = scene.triangle_count() as u64 * config.width as u64 * config.height as u64;
         for &kind in kinds {
             if is_brute_force(kind) && work > config.brute_max_work {
@@ -541,6 +548,7 @@ impl Report {
             oracle: None,
             skipped: Vec::new(),
             oracle_source: String::new(),
+            culls: false,
         }
     }
 

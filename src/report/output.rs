@@ -178,6 +178,11 @@ impl Report {
             }
         }
         self.write_update_split(&mut s);
+        if self.culls && self.rows.iter().any(|r| r.structure.starts_with("embree")) {
+            s.push_str(
+                "\nThis scene has single-sided or alpha-masked materials: every structure and the reference let rays through back faces and masked-out texels, but the Embree rows trace every surface double-sided and opaque, so their disagreements include those hits (`docs/culling.md`).\n",
+            );
+        }
         let flagged: Vec<_> = self.rows.iter().filter(|r| r.flagged()).collect();
         if !flagged.is_empty() {
             s.push_str("\n**Structures that disagree with the reference:**\n");

@@ -134,6 +134,17 @@ pub fn run(a: VerifyArgs) -> Result<()> {
     for (k, why) in &report.skipped {
         println!(" skipped  {k:<24} {why}");
     }
+    if report.culls
+        && report
+            .rows
+            .iter()
+            .any(|r| r.structure.starts_with("embree"))
+    {
+        println!(
+            "note: the scene has single-sided or alpha-masked materials; the embree rows trace \
+             them double-sided and opaque, so their disagreements include those hits"
+        );
+    }
     println!(
         "wrote {}/report.md, report.csv, report.json, speed-vs-error.svg",
         a.out.display()
