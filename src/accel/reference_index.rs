@@ -10,8 +10,9 @@
 //!   grown by a margin `m = 10⁻³ · (S + |o|∞)` (`S`: the largest vertex coordinate magnitude):
 //!   no `t` range is used, because brute force accepts any `t` the f64 test computes in
 //!   `[t_min, t_max]`, and on a grazing triangle that `t` is not the geometric one;
-//! * every triangle of an entered leaf runs [`intersect_f64`] exactly as brute force does, and
-//!   the closest hit wins with brute force's tie rule (smaller `t`, then smaller index).
+//! * every triangle of an entered leaf runs [`intersect_f64`] and the surface filter
+//!   (back faces of single-sided meshes, masked texels: `accept_hit`) exactly as brute force
+//!   does, and the closest hit wins with brute force's tie rule (smaller `t`, then smaller index).
 //!
 //! Why it returns brute force's hit: the f64 test accepts a triangle only when the line passes
 //! within `δ ≈ 64 ε R² / ℓ` of it (`ε = 2⁻⁵³`, `R = S + |o|∞`, `ℓ` the triangle's shortest
@@ -24,6 +25,7 @@ use super::{RefHit, Reference};
 use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f64, RayPre64, TriHit64};
 use crate::math::{Hit, Ray};
+use crate::scene::hit_filter::accept_hit;
 use crate::scene::Frame;
 use glam::DVec3;
 
@@ -153,6 +155,9 @@ impl ReferenceIndex {
             for &i in &self.order[s..e] {
                 let [a, b, c] = frame.tri(i);
                 if let Some(h) = intersect_f64(&p, a, b, c) {
+                    if !accept_hit(frame, i, [a, b, c], ray.origin, ray.dir) {
+                        continue;
+                    }
                     let better = match best {
                         None => true,
                         Some((bi, bh)) => h.t < bh.t || (h.t == bh.t && i < bi),
