@@ -51,6 +51,68 @@ fn random_u64() -> u64 {
     h.finish()
 }
 
+/// Reads exactly `len` bytes (the whole file for `None`) of the file `rel` inside `dir` (errors
+/// name `scene_file`, the file that refers to it): symlinks are resolved and refused
+/// when they leave the folder, only regular files are opened (no FIFO, device or folder), and
+/// the size is checked before reading, so `/dev/zero` or a 2 GB sparse file costs nothing and
+/// no byte of a refused file reaches an error message.
+pub(crate) fn read_confined(
+    scene_file: &Path,
+    what: &str,
+    dir: &Path,
+    rel: &Path,
+    len: Option<usize>,
+) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let full = dir.join(rel);
+    let cant = |why: String| {
+        Error::invalid_file(
+            scene_file,
+            format!("{what}: cannot read `{}`: {why}", rel.display()),
+        )
+    };
+    let base = std::fs::canonicalize(if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    })
+    .map_err(|e| cant(format!("the scene folder: {e}")))?;
+    let real = std::fs::canonicalize(&full).map_err(|e| cant(e.to_string()))?;
+    if !real.starts_with(&base) {
+        return Err(Error::invalid_file(
+            scene_file,
+            format!(
+                "{what} URI `{}` refused: it resolves (through a symbolic link) outside the scene \
+             folder",
+                rel.display()
+            ),
+        ));
+    }
+    let meta = std::fs::metadata(&real).map_err(|e| cant(e.to_string()))?;
+    if !meta.is_file() {
+        return Err(cant("not a regular file".into()));
+    }
+    let len = match len {
+        Some(l) => l,
+        None => usize::try_from(meta.len()).map_err(|_| cant("too large".into()))?,
+    };
+    if meta.len() < len as u64 {
+        return Err(Error::invalid_file(
+            scene_file,
+            format!(
+                "{what} is truncated: {} bytes, byteLength says {len}",
+                meta.len()
+            ),
+        ));
+    }
+    crate::budget::check(|| format!("{what} of {}", scene_file.display()), len as u64)?;
+    let mut data = vec![0u8; len];
+    std::fs::File::open(&real)
+        .and_then(|mut f| f.read_exact(&mut data))
+        .map_err(|e| cant(e.to_string()))?;
+    Ok(data)
+}
+
 /// A temporary name for writing `path`: `.NAME.tmp-HOST-PID-RANDOM` in the same folder. Two
 /// containers that share a folder (and a PID) still differ in the random suffix, and the file
 /// is created with `O_EXCL`, so a collision is an error, never a shared file.

@@ -3,16 +3,23 @@
 //! frame rate, linearly interpolated between files (`p(t) = pᵢ + (pᵢ₊₁ − pᵢ)·s`).
 //! Polygons are fan-triangulated; points and lines are skipped. Every frame of a sequence must
 //! have the connectivity of the first, else the error names the first frame that differs.
-//! Materials are not read (`mtllib` is ignored, so no file outside the scene is opened).
+//! Materials (`mtllib`, read by [`read`], not by [`parse`]): each object's `usemtl` material gives
+//! its diffuse colour `Kd` and dissolve `d` as the base colour (full mode) and the mesh colour
+//! (eye mode); a material library is read only from inside the OBJ file's folder (relative path,
+//! no `..`, symbolic links resolved and refused when they leave it). A missing or unreadable
+//! library, and what a material uses that is not modelled (`map_Kd` and the other textures), are
+//! warnings (`dynray info`), never errors: the objects keep their palette colours.
 
 use crate::error::{Error, Result};
 use crate::io::{LoadInfo, LoadOptions, Loaded};
 use crate::math::Aabb;
 use crate::scene::{
-    Animation, Camera, CameraTrack, Keyframes, Mesh, MotionKind, Scene, StaticPositions,
+    Animation, Appearance, Camera, CameraTrack, Keyframes, Material, Mesh, MotionKind, Scene,
+    StaticPositions,
 };
 use glam::Vec3A;
 use rayon::prelude::*;
+use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -25,6 +32,12 @@ pub struct ObjGeometry {
     pub positions: Vec<Vec3A>,
     /// Triangles as indices into `positions`.
     pub triangles: Vec<[u32; 3]>,
+    /// Materials of the file's material libraries ([`read`] only; empty from [`parse`]).
+    pub materials: Vec<Material>,
+    /// The material of every model (`usemtl`), as an index into `materials`.
+    pub model_material: Vec<Option<u32>>,
+    /// What could not be read or is not modelled (material libraries, textures).
+    pub warnings: Vec<String>,
 }
 
 const PALETTE: [[f32; 3]; 6] = [
@@ -36,8 +49,14 @@ const PALETTE: [[f32; 3]; 6] = [
     [0.62, 0.52, 0.80],
 ];
 
-/// Parses OBJ text; `path` names the file in errors.
+/// Parses OBJ text; `path` names the file in errors. No other file is opened: `mtllib` is
+/// ignored (see [`read`]).
 pub fn parse(path: &Path, bytes: &[u8]) -> Result<ObjGeometry> {
+    parse_with(path, bytes, false)
+}
+
+/// [`parse`], reading the material libraries from `path`'s folder when `materials` is set.
+fn parse_with(path: &Path, bytes: &[u8], materials: bool) -> Result<ObjGeometry> {
     // `..Default::default()` keeps this compiling if another crate turns on tobj's optional
     // fields (`merging`, `reordering`).
     #[allow(clippy::needless_update)]
@@ -50,14 +69,34 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<ObjGeometry> {
     };
     let bytes = fo_as_f(bytes);
     let mut reader = std::io::Cursor::new(&bytes[..]);
-    let (models, _materials) =
-        tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
-            .map_err(|e| Error::invalid_file(path, format!("OBJ parse error: {e}")))?;
+    let warnings = RefCell::new(Vec::new());
+    let (models, mats) = tobj::load_obj_buf(&mut reader, &opts, |lib| {
+        if !materials {
+            return Err(tobj::LoadError::OpenFileFailed);
+        }
+        let parsed = read_mtl(path, lib).and_then(|bytes| {
+            tobj::load_mtl_buf(&mut std::io::Cursor::new(bytes))
+                .map_err(|e| format!("material library `{}` not read: {e}", lib.display()))
+        });
+        parsed.map_err(|why| {
+            warnings.borrow_mut().push(why);
+            tobj::LoadError::OpenFileFailed
+        })
+    })
+    .map_err(|e| Error::invalid_file(path, format!("OBJ parse error: {e}")))?;
     let mut g = ObjGeometry {
         models: Vec::new(),
         positions: Vec::new(),
         triangles: Vec::new(),
+        materials: Vec::new(),
+        model_material: Vec::new(),
+        warnings: warnings.into_inner(),
     };
+    if materials {
+        // tobj reports a failed library again here when no other library loaded: said above.
+        let mats = mats.unwrap_or_default();
+        g.materials = mats.iter().map(|m| material(m, &mut g.warnings)).collect();
+    }
     for (mi, m) in models.iter().enumerate() {
         let mesh = &m.mesh;
         let first = g.positions.len();
@@ -96,6 +135,11 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<ObjGeometry> {
         }
         g.models
             .push((m.name.clone(), t0..g.triangles.len() as u32));
+        g.model_material.push(
+            mesh.material_id
+                .filter(|&i| i < g.materials.len())
+                .map(|i| i as u32),
+        );
     }
     if u32::try_from(g.positions.len()).is_err() {
         return Err(Error::invalid_file(path, "more than 2³² vertices"));
@@ -126,10 +170,74 @@ fn fo_as_f(bytes: &[u8]) -> std::borrow::Cow<'_, [u8]> {
     std::borrow::Cow::Owned(out)
 }
 
-/// Reads and parses one OBJ file.
+/// Reads and parses one OBJ file with its material libraries (see the module docs).
 pub fn read(path: &Path) -> Result<ObjGeometry> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    parse(path, &bytes)
+    parse_with(path, &bytes, true)
+}
+
+/// The bytes of the material library `lib` named by `obj`, from `obj`'s folder only; the reason
+/// as a warning when it cannot be read.
+fn read_mtl(obj: &Path, lib: &Path) -> std::result::Result<Vec<u8>, String> {
+    use std::path::Component;
+    let shown = lib.display();
+    if lib
+        .components()
+        .any(|c| !matches!(c, Component::Normal(_) | Component::CurDir))
+    {
+        return Err(format!(
+            "material library `{shown}` not read: only files inside the OBJ's folder are"
+        ));
+    }
+    let dir = obj.parent().unwrap_or(Path::new(""));
+    crate::io::read_confined(obj, "material library", dir, lib, None)
+        .map_err(|e| format!("material library `{shown}` not read: {e}"))
+}
+
+/// dynray's material for an OBJ material: `Kd` (default 0.8 grey, the MTL default) with
+/// dissolve `d` as alpha; double-sided (OBJ has no culling flag); unmodelled maps are warned.
+fn material(m: &tobj::Material, warnings: &mut Vec<String>) -> Material {
+    #[allow(clippy::unnecessary_cast)]
+    let kd = m.diffuse.map_or([0.8; 3], |c| c.map(|x| x as f32));
+    #[allow(clippy::unnecessary_cast)]
+    let d = m.dissolve.map_or(1.0, |x| x as f32);
+    let fin = |x: f32| {
+        if x.is_finite() {
+            x.clamp(0.0, 1.0)
+        } else {
+            1.0
+        }
+    };
+    for (what, t) in [
+        ("map_Kd", &m.diffuse_texture),
+        ("map_Ks", &m.specular_texture),
+        ("map_Bump/norm", &m.normal_texture),
+        ("map_d", &m.dissolve_texture),
+    ] {
+        if t.is_some() {
+            warnings.push(format!(
+                "material `{}`: {what} is not read (OBJ textures are not modelled)",
+                m.name
+            ));
+        }
+    }
+    Material {
+        name: m.name.clone(),
+        base_color: [fin(kd[0]), fin(kd[1]), fin(kd[2]), fin(d)],
+        ..Material::default()
+    }
+}
+
+/// The scene's appearance from the first file's materials (`None` when it has none).
+fn appearance(g: &ObjGeometry) -> Option<Appearance> {
+    if g.materials.is_empty() {
+        return None;
+    }
+    Some(Appearance {
+        materials: g.materials.clone(),
+        mesh_material: g.model_material.clone(),
+        ..Appearance::default()
+    })
 }
 
 fn meshes_of(g: &ObjGeometry) -> Vec<Mesh> {
@@ -150,7 +258,15 @@ fn meshes_of(g: &ObjGeometry) -> Vec<Mesh> {
             } else {
                 name.clone()
             },
-            color: PALETTE[i % PALETTE.len()],
+            color: g
+                .model_material
+                .get(i)
+                .copied()
+                .flatten()
+                .and_then(|m| g.materials.get(m as usize))
+                .map_or(PALETTE[i % PALETTE.len()], |m| {
+                    [m.base_color[0], m.base_color[1], m.base_color[2]]
+                }),
             tris: tris.clone(),
             verts: v0..v1,
         });
@@ -185,8 +301,9 @@ pub fn load_file(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         .fold(Aabb::EMPTY, |b, &p| b.union(Aabb::new(p, p)));
     let meshes = meshes_of(&g);
     let n = g.triangles.len();
+    let look = appearance(&g);
     let anim: Arc<dyn Animation> = Arc::new(StaticPositions(g.positions));
-    let scene = Scene::new(
+    let mut scene = Scene::new(
         scene_name(path),
         meshes,
         g.triangles,
@@ -195,11 +312,15 @@ pub fn load_file(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         (0.0, 0.0),
         opts.fps.unwrap_or(crate::io::DEFAULT_FPS),
     )?;
+    if let Some(a) = look {
+        scene.appearance = Arc::new(a);
+    }
     Ok(Loaded {
         scene,
         info: LoadInfo {
             format: "OBJ".into(),
             document_triangles: n,
+            warnings: g.warnings,
             ..LoadInfo::default()
         },
     })
@@ -284,7 +405,7 @@ pub fn load_sequence(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     let fps = opts.fps.unwrap_or(crate::io::DEFAULT_FPS);
     let frames: Vec<Result<ObjGeometry>> = files.par_iter().map(|f| read(f)).collect();
     let mut frames = frames.into_iter();
-    let first = match frames.next() {
+    let mut first = match frames.next() {
         Some(r) => r?,
         None => return Err(Error::invalid_file(path, "empty sequence")),
     };
@@ -338,6 +459,8 @@ pub fn load_sequence(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         .fold(bounds, |b, &p| b.union(Aabb::new(p, p)));
     let meshes = meshes_of(&first);
     let n = first.triangles.len();
+    let look = appearance(&first);
+    let warnings = std::mem::take(&mut first.warnings);
     let nframes = keys.len() + 1;
     let mut all = Vec::with_capacity(nframes);
     all.push(first.positions);
@@ -350,7 +473,7 @@ pub fn load_sequence(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         MotionKind::Static
     };
     let anim: Arc<dyn Animation> = Arc::new(Keyframes::new(times, all, motion)?);
-    let scene = Scene::new(
+    let mut scene = Scene::new(
         scene_name(path),
         meshes,
         first.triangles,
@@ -359,12 +482,16 @@ pub fn load_sequence(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         (0.0, end),
         fps,
     )?;
+    if let Some(a) = look {
+        scene.appearance = Arc::new(a);
+    }
     Ok(Loaded {
         scene,
         info: LoadInfo {
             format: "OBJ sequence".into(),
             document_triangles: n,
             frames: Some(nframes),
+            warnings,
             ..LoadInfo::default()
         },
     })
@@ -391,6 +518,82 @@ mod tests {
         assert!(!m("*.obj", "a.mtl"));
         assert_eq!(frame_number("frame_0012.obj"), Some(12));
         assert_eq!(frame_number("x.obj"), None);
+    }
+
+    fn temp_dir(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("dynray-obj-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&d).expect("temp dir");
+        d
+    }
+
+    const TWO_OBJECTS: &str = "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\n\
+        o red\nusemtl red\nf 1 2 3\no plain\nusemtl nowhere\nf 2 4 3\n";
+
+    /// `usemtl` gives an object its `Kd` and `d` (base colour and mesh colour); an unknown
+    /// material name keeps the palette; `map_Kd` is warned about, not read.
+    #[test]
+    fn material_libraries_give_kd_and_warn_about_textures() {
+        let d = temp_dir("mtl");
+        std::fs::write(d.join("a.obj"), TWO_OBJECTS).unwrap();
+        std::fs::write(
+            d.join("m.mtl"),
+            "newmtl red\nKd 0.9 0.1 0.2\nd 0.5\nmap_Kd red.png\n",
+        )
+        .unwrap();
+        let loaded = load_file(&d.join("a.obj"), &LoadOptions::default()).expect("loads");
+        let a = &loaded.scene.appearance;
+        assert_eq!(a.materials.len(), 1);
+        assert_eq!(a.materials[0].base_color, [0.9, 0.1, 0.2, 0.5]);
+        assert_eq!(a.mesh_material, vec![Some(0), None]);
+        assert_eq!(loaded.scene.meshes[0].color, [0.9, 0.1, 0.2]);
+        assert_eq!(loaded.scene.meshes[1].color, PALETTE[1]);
+        assert!(
+            loaded.info.warnings.iter().any(|w| w.contains("map_Kd")),
+            "{:?}",
+            loaded.info.warnings
+        );
+        // `parse` alone opens no file.
+        let g = parse(&d.join("a.obj"), TWO_OBJECTS.as_bytes()).unwrap();
+        assert!(g.materials.is_empty() && g.warnings.is_empty());
+        std::fs::remove_dir_all(&d).ok();
+    }
+
+    /// A library outside the folder, or missing, is a warning and the scene still loads.
+    #[test]
+    fn material_libraries_outside_the_folder_are_refused() {
+        let d = temp_dir("mtl-out");
+        let inner = d.join("scene");
+        std::fs::create_dir_all(&inner).unwrap();
+        std::fs::write(d.join("m.mtl"), "newmtl red\nKd 1 0 0\n").unwrap();
+        for (lib, why) in [
+            ("../m.mtl", "only files inside"),
+            ("/etc/passwd", "only files inside"),
+            ("missing.mtl", "not read"),
+        ] {
+            let text = TWO_OBJECTS.replace("mtllib m.mtl", &format!("mtllib {lib}"));
+            std::fs::write(inner.join("a.obj"), text).unwrap();
+            let loaded = load_file(&inner.join("a.obj"), &LoadOptions::default()).expect(lib);
+            assert!(loaded.scene.appearance.materials.is_empty(), "{lib}");
+            assert!(
+                loaded.info.warnings.iter().any(|w| w.contains(why)),
+                "{lib}: {:?}",
+                loaded.info.warnings
+            );
+        }
+        #[cfg(unix)]
+        {
+            std::os::unix::fs::symlink(d.join("m.mtl"), inner.join("link.mtl")).unwrap();
+            let text = TWO_OBJECTS.replace("mtllib m.mtl", "mtllib link.mtl");
+            std::fs::write(inner.join("a.obj"), text).unwrap();
+            let loaded = load_file(&inner.join("a.obj"), &LoadOptions::default()).unwrap();
+            assert!(loaded.scene.appearance.materials.is_empty());
+            assert!(
+                loaded.info.warnings.iter().any(|w| w.contains("outside")),
+                "{:?}",
+                loaded.info.warnings
+            );
+        }
+        std::fs::remove_dir_all(&d).ok();
     }
 
     #[test]

@@ -147,7 +147,7 @@ pub(crate) fn load_buffers(
                         .ok_or_else(|| ctx.err(format!("{what}: invalid base64 in data: URI")))?
                 } else {
                     let rel = safe_relative_uri(ctx, &what, uri)?;
-                    read_confined(ctx, &what, dir, &rel, Some(b.length()))?
+                    crate::io::read_confined(ctx.path, &what, dir, &rel, Some(b.length()))?
                 }
             }
         };
@@ -161,56 +161,6 @@ pub(crate) fn load_buffers(
         out.push(data);
     }
     Ok(out)
-}
-
-/// Reads exactly `len` bytes (the whole file for `None`) of the file `rel` inside `dir`: symlinks are resolved and refused
-/// when they leave the folder, only regular files are opened (no FIFO, device or folder), and
-/// the size is checked before reading, so `/dev/zero` or a 2 GB sparse file costs nothing and
-/// no byte of a refused file reaches an error message.
-pub(crate) fn read_confined(
-    ctx: &Ctx,
-    what: &str,
-    dir: &Path,
-    rel: &Path,
-    len: Option<usize>,
-) -> Result<Vec<u8>> {
-    use std::io::Read;
-    let full = dir.join(rel);
-    let cant = |why: String| ctx.err(format!("{what}: cannot read `{}`: {why}", rel.display()));
-    let base = std::fs::canonicalize(if dir.as_os_str().is_empty() {
-        Path::new(".")
-    } else {
-        dir
-    })
-    .map_err(|e| cant(format!("the scene folder: {e}")))?;
-    let real = std::fs::canonicalize(&full).map_err(|e| cant(e.to_string()))?;
-    if !real.starts_with(&base) {
-        return Err(ctx.err(format!(
-            "{what} URI `{}` refused: it resolves (through a symbolic link) outside the scene \
-             folder",
-            rel.display()
-        )));
-    }
-    let meta = std::fs::metadata(&real).map_err(|e| cant(e.to_string()))?;
-    if !meta.is_file() {
-        return Err(cant("not a regular file".into()));
-    }
-    let len = match len {
-        Some(l) => l,
-        None => usize::try_from(meta.len()).map_err(|_| cant("too large".into()))?,
-    };
-    if meta.len() < len as u64 {
-        return Err(ctx.err(format!(
-            "{what} is truncated: {} bytes, byteLength says {len}",
-            meta.len()
-        )));
-    }
-    crate::budget::check(|| format!("{what} of {}", ctx.path.display()), len as u64)?;
-    let mut data = vec![0u8; len];
-    std::fs::File::open(&real)
-        .and_then(|mut f| f.read_exact(&mut data))
-        .map_err(|e| cant(e.to_string()))?;
-    Ok(data)
 }
 
 /// Refuses image URIs that leave the scene folder (before any buffer is read).

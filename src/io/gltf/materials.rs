@@ -9,7 +9,7 @@
 //! colour the surface. What a material uses that the renderer does not model is listed in
 //! [`Appearance::unmodelled`].
 
-use super::data::{base64_decode, read_confined, read_f32, safe_relative_uri, Ctx};
+use super::data::{base64_decode, read_f32, safe_relative_uri, Ctx};
 use crate::error::Result;
 use crate::scene::{AlphaMode, Appearance, Filter, Material, Texture, TextureRef, Wrap};
 use gltf::accessor::Dimensions;
@@ -124,7 +124,7 @@ fn image_bytes(ctx: &Ctx, buffers: &[Vec<u8>], img: &gltf::Image, what: &str) ->
             } else {
                 let rel = safe_relative_uri(ctx, what, uri)?;
                 let dir = ctx.path.parent().unwrap_or(Path::new(""));
-                read_confined(ctx, what, dir, &rel, None)
+                crate::io::read_confined(ctx.path, what, dir, &rel, None)
             }
         }
     }
