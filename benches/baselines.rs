@@ -1,4 +1,4 @@
-//! Criterion suite of the baselines: `build/obvhs_<mode>/<scene>`, `update/<accel>/<scene>`,
+//! Criterion suite of the baselines: `build/obvhs-<mode>/<scene>`, `update/<accel>/<scene>`,
 //! `trace/<accel>_<mode>/<scene>_<res>` (and the Embree rows with `--features embree`).
 //!
 //! Fixed seeds; 20K-triangle procedural scenes at 256²; every fixture is first checked against the
@@ -55,7 +55,7 @@ fn settings() -> RenderSettings {
 /// Panics unless `accel` (updated on `frame`) agrees with the reference on every
 /// `CHECK_STRIDE`-th pixel of each row and column.
 fn check<A: Accel>(accel: &A, fx: &Fixture, frame: &Frame) {
-    let camera = fx.scene.camera.at(frame.time);
+    let camera = fx.scene.camera().at(frame.time());
     let mut r = Renderer::new();
     r.trace(accel, frame, &camera, &settings()).expect("trace");
     let hits = r.hits_row_major();
@@ -105,7 +105,7 @@ fn bench_obvhs(c: &mut Criterion) {
                 })
             });
             accel.update(&fx.frames[1]).expect("update");
-            let camera = fx.scene.camera.at(fx.frames[1].time);
+            let camera = fx.scene.camera().at(fx.frames[1].time());
             let mut r = Renderer::new();
             c.bench_function(&format!("trace/{}/{}_{RES}", mode.name(), fx.name), |b| {
                 b.iter(|| {
@@ -122,8 +122,8 @@ fn bench_embree(c: &mut Criterion) {
     use dynray::{EmbreeAccel, EmbreeBuild, EmbreePacket};
     for fx in fixtures() {
         for (build, tag) in [
-            (EmbreeBuild::Low, "embree_low"),
-            (EmbreeBuild::Refit, "embree_refit"),
+            (EmbreeBuild::Low, "embree-low"),
+            (EmbreeBuild::Refit, "embree-refit"),
         ] {
             let mut accel = EmbreeAccel::new(build, EmbreePacket::Single);
             accel.update(&fx.frames[0]).expect("update");
@@ -137,13 +137,13 @@ fn bench_embree(c: &mut Criterion) {
             });
         }
         for (packet, tag) in [
-            (EmbreePacket::Single, "embree_1"),
-            (EmbreePacket::Packet16, "embree_16"),
+            (EmbreePacket::Single, "embree-low-1"),
+            (EmbreePacket::Packet16, "embree-low-16"),
         ] {
             let mut accel = EmbreeAccel::new(EmbreeBuild::Low, packet);
             accel.update(&fx.frames[1]).expect("update");
             check(&accel, &fx, &fx.frames[1]);
-            let camera = fx.scene.camera.at(fx.frames[1].time);
+            let camera = fx.scene.camera().at(fx.frames[1].time());
             let mut r = Renderer::new();
             c.bench_function(&format!("trace/{tag}/{}_{RES}", fx.name), |b| {
                 b.iter(|| {

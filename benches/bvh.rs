@@ -90,7 +90,7 @@ fn bench(c: &mut Criterion) {
     let res = res();
     let mut acc = BvhAccel::new(BvhMode::Refit);
     acc.update(&f1).expect("build");
-    let cam = scene.camera.at(scene.frame_time(1));
+    let cam = scene.camera().at(scene.frame_time(1));
     validate(&acc, &f1, &cam, res);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)

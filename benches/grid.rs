@@ -1,8 +1,8 @@
 //! Per-frame grid: rebuild and trace benchmarks.
 //!
-//! `cargo bench --bench grid` — criterion groups `build/grid/<scene>_<N>` (also `grid_1t` on a
-//! one-thread pool and `grid_exact` with exact triangle–box overlap), `trace/grid_dda/<scene>_<N>`,
-//! `trace/grid_cgt<P>/<scene>_<N>` (1024² primary rays) and `frame/grid_cgt16/<scene>_<N>`
+//! `cargo bench --bench grid` — criterion groups `build/grid/<scene>_<N>` (also `grid-1t` on a
+//! one-thread pool and `grid-exact` with exact triangle–box overlap), `trace/grid/<scene>_<N>`,
+//! `trace/grid-cgt<P>/<scene>_<N>` (1024² primary rays) and `frame/grid-cgt/<scene>_<N>`
 //! (rebuild + trace). Every fixture is checked against the f64 reference on sampled rays first.
 //!
 //! `GRID_REPORT=1 cargo bench --bench grid [--features stats]` instead prints one table (best of
@@ -41,9 +41,9 @@ fn settings(res: u32) -> RenderSettings {
 fn fixture(p: Procedural, n: usize) -> (Scene, Frame, Camera) {
     let scene = p.build(n, 1).expect("scene");
     let mut frame = scene.frame();
-    let t = scene.time_range.0 + 0.6 * (scene.time_range.1 - scene.time_range.0);
+    let t = scene.time_range().0 + 0.6 * (scene.time_range().1 - scene.time_range().0);
     scene.evaluate(t, &mut frame);
-    let cam = scene.camera.at(t);
+    let cam = scene.camera().at(t);
     (scene, frame, cam)
 }
 
@@ -268,11 +268,11 @@ fn bench_build(c: &mut Criterion) {
             g.bench_function(BenchmarkId::new("grid", &id), |b| {
                 b.iter(|| grid.update(&frame))
             });
-            g.bench_function(BenchmarkId::new("grid_1t", &id), |b| {
+            g.bench_function(BenchmarkId::new("grid-1t", &id), |b| {
                 b.iter(|| one.install(|| grid.update(&frame)))
             });
             let mut exact = with(Traversal::Dda, |c| c.exact_overlap = true);
-            g.bench_function(BenchmarkId::new("grid_exact", &id), |b| {
+            g.bench_function(BenchmarkId::new("grid-exact", &id), |b| {
                 b.iter(|| exact.update(&frame))
             });
         }
@@ -289,11 +289,12 @@ fn bench_trace(c: &mut Criterion) {
         for n in env_list("GRID_SIZES", &[10_000, 100_000]) {
             let (_, frame, cam) = fixture(p, n);
             let id = format!("{}_{}", p.name(), n);
-            let mut grids = vec![("grid_dda".to_string(), Grid::dda())];
+            let mut grids = vec![Grid::dda()];
             for k in [2, 4, 8, 16] {
-                grids.push((format!("grid_cgt{k}"), Grid::cgt(k).expect("cgt")));
+                grids.push(Grid::cgt(k).expect("cgt"));
             }
-            for (name, grid) in grids.iter_mut() {
+            for grid in grids.iter_mut() {
+                let name = grid.name();
                 grid.update(&frame).expect("build");
                 validate(grid, &frame, &cam, 128);
                 let mut r = Renderer::<Grid>::new();
@@ -312,7 +313,7 @@ fn bench_trace(c: &mut Criterion) {
             let id = format!("{}_{}", p.name(), n);
             let mut grid = Grid::cgt(16).expect("cgt");
             let mut r = Renderer::<Grid>::new();
-            g.bench_function(BenchmarkId::new("grid_cgt16", &id), |b| {
+            g.bench_function(BenchmarkId::new("grid-cgt", &id), |b| {
                 b.iter(|| {
                     grid.update(&frame).expect("build");
                     r.trace(&grid, &frame, &cam, &settings(res)).expect("trace")

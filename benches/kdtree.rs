@@ -22,7 +22,7 @@ use std::hint::black_box;
 fn frame_of(p: Procedural, n: usize) -> (dynray::Scene, Frame) {
     let scene = p.build(n, 1).expect("scene");
     let mut frame = scene.frame();
-    let t = 0.5 * (scene.time_range.0 + scene.time_range.1);
+    let t = 0.5 * (scene.time_range().0 + scene.time_range().1);
     scene.evaluate(t, &mut frame);
     (scene, frame)
 }
@@ -106,7 +106,7 @@ fn trace(c: &mut Criterion) {
     };
     for p in [Procedural::Wave, Procedural::Marbles, Procedural::Twister] {
         let (scene, frame) = frame_of(p, 100_000);
-        let cam = scene.camera.at(frame.time);
+        let cam = scene.camera().at(frame.time());
         let basis = cam.basis(res, res);
         for (mode, name) in [
             (KdMode::Single, "single"),

@@ -1,5 +1,5 @@
 //! Criterion suite of the loaders: `load/<format>/<scene>`, `evaluate/<format>/<scene>` (one
-//! animation evaluation into a reused frame) and, for scale, `frame/obvhs_rebuild/<scene>_1024`
+//! animation evaluation into a reused frame) and, for scale, `frame/obvhs-rebuild/<scene>_1024`
 //! (BVH rebuild plus a 1024² trace of the same frame), so evaluation can be read as a fraction
 //! of a frame's trace time. The largest shared assets are used; the traced fixtures are first
 //! checked against the f64 reference on a sample of rays.
@@ -63,7 +63,7 @@ fn bench_loaders(c: &mut Criterion) {
         });
         // One frame for scale: rebuild + 1024² trace, checked against the reference first.
         scene.evaluate(scene.frame_time(n / 2), &mut frame);
-        let camera = scene.camera.at(frame.time);
+        let camera = scene.camera().at(frame.time());
         let mut accel = ObvhsBvh::new(ObvhsMode::Rebuild);
         accel.update(&frame).expect("update");
         let mut r = Renderer::new();
@@ -84,7 +84,7 @@ fn bench_loaders(c: &mut Criterion) {
             got.iter().any(|h| h.is_some()),
             "{name}: the camera sees nothing"
         );
-        c.bench_function(&format!("frame/obvhs_rebuild/{name}_{RES}"), |b| {
+        c.bench_function(&format!("frame/obvhs-rebuild/{name}_{RES}"), |b| {
             b.iter(|| {
                 accel.update(&frame).expect("update");
                 r.trace(&accel, &frame, &camera, &settings())

@@ -23,7 +23,7 @@ const TILE: u32 = 32;
 
 /// The camera's rays at `t` as `TILE × TILE` tiles: (eye, directions of each tile).
 fn tiles(scene: &Scene, t: f32) -> (Vec3A, Vec<Vec<Vec3A>>) {
-    let b = scene.camera.at(t).basis(RES, RES);
+    let b = scene.camera().at(t).basis(RES, RES);
     let mut out = Vec::new();
     for ty in (0..RES).step_by(TILE as usize) {
         for tx in (0..RES).step_by(TILE as usize) {
@@ -58,7 +58,7 @@ fn trace_tiles<A: Accel>(
 }
 
 fn rays(scene: &Scene, t: f32) -> Vec<Ray> {
-    let b = scene.camera.at(t).basis(RES, RES);
+    let b = scene.camera().at(t).basis(RES, RES);
     (0..RES * RES)
         .map(|i| Ray::new(b.eye, b.dir(i % RES, i / RES)))
         .collect()
@@ -82,7 +82,7 @@ fn validate<A: Accel>(a: &A, f: &Frame, rays: &[Ray]) {
 fn bench(c: &mut Criterion) {
     for p in [Procedural::Twister, Procedural::Marbles, Procedural::Wave] {
         let scene = p.build(TRIS, 1).expect("scene");
-        let name = format!("{}_{}k", scene.name, TRIS / 1000);
+        let name = format!("{}_{}k", scene.name(), TRIS / 1000);
         let params = SpaceTimeParams::default();
         let mut g = c.benchmark_group("prep");
         g.sample_size(10).measurement_time(Duration::from_secs(8));

@@ -2,7 +2,7 @@
 //! scene, and the tile pool's scaling from 1 to 2 threads.
 //!
 //! `cargo bench --bench trace` — groups `trace/reference/<scene>_<res>`,
-//! `trace/brute_f32/<scene>_<res>`, `tiles/brute_f32/<threads>t`.
+//! `trace/brute/<scene>_<res>`, `tiles/brute/<threads>t`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use dynray::procedural::Procedural;
@@ -22,7 +22,7 @@ fn settings(res: u32, k: u32) -> RenderSettings {
 
 /// Checks the structure against the reference on the fixture before it is timed.
 fn validate<A: Accel>(accel: &A, scene: &dynray::Scene, frame: &dynray::Frame, res: u32) {
-    let cam = scene.camera.at(frame.time);
+    let cam = scene.camera().at(frame.time());
     let mut r = Renderer::<A>::new();
     r.trace(accel, frame, &cam, &settings(res, 8))
         .expect("trace");
@@ -51,8 +51,8 @@ fn bench_trace(c: &mut Criterion) {
         let scene = p.build(1_000, 1).expect("scene");
         let mut frame = scene.frame();
         scene.evaluate(0.8, &mut frame);
-        let cam = scene.camera.at(0.8);
-        for (accel_name, res) in [("reference", 32u32), ("brute_f32", 64)] {
+        let cam = scene.camera().at(0.8);
+        for (accel_name, res) in [("reference", 32u32), ("brute", 64)] {
             g.throughput(Throughput::Elements((res * res) as u64));
             let id = BenchmarkId::new(accel_name, format!("{}_{res}", p.name()));
             if accel_name == "reference" {
@@ -85,7 +85,7 @@ fn bench_tiles(c: &mut Criterion) {
     let scene = Procedural::Twister.build(1_000, 1).expect("scene");
     let mut frame = scene.frame();
     scene.evaluate(0.5, &mut frame);
-    let cam = scene.camera.at(0.5);
+    let cam = scene.camera().at(0.5);
     let a = BruteF32::default();
     for threads in [1usize, 2] {
         let pool = rayon::ThreadPoolBuilder::new()
@@ -94,7 +94,7 @@ fn bench_tiles(c: &mut Criterion) {
             .expect("pool");
         let mut r = Renderer::<BruteF32>::new();
         g.throughput(Throughput::Elements(96 * 96));
-        g.bench_function(BenchmarkId::new("brute_f32", format!("{threads}t")), |b| {
+        g.bench_function(BenchmarkId::new("brute", format!("{threads}t")), |b| {
             b.iter(|| pool.install(|| r.trace(&a, &frame, &cam, &settings(96, 32)).expect("trace")))
         });
     }

@@ -38,7 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for f in 0..frames {
         let t = scene.frame_time(f);
         scene.evaluate(t, &mut frame);
-        let cam = scene.camera.at(t);
+        let cam = scene.camera().at(t);
         let t0 = Instant::now();
         refit.update(&frame)?;
         let t1 = Instant::now();

@@ -26,12 +26,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         writeln!(
             w,
             "# dynray procedural scene `{name}`, frame {f}, t = {}",
-            frame.time
+            frame.time()
         )?;
-        for p in &frame.positions {
+        for p in frame.positions() {
             writeln!(w, "v {} {} {}", p.x, p.y, p.z)?;
         }
-        for t in frame.triangles.iter() {
+        for t in frame.triangles().iter() {
             writeln!(w, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1)?;
         }
     }

@@ -50,7 +50,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for &n in &sizes {
         let sc = scene.build(n, 1)?;
         let mut frame = sc.frame();
-        sc.evaluate(0.5 * (sc.time_range.0 + sc.time_range.1), &mut frame);
+        sc.evaluate(0.5 * (sc.time_range().0 + sc.time_range().1), &mut frame);
         let mut tree = KdTree::new();
         let mut best = f64::INFINITY;
         let mut st = None;

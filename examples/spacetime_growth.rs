@@ -37,7 +37,7 @@ fn main() -> dynray::Result<()> {
         let prep = st.prep_stats();
         println!(
             "{} ({} triangles, {} sampled frames): kept {} clusters, {:.2} s decomposition + {:.2} s trees, {:.2} MB",
-            scene.name,
+            scene.name(),
             scene.triangle_count(),
             st.sampled_times().len(),
             st.cluster_count(),
@@ -55,7 +55,7 @@ fn main() -> dynray::Result<()> {
         let t = scene.frame_time(scene.frame_count() / 2);
         let mut frame = scene.frame();
         scene.evaluate(t, &mut frame);
-        let b = scene.camera.at(t).basis(RES, RES);
+        let b = scene.camera().at(t).basis(RES, RES);
         for &k in &caps {
             let params = SpaceTimeParams {
                 sampled_frames: 0,

@@ -51,7 +51,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let a = Instant::now();
             st.update(&frame)?;
             let b = Instant::now();
-            renderer.trace(&st, &frame, &scene.camera.at(t), &settings)?;
+            renderer.trace(&st, &frame, &scene.camera().at(t), &settings)?;
             up += (b - a).as_secs_f64();
             tr += b.elapsed().as_secs_f64();
             n += 1;

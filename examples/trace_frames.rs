@@ -36,7 +36,7 @@ impl AccelVisitor for Run<'_> {
             let t0 = Instant::now();
             accel.update(&frame)?;
             let t1 = Instant::now();
-            let camera = self.scene.camera.at(t);
+            let camera = self.scene.camera().at(t);
             renderer.trace(&accel, &frame, &camera, &settings)?;
             let t2 = Instant::now();
             hits += renderer.hits_row_major().iter().flatten().count();

@@ -1,6 +1,9 @@
 //! The baselines (obvhs; Embree with `--features embree`) agree ray by ray with the f64 reference
 //! on the procedural scenes, over several frames of the animation.
 
+mod common;
+
+use common::scene_rays;
 use dynray::procedural::Procedural;
 use dynray::verify::{compare, Tally};
 use dynray::{Accel, ObvhsBvh, ObvhsMode, Reference};
@@ -10,18 +13,6 @@ use dynray::{RenderSettings, Renderer};
 
 const SIZE: u32 = 64;
 const TRIS: usize = 4000;
-
-/// Camera rays of a `SIZE²` image of `frame`, row-major.
-fn camera_rays(scene: &Scene, frame: &Frame) -> Vec<Ray> {
-    let basis = scene.camera.at(frame.time).basis(SIZE, SIZE);
-    let mut rays = Vec::new();
-    for y in 0..SIZE {
-        for x in 0..SIZE {
-            rays.push(Ray::new(basis.eye, basis.dir(x, y)));
-        }
-    }
-    rays
-}
 
 fn reference_hits(frame: &Frame, rays: &[Ray]) -> Vec<Option<Hit>> {
     use rayon::prelude::*;
@@ -45,12 +36,12 @@ fn check_structure<A: Accel>(accel: &mut A, scene: &Scene, frames: &[u32]) -> Ta
     for &f in frames {
         scene.evaluate(scene.frame_time(f), &mut frame);
         accel.update(&frame).expect("update");
-        let camera = scene.camera.at(frame.time);
+        let camera = scene.camera().at(frame.time());
         renderer
             .trace(accel, &frame, &camera, &settings)
             .expect("trace");
         let tiles = renderer.hits_row_major();
-        let rays = camera_rays(scene, &frame);
+        let rays = scene_rays(scene, frame.time(), SIZE, SIZE);
         let want = reference_hits(&frame, &rays);
         let mut s = A::Scratch::default();
         for (i, r) in rays.iter().enumerate() {
@@ -116,7 +107,7 @@ fn obvhs_handles_axis_parallel_rays_and_shared_edges() {
         glam::Vec3A::new(1.0, 1.0, 1.0),
         glam::Vec3A::new(0.5, 0.5, 1.0),
     ];
-    let frame = Frame::from_triangles(positions, vec![[0, 1, 2], [0, 2, 3], [4, 5, 6]]);
+    let frame = Frame::from_triangles(positions, vec![[0, 1, 2], [0, 2, 3], [4, 5, 6]]).unwrap();
     for mode in [ObvhsMode::Rebuild, ObvhsMode::Refit, ObvhsMode::Cwbvh] {
         let mut accel = ObvhsBvh::new(mode);
         accel.update(&frame).expect("update");
@@ -162,7 +153,7 @@ fn obvhs_refit_follows_the_animation_and_reuses_buffers() {
     }
     // Refit keeps the topology of the first frame.
     assert!(nodes.windows(2).all(|w| w[0] == w[1]), "{nodes:?}");
-    let rays = camera_rays(&scene, &frame);
+    let rays = scene_rays(&scene, frame.time(), SIZE, SIZE);
     let want = reference_hits(&frame, &rays);
     let mut s = Default::default();
     let mut tally = Tally::default();

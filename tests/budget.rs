@@ -82,7 +82,7 @@ fn the_kd_tree_estimates_before_it_builds() {
             "{what}"
         );
         within(
-            &format!("kdtree {}", scene.name),
+            &format!("kdtree {}", scene.name()),
             est,
             st.memory_bytes as u64,
             8,
@@ -100,7 +100,7 @@ fn obvhs_estimates_before_it_builds() {
             let (est, what, st) = estimate_then_build(|| b.update(&frame));
             assert!(what.contains("obvhs"), "{what}");
             within(
-                &format!("{mode:?} {}", scene.name),
+                &format!("{mode:?} {}", scene.name()),
                 est,
                 st.memory_bytes as u64,
                 8,
@@ -118,10 +118,10 @@ fn the_space_time_tree_estimates_before_it_samples_the_animation() {
         assert!(what.contains("space-time kd-tree"), "{what}");
         // The sampled positions are transient (freed after the build): the rest of the
         // estimate is what the structure keeps.
-        let samples = st.sampled_times().len() as u64 * scene.frame().positions.len() as u64 * 16;
+        let samples = st.sampled_times().len() as u64 * scene.frame().positions().len() as u64 * 16;
         assert!(est > samples, "{what}");
         within(
-            &format!("spacetime {}", scene.name),
+            &format!("spacetime {}", scene.name()),
             est - samples,
             st.memory_bytes() as u64,
             8,

@@ -4,7 +4,7 @@
 
 mod common;
 mod loaders_common;
-use common::{reference_hits, tally};
+use common::{planar_scene, quad, reference_hits, scene_rays, tally};
 
 use dynray::glam::Vec3A;
 use dynray::procedural::{Procedural, Rng};
@@ -36,55 +36,10 @@ const PATHS: [Path; 3] = [Path::Single, Path::Packet4, Path::Tile];
 /// Traces `rays` through one entry point (tiles need a common origin; otherwise one tile per
 /// ray).
 fn trace(acc: &BvhAccel, frame: &Frame, rays: &[Ray], path: Path) -> Vec<Option<Hit>> {
-    let mut s = Counters::default();
     match path {
-        Path::Single => rays
-            .iter()
-            .map(|r| acc.intersect(frame, r, &mut s))
-            .collect(),
-        Path::Packet4 => rays
-            .chunks(4)
-            .flat_map(|c| {
-                let mut four = [Ray::new(Vec3A::ZERO, Vec3A::ZERO); 4];
-                four[..c.len()].copy_from_slice(c);
-                let h = acc.intersect4(frame, &Ray4::from_rays(&four), &mut s);
-                h.into_iter().take(c.len()).collect::<Vec<_>>()
-            })
-            .collect(),
-        Path::Tile => {
-            let o = rays[0].origin;
-            if !rays
-                .iter()
-                .all(|r| r.origin == o && r.t_min == 0.0 && r.t_max == rays[0].t_max)
-            {
-                return rays
-                    .iter()
-                    .map(|r| {
-                        let d = [r.dir];
-                        let tile = TileRays {
-                            origin: r.origin,
-                            dirs: &d,
-                            width: 1,
-                            t_max: r.t_max,
-                        };
-                        let mut out = [None];
-                        acc.trace_tile(frame, &tile, &mut out, &mut s);
-                        out[0]
-                    })
-                    .collect();
-            }
-            let dirs: Vec<Vec3A> = rays.iter().map(|r| r.dir).collect();
-            let w = (rays.len() as f64).sqrt().max(1.0) as u32;
-            let tile = TileRays {
-                origin: o,
-                dirs: &dirs,
-                width: w,
-                t_max: rays[0].t_max,
-            };
-            let mut out = vec![None; rays.len()];
-            acc.trace_tile(frame, &tile, &mut out, &mut s);
-            out
-        }
+        Path::Single => common::trace_single(acc, frame, rays),
+        Path::Packet4 => common::trace_packets4(acc, frame, rays),
+        Path::Tile => common::trace_tiles(acc, frame, rays),
     }
 }
 
@@ -117,14 +72,6 @@ fn check(what: &str, frame: &Frame, rays: &[Ray]) {
     check_acc(what, &acc, frame, rays, &want);
 }
 
-fn camera_rays(scene: &Scene, t: f32, w: u32, h: u32) -> Vec<Ray> {
-    let basis = scene.camera.at(t).basis(w, h);
-    (0..h)
-        .flat_map(|y| (0..w).map(move |x| (x, y)))
-        .map(|(x, y)| Ray::new(basis.eye, basis.dir(x, y)))
-        .collect()
-}
-
 /// Frames of `scene` through the renderer (tiles) and every path, the tree refitted from frame
 /// to frame (`Refit` mode) and rebuilt (`Rebuild` mode).
 fn check_animation(name: &str, scene: &Scene, frames: u32, (w, h): (u32, u32)) -> [Tally; 2] {
@@ -135,10 +82,10 @@ fn check_animation(name: &str, scene: &Scene, frames: u32, (w, h): (u32, u32)) -
     ];
     let mut total = [Tally::default(), Tally::default()];
     for f in 0..frames {
-        let t = scene.time_range.0
-            + (scene.time_range.1 - scene.time_range.0) * f as f32 / (frames - 1).max(1) as f32;
+        let t = scene.time_range().0
+            + (scene.time_range().1 - scene.time_range().0) * f as f32 / (frames - 1).max(1) as f32;
         scene.evaluate(t, &mut frame);
-        let rays = camera_rays(scene, t, w, h);
+        let rays = scene_rays(scene, t, w, h);
         let want = reference_hits(&frame, &rays);
         for (ai, acc) in accs.iter_mut().enumerate() {
             acc.update(&frame).expect("update");
@@ -150,7 +97,7 @@ fn check_animation(name: &str, scene: &Scene, frames: u32, (w, h): (u32, u32)) -
                 aovs: Aovs::default(),
             };
             let mut r = Renderer::new();
-            r.trace(&*acc, &frame, &scene.camera.at(t), &settings)
+            r.trace(&*acc, &frame, &scene.camera().at(t), &settings)
                 .expect("trace");
             let got = r.hits_row_major();
             let tl = tally(&frame, &rays, &got, &want);
@@ -197,13 +144,13 @@ fn real_scenes_several_frames() {
 fn refit_cost_and_rebuild_threshold() {
     let scene = Procedural::Explode.build(4_000, 3).expect("scene");
     let mut frame = scene.frame();
-    scene.evaluate(scene.time_range.0, &mut frame);
+    scene.evaluate(scene.time_range().0, &mut frame);
     let mut acc = BvhAccel::new(BvhMode::Refit);
     acc.rebuild_ratio = f32::INFINITY;
     acc.update(&frame).expect("build");
     let c0 = acc.bvh.sah_cost();
     assert_eq!(c0, acc.bvh.built_cost());
-    scene.evaluate(scene.time_range.1, &mut frame);
+    scene.evaluate(scene.time_range().1, &mut frame);
     acc.update(&frame).expect("refit");
     assert_eq!(acc.rebuilds, 1, "refit only");
     let grown = acc.bvh.sah_cost() / acc.bvh.built_cost();
@@ -211,9 +158,9 @@ fn refit_cost_and_rebuild_threshold() {
     // With a threshold below the growth, the same update rebuilds.
     let mut acc2 = BvhAccel::new(BvhMode::Refit);
     acc2.rebuild_ratio = 1.0 + (grown - 1.0) / 2.0;
-    scene.evaluate(scene.time_range.0, &mut frame);
+    scene.evaluate(scene.time_range().0, &mut frame);
     acc2.update(&frame).expect("build");
-    scene.evaluate(scene.time_range.1, &mut frame);
+    scene.evaluate(scene.time_range().1, &mut frame);
     acc2.update(&frame).expect("rebuild");
     assert_eq!(acc2.rebuilds, 2);
     assert!(acc2.bvh.sah_cost() <= acc2.bvh.built_cost());
@@ -230,10 +177,10 @@ fn subset_build_sees_only_its_triangles() {
     bvh.validate(&frame).expect("validate");
     assert_eq!(bvh.tri_count(), ids.len());
     // The subset's reference: the frame with the other triangles collapsed to a point.
-    let mut sub = frame.clone();
+    let sub = frame.clone();
     let keep: std::collections::HashSet<u32> = ids.iter().copied().collect();
     let tris: Vec<[u32; 3]> = frame
-        .triangles
+        .triangles()
         .iter()
         .enumerate()
         .map(|(i, t)| {
@@ -244,8 +191,14 @@ fn subset_build_sees_only_its_triangles() {
             }
         })
         .collect();
-    sub.triangles = tris.into();
-    let rays = camera_rays(&scene, 0.3, 40, 40);
+    let sub = Frame::new(
+        sub.time(),
+        sub.positions().to_vec(),
+        tris.into(),
+        sub.mesh_ranges().clone(),
+    )
+    .unwrap();
+    let rays = scene_rays(&scene, 0.3, 40, 40);
     let want = reference_hits(&sub, &rays);
     let mut s = Counters::default();
     let got: Vec<_> = rays
@@ -257,56 +210,20 @@ fn subset_build_sees_only_its_triangles() {
     scene.evaluate(0.5, &mut frame);
     assert!(bvh.refit(&frame));
     bvh.validate(&frame).expect("validate refit");
-    let mut sub2 = frame.clone();
-    sub2.triangles = sub.triangles.clone();
-    let rays = camera_rays(&scene, 0.5, 40, 40);
+    let sub2 = Frame::new(
+        frame.time(),
+        frame.positions().to_vec(),
+        sub.triangles().clone(),
+        frame.mesh_ranges().clone(),
+    )
+    .unwrap();
+    let rays = scene_rays(&scene, 0.5, 40, 40);
     let want = reference_hits(&sub2, &rays);
     let got: Vec<_> = rays
         .iter()
         .map(|r| bvh.intersect(&frame, r, &mut s))
         .collect();
     assert_clean("subset refit", &tally(&sub2, &rays, &got, &want));
-}
-
-fn quad(p: &mut Vec<Vec3A>, t: &mut Vec<[u32; 3]>, a: Vec3A, b: Vec3A, c: Vec3A, d: Vec3A) {
-    let i = p.len() as u32;
-    p.extend([a, b, c, d]);
-    t.push([i, i + 1, i + 2]);
-    t.push([i, i + 2, i + 3]);
-}
-
-/// Stacks of axis-aligned square grids in the planes z = 0..layers and x = 0.5..layers (boxes
-/// of zero thickness, shared edges and vertices).
-fn planar_scene(n: u32, layers: u32, offset: Vec3A) -> Frame {
-    let (mut p, mut t) = (Vec::new(), Vec::new());
-    let s = 1.0 / n as f32 * layers as f32;
-    for l in 0..layers {
-        let z = l as f32;
-        for i in 0..n {
-            for j in 0..n {
-                let (x0, y0) = (i as f32 * s, j as f32 * s);
-                let v = |x: f32, y: f32| offset + Vec3A::new(x, y, z);
-                quad(
-                    &mut p,
-                    &mut t,
-                    v(x0, y0),
-                    v(x0 + s, y0),
-                    v(x0 + s, y0 + s),
-                    v(x0, y0 + s),
-                );
-                let u = |y: f32, zz: f32| offset + Vec3A::new(z + 0.5, y, zz);
-                quad(
-                    &mut p,
-                    &mut t,
-                    u(x0, y0),
-                    u(x0 + s, y0),
-                    u(x0 + s, y0 + s),
-                    u(x0, y0 + s),
-                );
-            }
-        }
-    }
-    Frame::from_triangles(p, t)
 }
 
 #[test]
@@ -418,7 +335,7 @@ fn far_from_origin_no_cracks() {
                 );
             }
         }
-        let frame = Frame::from_triangles(p, t);
+        let frame = Frame::from_triangles(p, t).unwrap();
         let eye = off + Vec3A::new(32.0, 32.0, 10.0);
         let mut rays = Vec::new();
         for i in 0..=n {
@@ -442,41 +359,7 @@ fn far_from_origin_no_cracks() {
 
 #[test]
 fn degenerate_nan_empty_and_single() {
-    let mut p = vec![
-        Vec3A::new(0.0, 0.0, 0.0),
-        Vec3A::new(1.0, 0.0, 0.0),
-        Vec3A::new(2.0, 0.0, 0.0),
-        Vec3A::new(0.5, 1e-7, 0.0),
-        Vec3A::new(f32::NAN, 0.0, 0.0),
-        Vec3A::new(f32::INFINITY, 1.0, 0.0),
-        Vec3A::new(0.0, 1.0, 0.0),
-    ];
-    let mut t = vec![
-        [0, 1, 2],
-        [0, 0, 1],
-        [0, 1, 3],
-        [0, 4, 6],
-        [0, 5, 6],
-        [1, 6, 0],
-    ];
-    let base = p.len() as u32;
-    p.extend([
-        Vec3A::new(0.0, 0.0, 1.0),
-        Vec3A::new(1.0, 0.0, 1.0),
-        Vec3A::new(0.0, 1.0, 1.0),
-    ]);
-    t.push([base, base + 1, base + 2]);
-    let frame = Frame::from_triangles(p, t);
-    let rays: Vec<Ray> = (0..400)
-        .map(|i| {
-            let x = (i % 20) as f32 / 19.0 * 1.2 - 0.1;
-            let y = (i / 20) as f32 / 19.0 * 1.2 - 0.1;
-            Ray::new(
-                Vec3A::new(0.4, 0.4, 5.0),
-                Vec3A::new(x - 0.4, y - 0.4, -5.0),
-            )
-        })
-        .collect();
+    let (frame, rays) = common::degenerate_case();
     check("degenerate", &frame, &rays);
     check(
         "needle",
@@ -488,20 +371,20 @@ fn degenerate_nan_empty_and_single() {
     let mut moving = frame.clone();
     let mut acc = BvhAccel::new(BvhMode::Refit);
     acc.update(&moving).expect("build");
-    moving.positions[4] = Vec3A::new(0.2, 0.9, 0.0);
+    moving.positions_mut()[4] = Vec3A::new(0.2, 0.9, 0.0);
     acc.update(&moving).expect("update");
     assert_eq!(acc.rebuilds, 2, "a triangle became finite: rebuild");
     acc.bvh.validate(&moving).expect("validate");
     let want = reference_hits(&moving, &rays);
     check_acc("nan became finite", &acc, &moving, &rays, &want);
-    moving.positions[6] = Vec3A::new(f32::NAN, 1.0, 0.0);
+    moving.positions_mut()[6] = Vec3A::new(f32::NAN, 1.0, 0.0);
     acc.update(&moving).expect("update");
     assert_eq!(acc.rebuilds, 3, "a triangle became non-finite: rebuild");
     let want = reference_hits(&moving, &rays);
     check_acc("finite became nan", &acc, &moving, &rays, &want);
 
     // Empty scene, one triangle, all-coincident triangles.
-    let empty = Frame::from_triangles(Vec::new(), Vec::new());
+    let empty = Frame::from_triangles(Vec::new(), Vec::new()).unwrap();
     let acc = build(&empty);
     for path in PATHS {
         let r = [Ray::new(Vec3A::ZERO, Vec3A::X)];
@@ -514,7 +397,8 @@ fn degenerate_nan_empty_and_single() {
             Vec3A::new(0.0, 1.0, 0.0),
         ],
         vec![[0, 1, 2]],
-    );
+    )
+    .unwrap();
     let rays: Vec<Ray> = (0..256)
         .map(|i| {
             let (x, y) = ((i % 16) as f32 / 7.5 - 1.0, (i / 16) as f32 / 7.5 - 1.0);
@@ -522,7 +406,7 @@ fn degenerate_nan_empty_and_single() {
         })
         .collect();
     check("one triangle", &one, &rays);
-    let same = Frame::from_triangles(one.positions.clone(), vec![[0, 1, 2]; 500]);
+    let same = Frame::from_triangles(one.positions().to_vec(), vec![[0, 1, 2]; 500]).unwrap();
     check("500 coincident triangles (tie rule)", &same, &rays);
     // Invalid rays never hit.
     let acc = build(&one);
@@ -571,7 +455,7 @@ fn tiles_equal_single_rays() {
     let mut frame = scene.frame();
     scene.evaluate(0.6, &mut frame);
     let acc = build(&frame);
-    let basis = scene.camera.at(0.6).basis(61, 47);
+    let basis = scene.camera().at(0.6).basis(61, 47);
     let mut s = Counters::default();
     for (w, h, extra) in [(61u32, 47u32, 0usize), (13, 9, 5), (1, 30, 0), (8, 8, 3)] {
         let mut dirs: Vec<Vec3A> = (0..h)
@@ -622,11 +506,11 @@ fn triangles_degenerate_after_refit() {
         t.push([i, i + 1, i + 2]);
         segs.push((a, d));
     }
-    let mut frame = Frame::from_triangles(p, t);
+    let mut frame = Frame::from_triangles(p, t).unwrap();
     let mut acc = BvhAccel::new(BvhMode::Refit);
     acc.update(&frame).expect("build");
     for (k, &(a, d)) in segs.iter().enumerate() {
-        frame.positions[3 * k + 2] = a + d * 2.0;
+        frame.positions_mut()[3 * k + 2] = a + d * 2.0;
     }
     acc.update(&frame).expect("refit");
     assert_eq!(acc.rebuilds, 1, "refitted, not rebuilt");

@@ -121,7 +121,7 @@ impl AccelVisitor for Check<'_> {
             let t = tally(&frame, self.rays, got, &want);
             assert_eq!(t.disagreements(), 0, "{} {what}: {t}", accel.name());
         }
-        let cam = self.scene.camera.at(0.0);
+        let cam = self.scene.camera().at(0.0);
         let t = check_image(&accel, &frame, &cam, 96, 96);
         assert_eq!(t.disagreements(), 0, "{} tiles: {t}", accel.name());
     }

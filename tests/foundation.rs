@@ -19,7 +19,7 @@ fn brute_f32_agrees_with_reference_on_every_procedural_scene() {
         let mut total = Tally::default();
         for f in [0u32, 10, 20, 30, 47] {
             scene.evaluate(scene.frame_time(f), &mut frame);
-            let cam = scene.camera.at(frame.time);
+            let cam = scene.camera().at(frame.time());
             let t = check_image(&BruteF32::default(), &frame, &cam, 64, 64);
             total.merge(&t);
         }
@@ -44,7 +44,7 @@ fn brute_f32_agrees_at_larger_size_on_default_scene() {
     let mut frame = scene.frame();
     scene.evaluate(0.75, &mut frame);
     // Sample rays of a 256² image (every 7th pixel) to stay quick.
-    let cam = scene.camera.at(0.75);
+    let cam = scene.camera().at(0.75);
     let rays: Vec<_> = camera_rays(&cam, 256, 256).into_iter().step_by(7).collect();
     let hits = trace_single(&BruteF32::default(), &frame, &rays);
     let (tally, bad) = dynray::verify::check_rays(&frame, &rays, &hits);
@@ -107,7 +107,7 @@ fn renderer_reuses_buffers_after_the_second_frame() {
         r.render(&accel, &scene, &frame, &settings, &mut film)
             .unwrap();
         caps.push((
-            frame.positions.capacity(),
+            frame.positions().as_ptr() as usize,
             film.color.as_ref().unwrap().capacity(),
             r.memory_bytes(),
         ));
@@ -124,7 +124,7 @@ fn reference_tie_rule_picks_the_smaller_triangle_index() {
         Vec3A::new(1.0, -1.0, 0.0),
         Vec3A::new(0.0, 1.0, 0.0),
     ];
-    let frame = dynray::Frame::from_triangles(p, vec![[0, 1, 2], [0, 1, 2], [2, 1, 0]]);
+    let frame = dynray::Frame::from_triangles(p, vec![[0, 1, 2], [0, 1, 2], [2, 1, 0]]).unwrap();
     let ray = dynray::Ray::new(Vec3A::new(0.0, 0.0, 5.0), Vec3A::new(0.0, 0.0, -1.0));
     let r = Reference.intersect64(&frame, &ray).unwrap();
     assert_eq!(r.hit.tri, 0);
@@ -148,12 +148,12 @@ fn procedural_scenes_are_deterministic_and_sized() {
             let (mut fa, mut fb) = (a.frame(), b.frame());
             a.evaluate(1.3, &mut fa);
             b.evaluate(1.3, &mut fb);
-            assert_eq!(fa.positions, fb.positions);
-            assert!(fa.positions.iter().all(|v| v.is_finite()));
+            assert_eq!(fa.positions(), fb.positions());
+            assert!(fa.positions().iter().all(|v| v.is_finite()));
             // The scene moves.
             let mut f0 = a.frame();
             a.evaluate(0.0, &mut f0);
-            assert_ne!(f0.positions, fa.positions, "{} does not move", p.name());
+            assert_ne!(f0.positions(), fa.positions(), "{} does not move", p.name());
         }
     }
     assert!(Procedural::Wave.build(10, 1).is_err());
@@ -288,7 +288,7 @@ fn reference_is_an_accel() {
     scene.evaluate(0.9, &mut frame);
     let mut r = Reference;
     r.update(&frame).unwrap();
-    let cam = scene.camera.at(0.9);
+    let cam = scene.camera().at(0.9);
     let t = check_image(&r, &frame, &cam, 24, 24);
     assert_eq!(t.agree + t.ties, t.rays);
 }

@@ -18,7 +18,7 @@ fn asset(rel: &str) -> std::path::PathBuf {
 
 /// Share of the `n × n` camera rays that hit something (reference hits).
 fn hit_fraction(scene: &Scene, frame: &Frame, n: u32) -> f64 {
-    let cam = scene.camera.at(frame.time);
+    let cam = scene.camera().at(frame.time());
     let rays = common::camera_rays(&cam, n, n);
     let hits = common::reference_hits(frame, &rays);
     hits.iter().filter(|h| h.is_some()).count() as f64 / hits.len() as f64
@@ -26,13 +26,13 @@ fn hit_fraction(scene: &Scene, frame: &Frame, n: u32) -> f64 {
 
 /// Largest |NDC| coordinate of any finite vertex of `frame` under the scene's camera.
 fn max_ndc(scene: &Scene, frame: &Frame, aspect: f32) -> f32 {
-    let cam = scene.camera.at(frame.time);
+    let cam = scene.camera().at(frame.time());
     let f = (cam.target - cam.eye).normalize();
     let r = f.cross(cam.up).normalize();
     let u = r.cross(f);
     let th = (cam.vfov_deg.to_radians() * 0.5).tan();
     frame
-        .positions
+        .positions()
         .iter()
         .filter(|p| p.is_finite())
         .map(|&p| {
@@ -61,7 +61,7 @@ fn fitted_camera_fills_the_image_on_real_characters() {
         let mut frame = scene.frame();
         scene.evaluate(scene.frame_time(0), &mut frame);
         let before = hit_fraction(&scene, &frame, 64);
-        scene.camera = fit_camera(&scene, &frames, 64, 64, Fit::Clip);
+        scene.set_camera(fit_camera(&scene, &frames, 64, 64, Fit::Clip));
         let after = hit_fraction(&scene, &frame, 64);
         eprintln!("{file}: hit fraction {before:.3} -> {after:.3}");
         assert!(
@@ -85,7 +85,7 @@ fn per_frame_fit_follows_the_geometry() {
     )
     .unwrap();
     let frames = [0u32, 10, 20, 30];
-    scene.camera = fit_camera(&scene, &frames, 96, 48, Fit::Frame);
+    scene.set_camera(fit_camera(&scene, &frames, 96, 48, Fit::Frame));
     let mut frame = scene.frame();
     for &f in &frames {
         scene.evaluate(scene.frame_time(f), &mut frame);
@@ -107,24 +107,24 @@ fn fit_is_scale_free() {
     let f0 = base.frame();
     let mut fractions = Vec::new();
     for scale in [1e-4f32, 1.0, 1e4] {
-        let pos: Vec<Vec3A> = f0.positions.iter().map(|&p| p * scale).collect();
+        let pos: Vec<Vec3A> = f0.positions().iter().map(|&p| p * scale).collect();
         let meshes = vec![Mesh {
             name: "m".into(),
             color: [1.0; 3],
-            tris: 0..f0.triangles.len() as u32,
+            tris: 0..f0.triangles().len() as u32,
             verts: 0..pos.len() as u32,
         }];
         let mut s = Scene::new(
             "scaled",
             meshes,
-            f0.triangles.to_vec(),
+            f0.triangles().to_vec(),
             Arc::new(StaticPositions(pos)),
-            CameraTrack::Fixed(base.camera.at(0.0)),
+            CameraTrack::Fixed(base.camera().at(0.0)),
             (0.0, 0.0),
             30.0,
         )
         .unwrap();
-        s.camera = fit_camera(&s, &[0], 48, 48, Fit::Clip);
+        s.set_camera(fit_camera(&s, &[0], 48, 48, Fit::Clip));
         let fr = s.frame();
         fractions.push(hit_fraction(&s, &fr, 48));
     }

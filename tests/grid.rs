@@ -40,14 +40,8 @@ fn variants() -> Vec<Grid> {
 
 /// Camera rays of a `w × h` image, row-major.
 fn camera_rays(cam: &Camera, w: u32, h: u32) -> (Vec3A, Vec<Vec3A>) {
-    let b = cam.basis(w, h);
-    let mut dirs = Vec::with_capacity((w * h) as usize);
-    for y in 0..h {
-        for x in 0..w {
-            dirs.push(b.dir(x, y));
-        }
-    }
-    (b.eye, dirs)
+    let rays = common::camera_rays(cam, w, h);
+    (cam.basis(w, h).eye, rays.iter().map(|r| r.dir).collect())
 }
 
 /// Traces a full image through `grid` as tiles of `tile × tile` rays.
@@ -136,10 +130,10 @@ fn procedural_animations_match_reference() {
         let mut total = Tally::default();
         let frames = 5;
         for f in 0..frames {
-            let t = scene.time_range.0
-                + (scene.time_range.1 - scene.time_range.0) * f as f32 / (frames - 1) as f32;
+            let t = scene.time_range().0
+                + (scene.time_range().1 - scene.time_range().0) * f as f32 / (frames - 1) as f32;
             scene.evaluate(t, &mut frame);
-            let cam = scene.camera.at(t);
+            let cam = scene.camera().at(t);
             let (eye, dirs) = camera_rays(&cam, 48, 48);
             total.merge(&check_frame(&frame, eye, &dirs, 48, p.name()));
             if f == 2 {
@@ -194,7 +188,7 @@ fn quad_grid(n: usize, offset: Vec3A) -> Frame {
             tris.push([a, a + w + 1, a + w]);
         }
     }
-    Frame::from_triangles(pos, tris)
+    Frame::from_triangles(pos, tris).unwrap()
 }
 
 /// Rays from above to every grid vertex and quad centre, plus oblique ones.
@@ -312,7 +306,7 @@ fn triangles_on_cell_boundaries_and_axis_parallel_rays() {
     ]);
     tris.push([b, b + 1, b + 2]);
     tris.push([b + 3, b + 3, b + 3]);
-    let frame = Frame::from_triangles(pos, tris);
+    let frame = Frame::from_triangles(pos, tris).unwrap();
     let mut rays = Vec::new();
     let mut rng = Rng::new(9);
     for _ in 0..600 {
@@ -429,7 +423,7 @@ fn empty_nan_and_degenerate_scenes() {
     let mut g = Grid::cgt(4).unwrap();
     let mut s = GridScratch::default();
     // Empty.
-    let empty = Frame::from_triangles(vec![], vec![]);
+    let empty = Frame::from_triangles(vec![], vec![]).unwrap();
     g.update(&empty).unwrap();
     assert_eq!(g.resolution(), [0, 0, 0]);
     let r = Ray::new(Vec3A::ZERO, Vec3A::Z);
@@ -447,9 +441,9 @@ fn empty_nan_and_degenerate_scenes() {
 
     // NaN and inf vertices: never inserted, never hit, the rest still hit.
     let mut frame = quad_grid(8, Vec3A::ZERO);
-    frame.positions[10] = Vec3A::new(f32::NAN, 0.0, 0.0);
-    frame.positions[20] = Vec3A::new(0.0, f32::INFINITY, 0.0);
-    frame.positions[30] = Vec3A::new(0.0, 0.0, f32::NEG_INFINITY);
+    frame.positions_mut()[10] = Vec3A::new(f32::NAN, 0.0, 0.0);
+    frame.positions_mut()[20] = Vec3A::new(0.0, f32::INFINITY, 0.0);
+    frame.positions_mut()[30] = Vec3A::new(0.0, 0.0, f32::NEG_INFINITY);
     g.update(&frame).unwrap();
     let res = g.resolution();
     assert!(
@@ -472,12 +466,12 @@ fn empty_nan_and_degenerate_scenes() {
     }
 
     // Only non-finite triangles: an empty grid.
-    let all_nan = Frame::from_triangles(vec![Vec3A::NAN; 3], vec![[0, 1, 2]]);
+    let all_nan = Frame::from_triangles(vec![Vec3A::NAN; 3], vec![[0, 1, 2]]).unwrap();
     g.update(&all_nan).unwrap();
     assert_eq!(g.intersect(&all_nan, &r, &mut s), None);
 
     // A single point (all extents zero): a degenerate triangle, left out, so an empty grid.
-    let point = Frame::from_triangles(vec![Vec3A::ONE; 3], vec![[0, 1, 2]]);
+    let point = Frame::from_triangles(vec![Vec3A::ONE; 3], vec![[0, 1, 2]]).unwrap();
     g.update(&point).unwrap();
     assert_eq!(g.resolution(), [0, 0, 0]);
     assert_eq!(
@@ -485,9 +479,8 @@ fn empty_nan_and_degenerate_scenes() {
         None
     );
 
-    // Index out of range: a typed error, no panic.
-    let broken = Frame::from_triangles(vec![Vec3A::ONE; 3], vec![[0, 1, 3]]);
-    assert!(g.update(&broken).is_err());
+    // Index out of range: a typed error when the frame is made (no grid sees it).
+    assert!(Frame::from_triangles(vec![Vec3A::ONE; 3], vec![[0, 1, 3]]).is_err());
 
     // Invalid rays miss.
     g.update(&frame).unwrap();
@@ -583,7 +576,7 @@ fn exact_overlap_agrees_and_stores_fewer_refs() {
     let re = exact.update(&frame).unwrap();
     eprintln!("refs: box {} exact {}", rb.refs, re.refs);
     assert!(re.refs < rb.refs && re.refs >= frame.len());
-    let cam = scene.camera.at(0.7);
+    let cam = scene.camera().at(0.7);
     let (eye, dirs) = camera_rays(&cam, 48, 48);
     let rays: Vec<Ray> = dirs.iter().map(|&d| Ray::new(eye, d)).collect();
     let want = reference_hits(&frame, &rays);
@@ -599,7 +592,7 @@ fn thread_count_does_not_change_hits() {
     let scene = Procedural::Explode.build(5_000, 8).unwrap();
     let mut frame = scene.frame();
     scene.evaluate(0.6, &mut frame);
-    let cam = scene.camera.at(0.6);
+    let cam = scene.camera().at(0.6);
     let settings = dynray::RenderSettings {
         width: 64,
         height: 48,

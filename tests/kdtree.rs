@@ -2,7 +2,7 @@
 //! traversal modes, build invariants, and the hard cases of docs/algorithms.md §7.
 
 mod common;
-use common::{reference_hits, tally};
+use common::{planar_scene, quad, reference_hits, tally};
 
 use dynray::glam::Vec3A;
 use dynray::procedural::{Procedural, Rng};
@@ -27,53 +27,10 @@ fn assert_clean(what: &str, t: &Tally) {
 
 /// Traces `rays` one by one, as 4-ray packets, or (they must share an origin) as one tile.
 fn trace_all(acc: &KdTreeAccel, frame: &Frame, rays: &[Ray], mode: KdMode) -> Vec<Option<Hit>> {
-    let mut s = Counters::default();
     match mode {
-        KdMode::Single => rays
-            .iter()
-            .map(|r| acc.intersect(frame, r, &mut s))
-            .collect(),
-        KdMode::Packet => rays
-            .chunks(4)
-            .flat_map(|c| {
-                let mut four = [Ray::new(Vec3A::ZERO, Vec3A::ZERO); 4];
-                four[..c.len()].copy_from_slice(c);
-                let h = acc.intersect4(frame, &Ray4::from_rays(&four), &mut s);
-                h.into_iter().take(c.len()).collect::<Vec<_>>()
-            })
-            .collect(),
-        _ => {
-            let o = rays[0].origin;
-            if !rays.iter().all(|r| r.origin == o && r.t_min == 0.0) {
-                // Not a common-origin set: one tile per ray.
-                return rays
-                    .iter()
-                    .map(|r| {
-                        let d = [r.dir];
-                        let tile = TileRays {
-                            origin: r.origin,
-                            dirs: &d,
-                            width: 1,
-                            t_max: r.t_max,
-                        };
-                        let mut out = [None];
-                        acc.trace_tile(frame, &tile, &mut out, &mut s);
-                        out[0]
-                    })
-                    .collect();
-            }
-            let dirs: Vec<Vec3A> = rays.iter().map(|r| r.dir).collect();
-            let w = (rays.len() as f64).sqrt().max(1.0) as u32;
-            let tile = TileRays {
-                origin: o,
-                dirs: &dirs,
-                width: w,
-                t_max: rays[0].t_max,
-            };
-            let mut out = vec![None; rays.len()];
-            acc.trace_tile(frame, &tile, &mut out, &mut s);
-            out
-        }
+        KdMode::Single => common::trace_single(acc, frame, rays),
+        KdMode::Packet => common::trace_packets4(acc, frame, rays),
+        _ => common::trace_tiles(acc, frame, rays),
     }
 }
 
@@ -104,9 +61,10 @@ fn procedural_scenes_five_frames_all_modes() {
         let mut frame = scene.frame();
         let mut total = [Tally::default(), Tally::default(), Tally::default()];
         for f in 0..5 {
-            let t = scene.time_range.0 + (scene.time_range.1 - scene.time_range.0) * f as f32 / 4.0;
+            let t = scene.time_range().0
+                + (scene.time_range().1 - scene.time_range().0) * f as f32 / 4.0;
             scene.evaluate(t, &mut frame);
-            let cam = scene.camera.at(t);
+            let cam = scene.camera().at(t);
             let basis = cam.basis(w, h);
             let rays: Vec<Ray> = (0..h)
                 .flat_map(|y| (0..w).map(move |x| (x, y)))
@@ -210,47 +168,6 @@ fn eye_inside_root_box_frustum() {
             .collect();
         check_modes(&format!("eye inside towards {target}"), &frame, &rays);
     }
-}
-
-/// Quads as two triangles each.
-fn quad(p: &mut Vec<Vec3A>, t: &mut Vec<[u32; 3]>, a: Vec3A, b: Vec3A, c: Vec3A, d: Vec3A) {
-    let i = p.len() as u32;
-    p.extend([a, b, c, d]);
-    t.push([i, i + 1, i + 2]);
-    t.push([i, i + 2, i + 3]);
-}
-
-/// Stacks of axis-aligned square grids in the planes z = 0..layers and x = 0.5..layers.
-fn planar_scene(n: u32, layers: u32, offset: Vec3A) -> Frame {
-    let (mut p, mut t) = (Vec::new(), Vec::new());
-    let s = 1.0 / n as f32 * layers as f32;
-    for l in 0..layers {
-        let z = l as f32;
-        for i in 0..n {
-            for j in 0..n {
-                let (x0, y0) = (i as f32 * s, j as f32 * s);
-                let v = |x: f32, y: f32| offset + Vec3A::new(x, y, z);
-                quad(
-                    &mut p,
-                    &mut t,
-                    v(x0, y0),
-                    v(x0 + s, y0),
-                    v(x0 + s, y0 + s),
-                    v(x0, y0 + s),
-                );
-                let u = |y: f32, zz: f32| offset + Vec3A::new(z + 0.5, y, zz);
-                quad(
-                    &mut p,
-                    &mut t,
-                    u(x0, y0),
-                    u(x0 + s, y0),
-                    u(x0 + s, y0 + s),
-                    u(x0, y0 + s),
-                );
-            }
-        }
-    }
-    Frame::from_triangles(p, t)
 }
 
 #[test]
@@ -373,7 +290,7 @@ fn far_from_origin() {
                 );
             }
         }
-        let frame = Frame::from_triangles(p, t);
+        let frame = Frame::from_triangles(p, t).unwrap();
         let eye = off + Vec3A::new(32.0, 32.0, 10.0);
         let mut rays = Vec::new();
         for i in 0..=n {
@@ -400,47 +317,13 @@ fn far_from_origin() {
 #[test]
 fn degenerate_nan_empty_and_single() {
     // Degenerate (collinear, repeated vertex) and needle triangles, plus non-finite vertices.
-    let mut p = vec![
-        Vec3A::new(0.0, 0.0, 0.0),
-        Vec3A::new(1.0, 0.0, 0.0),
-        Vec3A::new(2.0, 0.0, 0.0),
-        Vec3A::new(0.5, 1e-7, 0.0),
-        Vec3A::new(f32::NAN, 0.0, 0.0),
-        Vec3A::new(f32::INFINITY, 1.0, 0.0),
-        Vec3A::new(0.0, 1.0, 0.0),
-    ];
-    let mut t = vec![
-        [0, 1, 2],
-        [0, 0, 1],
-        [0, 1, 3],
-        [0, 4, 6],
-        [0, 5, 6],
-        [1, 6, 0],
-    ];
-    let base = p.len() as u32;
-    p.extend([
-        Vec3A::new(0.0, 0.0, 1.0),
-        Vec3A::new(1.0, 0.0, 1.0),
-        Vec3A::new(0.0, 1.0, 1.0),
-    ]);
-    t.push([base, base + 1, base + 2]);
-    let frame = Frame::from_triangles(p, t);
-    let rays: Vec<Ray> = (0..400)
-        .map(|i| {
-            let x = (i % 20) as f32 / 19.0 * 1.2 - 0.1;
-            let y = (i / 20) as f32 / 19.0 * 1.2 - 0.1;
-            Ray::new(
-                Vec3A::new(0.4, 0.4, 5.0),
-                Vec3A::new(x - 0.4, y - 0.4, -5.0),
-            )
-        })
-        .collect();
+    let (frame, rays) = common::degenerate_case();
     check_modes("degenerate", &frame, &rays);
     let needle = [Ray::new(Vec3A::new(0.5, 5e-8, 2.0), Vec3A::NEG_Z)];
     check_modes("needle", &frame, &needle);
 
     // Empty scene and one triangle.
-    let empty = Frame::from_triangles(Vec::new(), Vec::new());
+    let empty = Frame::from_triangles(Vec::new(), Vec::new()).unwrap();
     for mode in MODES {
         let acc = build(&empty, mode);
         let r = [Ray::new(Vec3A::ZERO, Vec3A::X)];
@@ -453,7 +336,8 @@ fn degenerate_nan_empty_and_single() {
             Vec3A::new(0.0, 1.0, 0.0),
         ],
         vec![[0, 1, 2]],
-    );
+    )
+    .unwrap();
     let rays: Vec<Ray> = (0..256)
         .map(|i| {
             let (x, y) = ((i % 16) as f32 / 7.5 - 1.0, (i / 16) as f32 / 7.5 - 1.0);
@@ -568,7 +452,7 @@ fn box_primitives_and_box_clipping() {
     acc.tree
         .validate(&TrianglePrims(&frame))
         .expect("validate clipped");
-    let cam = scene.camera.at(0.7);
+    let cam = scene.camera().at(0.7);
     let basis = cam.basis(40, 40);
     let rays: Vec<Ray> = (0..1600)
         .map(|i| Ray::new(basis.eye, basis.dir(i % 40, i / 40)))

@@ -17,7 +17,7 @@ use glam::Vec3A;
 fn corner_ray_culling_is_exact_on_camera_tiles() {
     let scene = Procedural::Twister.build(4_000, 3).unwrap();
     let frame = scene.frame();
-    let camera = scene.camera.at(frame.time);
+    let camera = scene.camera().at(frame.time());
     let mut kd = KdTreeAccel::new(KdMode::FrustumCorners);
     kd.update(&frame).unwrap();
     let t = common::check_image(&kd, &frame, &camera, 96, 64);
@@ -37,7 +37,7 @@ fn corner_ray_culling_loses_an_interior_ray_outside_the_corners_frustum() {
         Vec3A::new(6.0, -1.0, 10.0),
         Vec3A::new(5.5, 1.0, 10.0),
     ];
-    let frame = Frame::from_triangles(p, vec![[0, 1, 2], [3, 4, 5]]);
+    let frame = Frame::from_triangles(p, vec![[0, 1, 2], [3, 4, 5]]).unwrap();
     let mut dirs: Vec<Vec3A> = (0..16)
         .map(|i| Vec3A::new(0.01 * (i % 4) as f32, 0.01 * (i / 4) as f32, 1.0))
         .collect();
@@ -74,7 +74,7 @@ fn key_interpolation_is_exact_at_its_keys_and_displaced_between_them() {
     for f in [0u32, 2, 4] {
         scene.evaluate(scene.frame_time(f), &mut frame);
         lerp.update(&frame).unwrap();
-        let camera = scene.camera.at(frame.time);
+        let camera = scene.camera().at(frame.time());
         let rays = common::camera_rays(&camera, 64, 64);
         let mut s = Default::default();
         let got: Vec<_> = rays

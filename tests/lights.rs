@@ -18,12 +18,12 @@ fn spot_lights_of_the_file_light_the_scene() {
     }
     let l = dynray::io::load(&p, &LoadOptions::default()).unwrap();
     let scene = &l.scene;
-    assert_eq!(scene.lights.len(), 3);
-    let mut colours: Vec<[f32; 3]> = scene.lights.iter().map(|l| l.source.color).collect();
+    assert_eq!(scene.lights().len(), 3);
+    let mut colours: Vec<[f32; 3]> = scene.lights().iter().map(|l| l.source.color).collect();
     colours.sort_by(|a, b| a.partial_cmp(b).unwrap());
     assert_eq!(colours, [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]);
     assert!(scene
-        .lights
+        .lights()
         .iter()
         .all(|l| matches!(l.source.kind, PunctualKind::Spot { .. })));
     let mut frame = scene.frame();

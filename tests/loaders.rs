@@ -211,19 +211,19 @@ fn every_shared_gltf_loads_with_index_counts_durations_and_moving_bounds() {
                 (lo - dmin).abs() < 1e-3 && (hi - dmax).abs() < 1e-3,
                 "{file}: {lo} {hi}"
             );
-            assert_eq!(l.scene.time_range.1, l.info.clips[0].duration, "{file}");
+            assert_eq!(l.scene.time_range().1, l.info.clips[0].duration, "{file}");
         }
         let s = &l.scene;
         let mut f = s.frame();
         let b0 = f.bounds();
         assert!(b0.is_valid(), "{file}: bounds {b0:?}");
-        let p0 = f.positions.clone();
+        let p0 = f.positions().to_vec();
         let (mut changed, mut moved) = (false, false);
         for k in 0..16 {
-            let t = s.time_range.1 * (k as f32 + 0.37) / 16.0;
+            let t = s.time_range().1 * (k as f32 + 0.37) / 16.0;
             s.evaluate(t, &mut f);
-            moved |= f.positions != p0;
-            assert!(f.positions.iter().all(|p| p.is_finite()), "{file} at {t}");
+            moved |= f.positions() != p0;
+            assert!(f.positions().iter().all(|p| p.is_finite()), "{file} at {t}");
             let b = f.bounds();
             assert!(
                 b.is_valid() && b.min.is_finite() && b.max.is_finite(),
@@ -233,12 +233,16 @@ fn every_shared_gltf_loads_with_index_counts_durations_and_moving_bounds() {
         }
         assert_eq!(changed, moves, "{file}: bounds change over time");
         assert_eq!(moved, moves, "{file}: positions change over time");
-        assert_eq!(s.animation.motion() != MotionKind::Static, moves, "{file}");
+        assert_eq!(
+            s.animation().motion() != MotionKind::Static,
+            moves,
+            "{file}"
+        );
         println!(
             "{file}: {} scene triangles, {} clips, motion {:?}",
             s.triangle_count(),
             nclips,
-            s.animation.motion()
+            s.animation().motion()
         );
     }
 }
@@ -264,7 +268,7 @@ fn clips_are_chosen_by_name_or_index_and_unknown_clips_are_refused() {
     .unwrap();
     assert_eq!(by_name.info.clip, Some(1));
     assert_eq!(by_index.info.clip, Some(1));
-    assert!((by_name.scene.time_range.1 - 0.708).abs() < 1e-3);
+    assert!((by_name.scene.time_range().1 - 0.708).abs() < 1e-3);
     let err = io::load(
         &fox,
         &LoadOptions {
@@ -292,7 +296,7 @@ fn file_cameras_are_used_and_animated() {
         },
     )
     .unwrap();
-    let (a, b) = (l.scene.camera.at(0.0), l.scene.camera.at(5.0));
+    let (a, b) = (l.scene.camera().at(0.0), l.scene.camera().at(5.0));
     assert!(a.eye.is_finite() && b.eye.is_finite());
     assert!(a.eye.distance(b.eye) > 1e-3, "{a:?} {b:?}");
 }
@@ -374,7 +378,7 @@ fn simple_skin_matches_a_hand_computation() {
                     want += jm[joints[v][c] as usize].transform_point3(p) * (w[c] / sum);
                 }
             }
-            let got = frame.positions[v];
+            let got = frame.positions()[v];
             assert!(
                 (Vec3::from(got) - want).length() < 1e-5,
                 "t={t} vertex {v}: got {got}, want {want}"
@@ -430,7 +434,7 @@ fn animated_morph_cube_interpolates_targets() {
                     + Vec3::from(deltas[0][v]) * wt(0)
                     + Vec3::from(deltas[1][v]) * wt(1),
             );
-            let got = Vec3::from(frame.positions[v]);
+            let got = Vec3::from(frame.positions()[v]);
             assert!((got - want).length() < 1e-5, "t={t} v={v}: {got} vs {want}");
             if (want - m.transform_point3(Vec3::from(base[v]))).length() > 1e-3 {
                 moved += 1;
@@ -455,10 +459,10 @@ fn horse_gallop_sequence_loads_with_constant_connectivity() {
     println!("horse: 48 frames loaded in {:.2?}", t0.elapsed());
     let s = &l.scene;
     assert_eq!(s.triangle_count(), 16_843);
-    assert_eq!(s.animation.vertex_count(), 8_431);
+    assert_eq!(s.animation().vertex_count(), 8_431);
     assert_eq!(l.info.frames, Some(48));
     assert_eq!(s.frame_count(), 48);
-    assert_eq!(s.animation.motion(), MotionKind::Incoherent);
+    assert_eq!(s.animation().motion(), MotionKind::Incoherent);
     let mut f = s.frame();
     let b0 = f.bounds();
     s.evaluate(s.frame_time(20), &mut f);
@@ -472,7 +476,7 @@ fn horse_gallop_sequence_loads_with_constant_connectivity() {
     let f2 = io::obj::read(&dir.join("0002.obj")).unwrap();
     let mut fr = pat.scene.frame();
     pat.scene.evaluate(pat.scene.frame_time(1), &mut fr);
-    assert_eq!(fr.positions, f2.positions);
+    assert_eq!(fr.positions(), f2.positions);
 }
 
 #[test]
@@ -671,14 +675,14 @@ fn strips_and_fans_are_converted_and_points_skipped() {
         tri_gltf(&[0, 1, 2, 0], "", 5, None).as_bytes(),
     );
     let s = io::load_scene(&p, &LoadOptions::default()).unwrap();
-    assert_eq!(&*s.triangles, &[[0, 1, 2], [2, 1, 0]]);
+    assert_eq!(&s.triangles()[..], &[[0, 1, 2], [2, 1, 0]]);
     let p = write(
         tmp.path(),
         "fan.gltf",
         tri_gltf(&[0, 1, 2], "", 6, None).as_bytes(),
     );
     let s = io::load_scene(&p, &LoadOptions::default()).unwrap();
-    assert_eq!(&*s.triangles, &[[0, 1, 2]]);
+    assert_eq!(&s.triangles()[..], &[[0, 1, 2]]);
     let p = write(
         tmp.path(),
         "points.gltf",
@@ -717,7 +721,7 @@ fn sparse_accessors_are_applied() {
     let p = write(tmp.path(), "sparse.gltf", s.as_bytes());
     let scene = io::load_scene(&p, &LoadOptions::default()).unwrap();
     let f = scene.frame();
-    assert_eq!(f.positions, vec![Vec3A::ZERO, Vec3A::X, Vec3A::Y]);
+    assert_eq!(f.positions(), vec![Vec3A::ZERO, Vec3A::X, Vec3A::Y]);
 }
 
 #[test]
@@ -787,7 +791,7 @@ fn mutation_smoke_test_never_panics() {
                 Ok(l) => {
                     ok += 1;
                     let mut fr = l.scene.frame();
-                    l.scene.evaluate(l.scene.time_range.1 * 0.5, &mut fr);
+                    l.scene.evaluate(l.scene.time_range().1 * 0.5, &mut fr);
                 }
                 Err(_) => refused += 1,
             }

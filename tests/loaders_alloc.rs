@@ -54,9 +54,9 @@ fn evaluation_does_not_allocate_per_frame() {
         scene.evaluate(0.1, &mut frame);
         let before = allocs();
         for k in 0..50 {
-            scene.evaluate(scene.time_range.1 * k as f32 / 49.0, &mut frame);
+            scene.evaluate(scene.time_range().1 * k as f32 / 49.0, &mut frame);
         }
         assert_eq!(allocs() - before, 0, "{f}: evaluation allocated");
-        assert_eq!(frame.positions.len(), scene.animation.vertex_count());
+        assert_eq!(frame.positions().len(), scene.animation().vertex_count());
     }
 }

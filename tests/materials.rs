@@ -132,7 +132,7 @@ fn factor_texture_and_vertex_colour_multiply() {
         r#"{"magFilter":9728,"wrapS":33071,"wrapT":33648}"#,
     );
     let l = load(&p).unwrap();
-    let app = &l.scene.appearance;
+    let app = l.scene.appearance();
     assert!(l.info.warnings.is_empty(), "{:?}", l.info.warnings);
     assert_eq!(app.images.len(), 1);
     let t = app.textures[0];
@@ -184,7 +184,7 @@ fn unusable_images_fall_back_with_a_warning() {
         let l = load(&p).unwrap_or_else(|e| panic!("{uri}: {e}"));
         let w = l.info.warnings.join("\n");
         assert!(w.contains(says) && w.contains("white"), "{uri}: {w}");
-        assert!(l.scene.appearance.images.is_empty());
+        assert!(l.scene.appearance().images.is_empty());
         let film = render(&l);
         let c = (16 * 32 + 16) as usize;
         assert_eq!(film.albedo.as_ref().unwrap()[c], [0.5, 0.5, 1.0], "{uri}");
@@ -232,13 +232,13 @@ fn real_models_have_their_textures() {
             continue;
         }
         let l = load(&p).unwrap();
-        let app = &l.scene.appearance;
+        let app = l.scene.appearance();
         assert_eq!(app.images.len(), images, "{rel}");
         assert!(
             app.images.iter().all(|i| i.width >= 64 && i.height >= 64),
             "{rel}"
         );
-        assert_eq!(app.uv.len(), l.scene.animation.vertex_count(), "{rel}");
+        assert_eq!(app.uv.len(), l.scene.animation().vertex_count(), "{rel}");
         assert!(l.info.warnings.is_empty(), "{rel}: {:?}", l.info.warnings);
     }
 }

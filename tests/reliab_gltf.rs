@@ -60,7 +60,7 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
 fn positions(p: &Path) -> Vec<f32> {
     let scene = io::load_scene(p, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
     let f = scene.frame();
-    f.positions.iter().flat_map(|v| v.to_array()).collect()
+    f.positions().iter().flat_map(|v| v.to_array()).collect()
 }
 
 fn refused(p: &Path, needle: &str) -> String {

@@ -82,7 +82,7 @@ fn bench_writes_all_files_with_one_row_per_structure() {
     }
     let csv = std::fs::read_to_string(dir.path().join("report.csv")).expect("csv");
     let rows = parse_csv(&csv);
-    let names: Vec<&str> = rows.iter().map(|r| r[1].as_str()).collect();
+    let names: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
     assert_eq!(
         names,
         [
@@ -98,12 +98,12 @@ fn bench_writes_all_files_with_one_row_per_structure() {
         assert_eq!(r[18], "false", "an exact structure was flagged: {r:?}");
     }
     let svg = std::fs::read_to_string(dir.path().join("speed-vs-error.svg")).expect("svg");
-    assert!(svg.starts_with("<svg") && svg.contains("obvhs_rebuild"));
+    assert!(svg.starts_with("<svg") && svg.contains("obvhs-rebuild"));
     let json: serde_json::Value = serde_json::from_str(&stdout).expect("json on stdout");
     assert_eq!(json["rows"].as_array().map(Vec::len), Some(4));
     assert_eq!(json["threads"], 2);
     let md = std::fs::read_to_string(dir.path().join("report.md")).expect("md");
-    assert!(md.contains("| obvhs_cwbvh |") && md.contains("oracle floor"));
+    assert!(md.contains("| obvhs-cwbvh |") && md.contains("oracle floor"));
 }
 
 #[test]
@@ -126,7 +126,7 @@ fn bench_runs_every_kind_by_default_and_says_why_it_skips_brute_force() {
         dir.path(),
     );
     let rows = parse_csv(&std::fs::read_to_string(dir.path().join("report.csv")).expect("csv"));
-    let timed: Vec<&str> = rows.iter().map(|r| r[1].as_str()).collect();
+    let timed: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
     for k in AccelKind::ALL {
         let brute = dynray::report::is_brute_force(*k);
         assert_eq!(
@@ -194,13 +194,12 @@ fn a_disagreeing_structure_is_flagged_and_not_used_for_the_oracle() {
     config.check_rays = 400;
     let fixture = Fixture::new(&scene, &config).expect("fixture");
     let mut report = Report::empty(scene.triangle_count(), config.clone());
-    let (bad, hits) = run_structure(Lossy::default(), "", &fixture, &config, true).expect("run");
+    let (bad, hits) = run_structure(Lossy::default(), &fixture, &config, true).expect("run");
     assert!(hits.is_some());
     assert!(bad.flagged(), "{:?}", bad.tally);
     assert!(bad.tally.hit_miss() > 0);
     report.push(bad);
-    let (good, _) =
-        run_structure(BruteF32::default(), "brute", &fixture, &config, false).expect("run");
+    let (good, _) = run_structure(BruteF32::default(), &fixture, &config, false).expect("run");
     assert!(!good.flagged(), "{:?}", good.tally);
     report.push(good);
     let rows = parse_csv(&report.to_csv());

@@ -81,7 +81,7 @@ impl AccelVisitor for CheckShadows<'_> {
             &mut film,
         )
         .unwrap();
-        let cam = self.scene.camera.at(self.frame.time);
+        let cam = self.scene.camera().at(self.frame.time());
         let light = Light::key_light(&cam);
         let (mut lit, mut dark) = (0, 0);
         for y in 0..self.n {

@@ -2,6 +2,8 @@
 //! triangle tests against the scalar kernels, the cases B1–B13 / T1–T13 of docs/algorithms.md §7,
 //! and the f32 slab test as a superset of the f64 answer on tiny far boxes.
 
+mod common;
+
 use dynray::kernels::{intersect_f32, RayPre};
 use dynray::kernels::{
     intersect_tri4, intersect_tri4_permuted, intersect_tri4_shared, scalar, slab4, slab4_signs,
@@ -353,18 +355,7 @@ fn slab1(o: Vec3A, d: Vec3A, t_max: f32, b: &Aabb) -> Option<(f32, f32)> {
     out
 }
 
-fn permute(v: Vec3A, p: [usize; 3]) -> Vec3A {
-    Vec3A::new(v[p[0]], v[p[1]], v[p[2]])
-}
-
-const PERMS: [[usize; 3]; 6] = [
-    [0, 1, 2],
-    [0, 2, 1],
-    [1, 0, 2],
-    [1, 2, 0],
-    [2, 0, 1],
-    [2, 1, 0],
-];
+use common::{permute, PERMS};
 
 #[test]
 fn slab_cases_b1_to_b13() {
@@ -456,24 +447,10 @@ fn slab_cases_b1_to_b13() {
     // B13 (SIMD vs scalar masks) is checked inside `slab1` and by the random test.
 }
 
-/// Exact-enough f64 slab test over `[t_min, t_max]` (inclusive), treating a zero direction
-/// component as "origin inside the slab or miss".
+/// Exact-enough f64 slab test over `[t_min, t_max]` (inclusive).
 fn slab_f64(ray: &Ray, b: &Aabb) -> bool {
-    let (mut t0, mut t1) = (ray.t_min as f64, ray.t_max as f64);
-    for a in 0..3 {
-        let (o, d) = (ray.origin[a] as f64, ray.dir[a] as f64);
-        let (lo, hi) = (b.min[a] as f64, b.max[a] as f64);
-        if d == 0.0 {
-            if o < lo || o > hi {
-                return false;
-            }
-            continue;
-        }
-        let (ta, tb) = ((lo - o) / d, (hi - o) / d);
-        t0 = t0.max(ta.min(tb));
-        t1 = t1.min(ta.max(tb));
-    }
-    t0 <= t1
+    let range = (ray.t_min as f64, ray.t_max as f64);
+    common::slab_f64(ray.origin, ray.dir, range, b)
 }
 
 #[test]

@@ -2,6 +2,8 @@
 //! (packet, box) and (packet, triangle) pairs, false-positive rates printed, and the corner-only
 //! test's false negative on the notes' counterexample.
 
+mod common;
+
 use dynray::kernels::Frustum;
 use dynray::kernels::{intersect_f32, intersect_f64, RayPre, RayPre64};
 use dynray::procedural::Rng;
@@ -11,21 +13,7 @@ use rayon::prelude::*;
 
 /// f64 slab test of the half-line `o + t d`, `t >= 0` against the closed box.
 fn hits_box_f64(o: Vec3A, d: Vec3A, b: &Aabb) -> bool {
-    let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
-    for a in 0..3 {
-        let (o, d) = (o[a] as f64, d[a] as f64);
-        let (lo, hi) = (b.min[a] as f64, b.max[a] as f64);
-        if d == 0.0 {
-            if o < lo || o > hi {
-                return false;
-            }
-            continue;
-        }
-        let (ta, tb) = ((lo - o) / d, (hi - o) / d);
-        t0 = t0.max(ta.min(tb));
-        t1 = t1.min(ta.max(tb));
-    }
-    t0 <= t1
+    common::slab_f64(o, d, (0.0, f64::INFINITY), b)
 }
 
 /// A random packet: common origin, `n` directions sharing signs (some with zero components),

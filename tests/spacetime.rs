@@ -2,6 +2,9 @@
 //! scenes, cluster seams, near-singular cluster motion, the rigid decomposition, and the error
 //! left between sampled frames (measured and printed).
 
+mod common;
+
+use common::scene_rays;
 use dynray::procedural::Procedural;
 use dynray::verify::{check_rays, Tally};
 use dynray::Ray;
@@ -10,13 +13,6 @@ use dynray::{Camera, CameraTrack, Frame, Keyframes, Mesh, MotionKind, Scene};
 use dynray::{ClusterParams, PerFrameBoxKd, SpaceTimeKd, SpaceTimeParams};
 use glam::Vec3A;
 use std::sync::Arc;
-
-fn camera_rays(scene: &Scene, t: f32, res: u32) -> Vec<Ray> {
-    let b = scene.camera.at(t).basis(res, res);
-    (0..res * res)
-        .map(|i| Ray::new(b.eye, b.dir(i % res, i / res)))
-        .collect()
-}
 
 fn trace<A: Accel>(a: &A, frame: &Frame, rays: &[Ray]) -> Vec<Option<dynray::Hit>> {
     let mut s = A::Scratch::default();
@@ -32,7 +28,7 @@ fn trace_tiles<A: Accel>(
     res: u32,
     (tw, th): (u32, u32),
 ) -> Vec<Option<dynray::Hit>> {
-    let b = scene.camera.at(t).basis(res, res);
+    let b = scene.camera().at(t).basis(res, res);
     let mut out = vec![None; (res * res) as usize];
     let mut s = A::Scratch::default();
     for ty in (0..res).step_by(th as usize) {
@@ -78,14 +74,14 @@ fn check_sampled(scene: &Scene, st: &mut SpaceTimeKd, res: u32) -> Tally {
     for &t in st.sampled_times().to_vec().iter() {
         scene.evaluate(t, &mut frame);
         st.update(&frame).unwrap();
-        let rays = camera_rays(scene, t, res);
+        let rays = scene_rays(scene, t, res, res);
         let hits = trace(st, &frame, &rays);
         let (tally, bad) = check_rays(&frame, &rays, &hits);
         assert_eq!(
             tally.disagreements(),
             0,
             "{} t={t}: {tally} first bad {:?}",
-            scene.name,
+            scene.name(),
             bad.first()
         );
         assert!(hits.iter().any(|h| h.is_some()), "camera sees nothing");
@@ -106,7 +102,7 @@ fn agrees_with_reference_at_every_sampled_frame() {
         let tally = check_sampled(&scene, &mut st, 64);
         println!(
             "{} {} tris: {} clusters, {}",
-            scene.name,
+            scene.name(),
             scene.triangle_count(),
             st.cluster_count(),
             tally
@@ -126,18 +122,18 @@ fn tiles_match_rays(
 ) -> (Tally, u64) {
     scene.evaluate(t, frame);
     st.update(frame).unwrap();
-    let rays = camera_rays(scene, t, res);
+    let rays = scene_rays(scene, t, res, res);
     let single = trace(st, frame, &rays);
     let tiled = trace_tiles(st, scene, frame, t, res, tiles);
     for (k, (a, b)) in single.iter().zip(&tiled).enumerate() {
-        assert_eq!(a, b, "{} t={t} ray {k} tiles {tiles:?}", scene.name);
+        assert_eq!(a, b, "{} t={t} ray {k} tiles {tiles:?}", scene.name());
     }
     let (tally, bad) = check_rays(frame, &rays, &tiled);
     assert_eq!(
         tally.disagreements(),
         0,
         "{} t={t}: {tally} {:?}",
-        scene.name,
+        scene.name(),
         bad.first()
     );
     (tally, tiled.iter().filter(|h| h.is_some()).count() as u64)
@@ -157,7 +153,7 @@ fn tiles_and_packets_equal_single_rays() {
             let (tally, _) = tiles_match_rays(&mut st, &scene, &mut frame, t, 72, tiles);
             total.merge(&tally);
         }
-        println!("{} tiles: {total}", scene.name);
+        println!("{} tiles: {total}", scene.name());
     }
 }
 
@@ -173,7 +169,7 @@ fn every_frame_of_the_scene_is_exact_with_default_sampling() {
         let t = scene.frame_time(f);
         scene.evaluate(t, &mut frame);
         st.update(&frame).unwrap();
-        let rays = camera_rays(&scene, t, 32);
+        let rays = scene_rays(&scene, t, 32, 32);
         let hits = trace(&st, &frame, &rays);
         let (tally, _) = check_rays(&frame, &rays, &hits);
         assert_eq!(tally.disagreements(), 0, "frame {f}: {tally}");
@@ -212,15 +208,15 @@ fn rigid_marbles_decompose_into_one_cluster_per_object() {
     println!("history: {:?}", st.prep_stats().history);
     // Zero residual: every vertex is M(t)·v(t0) within f32 rounding.
     let mut frame = scene.frame();
-    let rest = frame.positions.clone();
+    let rest = frame.positions().to_vec();
     let mut max_err: f64 = 0.0;
     for (f, &t) in st.sampled_times().iter().enumerate() {
         scene.evaluate(t, &mut frame);
         let tr: Vec<_> = st.transforms_at(f).copied().collect();
-        for (tri, &c) in scene.triangles.iter().zip(co) {
+        for (tri, &c) in scene.triangles().iter().zip(co) {
             for &v in tri {
                 let p = tr[c as usize].apply(rest[v as usize].as_dvec3());
-                let e = (p - frame.positions[v as usize].as_dvec3()).length();
+                let e = (p - frame.positions()[v as usize].as_dvec3()).length();
                 if e > 1e-5 {
                     println!("f {f} cluster {c} err {e} {:?}", tr[c as usize]);
                 }
@@ -289,7 +285,7 @@ fn rays_at_vertices_and_edges_on_cluster_seams_hit() {
     let co = st0.cluster_of().to_vec();
     // Seam edges: edges whose two triangles lie in different clusters.
     let mut edges = std::collections::HashMap::new();
-    for (i, t) in scene.triangles.iter().enumerate() {
+    for (i, t) in scene.triangles().iter().enumerate() {
         for k in 0..3 {
             let (a, b) = (t[k], t[(k + 1) % 3]);
             edges
@@ -312,10 +308,10 @@ fn rays_at_vertices_and_edges_on_cluster_seams_hit() {
     for &t in st.sampled_times().to_vec().iter() {
         scene.evaluate(t, &mut frame);
         st.update(&frame).unwrap();
-        let eye = scene.camera.at(t).eye;
+        let eye = scene.camera().at(t).eye;
         let mut rays = Vec::new();
         for &(a, b) in &seams {
-            let (pa, pb) = (frame.positions[a as usize], frame.positions[b as usize]);
+            let (pa, pb) = (frame.positions()[a as usize], frame.positions()[b as usize]);
             for target in [pa, (pa + pb) * 0.5, pa * 0.25 + pb * 0.75] {
                 rays.push(Ray::new(eye, target - eye));
             }
@@ -478,7 +474,7 @@ fn in_between_times_error_against_sampled_frames() {
             let t = 0.5 * (w[0] + w[1]);
             scene.evaluate(t, &mut frame);
             st.update(&frame).unwrap();
-            let rays = camera_rays(&scene, t, 48);
+            let rays = scene_rays(&scene, t, 48, 48);
             let hits = trace(&st, &frame, &rays);
             tally.merge(&check_rays(&frame, &rays, &hits).0);
         }
@@ -499,7 +495,7 @@ fn in_between_times_error_against_sampled_frames() {
 
 /// `scene`'s animation resampled as keyframes (linear between keys) at `keys` evenly spread times.
 fn keyframed(scene: &Scene, keys: usize) -> Scene {
-    let (a, b) = scene.time_range;
+    let (a, b) = scene.time_range();
     let times: Vec<f32> = (0..keys)
         .map(|i| a + (b - a) * i as f32 / (keys - 1) as f32)
         .collect();
@@ -508,21 +504,12 @@ fn keyframed(scene: &Scene, keys: usize) -> Scene {
         .iter()
         .map(|&t| {
             scene.evaluate(t, &mut frame);
-            frame.positions.clone()
+            frame.positions().to_vec()
         })
         .collect();
-    Scene {
-        name: format!("{} keyframed", scene.name),
-        animation: Arc::new(Keyframes::new(times, poses, scene.animation.motion()).unwrap()),
-        meshes: scene.meshes.clone(),
-        triangles: scene.triangles.clone(),
-        mesh_of: scene.mesh_of.clone(),
-        camera: scene.camera.clone(),
-        time_range: scene.time_range,
-        fps: scene.fps,
-        appearance: scene.appearance.clone(),
-        lights: scene.lights.clone(),
-    }
+    let keys = Keyframes::new(times, poses, scene.animation().motion()).unwrap();
+    let name = format!("{} keyframed", scene.name());
+    scene.with_animation(name, Arc::new(keys)).unwrap()
 }
 
 /// Keyframes linear between keys, sampled at the keys: the bounds hold at every time (module
@@ -546,21 +533,21 @@ fn keyframed_scenes_are_exact_between_keys() {
                 let t = w[0] + (w[1] - w[0]) * s;
                 scene.evaluate(t, &mut frame);
                 st.update(&frame).unwrap();
-                let rays = camera_rays(&scene, t, 40);
+                let rays = scene_rays(&scene, t, 40, 40);
                 let hits = trace(&st, &frame, &rays);
                 let (tally, bad) = check_rays(&frame, &rays, &hits);
                 assert_eq!(
                     tally.disagreements(),
                     0,
                     "{} t={t}: {tally} {:?}",
-                    scene.name,
+                    scene.name(),
                     bad.first()
                 );
                 assert_eq!(hits, trace_tiles(&st, &scene, &frame, t, 40, (16, 16)));
                 total.merge(&tally);
             }
         }
-        println!("{}: {} clusters, {total}", scene.name, st.cluster_count());
+        println!("{}: {} clusters, {total}", scene.name(), st.cluster_count());
     }
 }
 
@@ -576,7 +563,7 @@ fn per_frame_baseline_agrees_and_update_reuses_buffers() {
         base.update(&frame).unwrap();
         let stats = st.update(&frame).unwrap();
         caps.push(stats.memory_bytes);
-        let rays = camera_rays(&scene, t, 40);
+        let rays = scene_rays(&scene, t, 40, 40);
         let hits = trace(&base, &frame, &rays);
         let (tally, _) = check_rays(&frame, &rays, &hits);
         assert_eq!(tally.disagreements(), 0, "baseline: {tally}");
@@ -622,7 +609,7 @@ fn counters_and_memory_against_per_frame_kd() {
             scene.evaluate(t, &mut frame);
             st_mem = st.update(&frame).unwrap().memory_bytes;
             base_mem = base.update(&frame).unwrap().memory_bytes;
-            let rays = camera_rays(&scene, t, 64);
+            let rays = scene_rays(&scene, t, 64, 64);
             let hs: Vec<_> = rays
                 .iter()
                 .map(|r| st.intersect(&frame, r, &mut cs))
@@ -639,7 +626,7 @@ fn counters_and_memory_against_per_frame_kd() {
         let prep = st.prep_stats();
         println!(
             "| {} | {} | {} | {:.2}+{:.2} s | {:.1} / {:.1} | {:.1} / {:.1} | {:.2} MB / {} × {:.2} MB |",
-            scene.name,
+            scene.name(),
             scene.triangle_count(),
             st.cluster_count(),
             prep.decompose_s,
@@ -656,7 +643,7 @@ fn counters_and_memory_against_per_frame_kd() {
         assert!(
             st_mem < nf as usize * base_mem,
             "{}: {st_mem} bytes against {nf} x {base_mem}",
-            scene.name
+            scene.name()
         );
         // The notes' cost: 1.2-6x the ray-triangle tests of per-frame trees (more on the
         // deforming sheet); counted only with `--features stats`.
@@ -666,7 +653,7 @@ fn counters_and_memory_against_per_frame_kd() {
             assert!(
                 (0.5..=12.0).contains(&ratio),
                 "{}: tests per ray {ratio:.2}x the per-frame tree's",
-                scene.name
+                scene.name()
             );
         }
     }
@@ -690,12 +677,12 @@ fn frustum_tiles_equal_single_rays() {
                 let b = frame.bounds();
                 let eye = (b.min + b.max) * 0.5 + (b.max - b.min) * Vec3A::new(0.11, 0.23, 0.07);
                 let target = eye + Vec3A::new(1.0, -0.6, 0.8);
-                scene.camera = CameraTrack::Fixed(Camera {
+                scene.set_camera(CameraTrack::Fixed(Camera {
                     eye,
                     target,
                     up: Vec3A::Y,
                     vfov_deg: 70.0,
-                });
+                }));
             }
             let mut st = SpaceTimeKd::build(&scene, params(0)).unwrap();
             let mut frame = scene.frame();
@@ -713,11 +700,11 @@ fn frustum_tiles_equal_single_rays() {
             assert!(
                 hits > total.rays / 20,
                 "{}: {hits} hits, {total}",
-                scene.name
+                scene.name()
             );
             println!(
                 "{} inside={inside}: {} clusters, {total}",
-                scene.name,
+                scene.name(),
                 st.cluster_count()
             );
         }
@@ -741,7 +728,7 @@ fn time_segments_are_exact() {
         )
         .unwrap();
         let parts = st.segments();
-        assert_eq!(parts.len(), 7usize.div_ceil(seg), "{}", scene.name);
+        assert_eq!(parts.len(), 7usize.div_ceil(seg), "{}", scene.name());
         for w in parts.windows(2) {
             assert_eq!(w[0].sampled_times().last(), w[1].sampled_times().first());
         }
@@ -751,15 +738,15 @@ fn time_segments_are_exact() {
         for &t in st.sampled_times().to_vec().iter().step_by(3) {
             scene.evaluate(t, &mut frame);
             st.update(&frame).unwrap();
-            let rays = camera_rays(&scene, t, 40);
+            let rays = scene_rays(&scene, t, 40, 40);
             assert_eq!(
                 trace(&st, &frame, &rays),
                 trace_tiles(&st, &scene, &frame, t, 40, (32, 32)),
                 "{} t={t}",
-                scene.name
+                scene.name()
             );
         }
-        println!("{} segments of {seg}: {tally}", scene.name);
+        println!("{} segments of {seg}: {tally}", scene.name());
     }
     let scene = keyframed(&Procedural::Wave.build(2000, 2).unwrap(), 5);
     let mut st = SpaceTimeKd::build(
@@ -774,11 +761,11 @@ fn time_segments_are_exact() {
     assert_eq!(st.segments().len(), 4);
     let mut frame = scene.frame();
     for t in [0.0f32, 0.1, 0.37, 0.5, 0.77, 0.99, 1.0] {
-        let (a, b) = scene.time_range;
+        let (a, b) = scene.time_range();
         let t = a + (b - a) * t;
         scene.evaluate(t, &mut frame);
         st.update(&frame).unwrap();
-        let rays = camera_rays(&scene, t, 40);
+        let rays = scene_rays(&scene, t, 40, 40);
         let hits = trace(&st, &frame, &rays);
         let (tally, bad) = check_rays(&frame, &rays, &hits);
         assert_eq!(tally.disagreements(), 0, "t={t}: {tally} {:?}", bad.first());

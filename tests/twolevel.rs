@@ -2,6 +2,8 @@
 //! `--accel auto` against the flat f32 brute force (the same watertight kernel, so hits must be
 //! bit-identical) and the f64 reference.
 
+mod common;
+
 use dynray::io::{load_scene, LoadOptions};
 use dynray::verify::check_rays;
 use dynray::{Accel, BruteF32, Plan, TileRays, TwoLevel};
@@ -115,7 +117,7 @@ const CLASSES: &[(&str, &[(&str, usize)])] = &[
 
 /// Three times of a clip: start, an inner time off the keys, end.
 fn times(scene: &Scene) -> [f32; 3] {
-    let (a, b) = scene.time_range;
+    let (a, b) = scene.time_range();
     [a, a + (b - a) * 0.377, b]
 }
 
@@ -133,27 +135,27 @@ fn motion_classes_of_every_shared_gltf() {
             .collect();
         assert_eq!(&got[..], *want, "{file}");
         let mut f0 = scene.frame();
-        scene.evaluate(scene.time_range.0, &mut f0);
+        scene.evaluate(scene.time_range().0, &mut f0);
         let mut f = scene.frame();
-        let mut mats = vec![Mat4::IDENTITY; scene.meshes.len()];
+        let mut mats = vec![Mat4::IDENTITY; scene.meshes().len()];
         for t in times(&scene) {
             scene.evaluate(t, &mut f);
-            assert!(scene.animation.mesh_transforms(t, &mut mats), "{file}");
-            for (m, mesh) in scene.meshes.iter().enumerate() {
+            assert!(scene.animation().mesh_transforms(t, &mut mats), "{file}");
+            for (m, mesh) in scene.meshes().iter().enumerate() {
                 let v = mesh.verts.start as usize..mesh.verts.end as usize;
                 let kind = scene.mesh_motion(m).kind;
                 if kind == MotionKind::Static {
                     assert_eq!(
-                        f.positions[v.clone()],
-                        f0.positions[v.clone()],
+                        f.positions()[v.clone()],
+                        f0.positions()[v.clone()],
                         "{file} {m}"
                     );
                 }
-                if let Some(obj) = scene.animation.object_positions(m) {
+                if let Some(obj) = scene.animation().object_positions(m) {
                     assert!(matches!(kind, MotionKind::Static | MotionKind::Rigid));
                     let placed: Vec<Vec3A> =
                         obj.iter().map(|&p| mats[m].transform_point3a(p)).collect();
-                    assert_eq!(placed[..], f.positions[v], "{file} mesh {m} t={t}");
+                    assert_eq!(placed[..], f.positions()[v], "{file} mesh {m} t={t}");
                 }
             }
         }
@@ -165,17 +167,17 @@ fn motion_classes_of_every_shared_gltf() {
 #[test]
 fn instances_of_one_mesh_share_a_shape() {
     let s = load("khronos_CesiumMilkTruck/CesiumMilkTruck.glb", None);
-    let wheels: Vec<usize> = (0..s.meshes.len())
-        .filter(|&m| s.meshes[m].name.contains("Wheels"))
+    let wheels: Vec<usize> = (0..s.meshes().len())
+        .filter(|&m| s.meshes()[m].name.contains("Wheels"))
         .collect();
     assert_eq!(wheels.len(), 2);
     let (a, b) = (s.mesh_motion(wheels[0]), s.mesh_motion(wheels[1]));
     assert_eq!(a.shape, b.shape);
     assert_eq!(a.kind, MotionKind::Rigid);
-    let shapes: std::collections::HashSet<u32> = (0..s.meshes.len())
+    let shapes: std::collections::HashSet<u32> = (0..s.meshes().len())
         .map(|m| s.mesh_motion(m).shape)
         .collect();
-    assert_eq!(shapes.len(), s.meshes.len() - 1);
+    assert_eq!(shapes.len(), s.meshes().len() - 1);
 }
 
 /// glTF triangles are numbered in the scene traversal's order (the scene's root list in order,
@@ -185,24 +187,21 @@ fn instances_of_one_mesh_share_a_shape() {
 fn gltf_triangles_follow_the_scene_node_order() {
     let s = load("khronos_BoxAnimated/BoxAnimated.glb", None);
     assert!(
-        s.meshes[0].name.contains("outer_box"),
+        s.meshes()[0].name.contains("outer_box"),
         "{:?}",
-        s.meshes[0].name
+        s.meshes()[0].name
     );
     assert!(
-        s.meshes[1].name.contains("inner_box"),
+        s.meshes()[1].name.contains("inner_box"),
         "{:?}",
-        s.meshes[1].name
+        s.meshes()[1].name
     );
-    assert_eq!(s.meshes[0].tris, 0..192);
+    assert_eq!(s.meshes()[0].tris, 0..192);
 }
 
 fn camera_rays(scene: &Scene, t: f32, res: u32) -> (Vec<Ray>, dynray::CameraBasis) {
-    let b = scene.camera.at(t).basis(res, res);
-    let rays = (0..res * res)
-        .map(|i| Ray::new(b.eye, b.dir(i % res, i / res)))
-        .collect();
-    (rays, b)
+    let b = scene.camera().at(t).basis(res, res);
+    (common::scene_rays(scene, t, res, res), b)
 }
 
 /// Hits of `accel` on the `res²` camera rays by tiles of `tile²` rays.
@@ -469,8 +468,8 @@ fn rays_near_instance_boundaries_are_exact() {
         // Rigid meshes only: rays at the static meshes' vertices meet the flat BVH's tie bug
         // (a tie at a vertex on a box face is lost when the entry distance rounds above it).
         let rigid =
-            (0..scene.meshes.len()).filter(|&m| scene.mesh_motion(m).kind == MotionKind::Rigid);
-        for m in rigid.map(|m| &scene.meshes[m]) {
+            (0..scene.meshes().len()).filter(|&m| scene.mesh_motion(m).kind == MotionKind::Rigid);
+        for m in rigid.map(|m| &scene.meshes()[m]) {
             for tri in m.tris.clone() {
                 let [a, b, c] = frame.tri(tri);
                 for p in [a, b, c, (a + b) * 0.5, (b + c) * 0.5, (c + a) * 0.5] {
@@ -530,7 +529,7 @@ fn instances_refuse_a_frame_of_another_time() {
     let mut two = TwoLevel::build(&scene, &Plan::split(&scene)).unwrap();
     let mut frame = scene.frame();
     scene.evaluate(0.5, &mut frame);
-    frame.time = 0.25;
+    frame.set_time(0.25);
     assert!(two.update(&frame).is_err());
 }
 

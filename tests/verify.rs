@@ -36,7 +36,7 @@ fn crack_scene() -> Frame {
         Vec3A::new(5.0, 5.0, 1.05),
         Vec3A::new(-5.0, 5.0, 1.05),
     ];
-    Frame::from_triangles(p, vec![[0, 1, 2], [0, 3, 1], [4, 5, 6], [4, 6, 7]])
+    Frame::from_triangles(p, vec![[0, 1, 2], [0, 3, 1], [4, 5, 6], [4, 6, 7]]).unwrap()
 }
 
 #[test]
@@ -209,7 +209,7 @@ fn fan_scene_and_edge_rays() -> (Frame, Vec<Ray>) {
             }
         }
     }
-    (Frame::from_triangles(p, tris), rays)
+    (Frame::from_triangles(p, tris).unwrap(), rays)
 }
 
 #[test]
@@ -241,7 +241,7 @@ fn moller_trumbore_rows_show_their_leaks_and_the_watertight_ones_none() {
     // Without the f64 fallback the grid stays a real code path (names differ, it traces).
     let mut g = GridKernel::<WatertightNoFallback>::default();
     g.update(&frame).expect("grid");
-    assert_eq!(g.name(), "grid_dda_nofallback");
+    assert_eq!(g.name(), "grid-nofallback");
     let hits = common::trace_single(&g, &frame, &rays);
     assert!(hits.iter().filter(|h| h.is_some()).count() > rays.len() / 2);
 }
@@ -264,7 +264,7 @@ fn the_horse_crack_of_issue_18_is_a_leak() {
         .scene;
     let mut frame = scene.frame();
     scene.evaluate(scene.frame_time(17), &mut frame);
-    let basis = scene.camera.at(frame.time).basis(512, 512);
+    let basis = scene.camera().at(frame.time()).basis(512, 512);
     let ray = Ray::new(basis.eye, basis.dir(162, 180));
     let want = Reference.intersect64(&frame, &ray).map(|h| h.hit);
     let mut e = EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Single);
@@ -290,7 +290,7 @@ fn origin_on_triangle() -> (Frame, Vec3A, Vec3A) {
         Vec3A::new(100.0, -100.0, 50.0),
         Vec3A::new(0.0, 100.0, 50.0),
     ];
-    let frame = Frame::from_triangles(p, vec![[0, 1, 2], [3, 4, 5]]);
+    let frame = Frame::from_triangles(p, vec![[0, 1, 2], [3, 4, 5]]).unwrap();
     (
         frame,
         Vec3A::new(-7.0, -7.0, -7.0),

@@ -1,6 +1,9 @@
 //! Hard cases of the watertight kernel (docs/algorithms.md §7.2, T1–T13, H7): rays through shared
 //! edges and vertices never escape; degenerate and non-finite triangles never hit.
 
+mod common;
+
+use common::{permute, slab_f64, PERMS};
 use dynray::kernels::moller_trumbore;
 use dynray::kernels::{intersect_f32, intersect_f64, RayPre, RayPre64};
 use dynray::procedural::Rng;
@@ -162,7 +165,7 @@ fn icosphere(levels: u32, center: Vec3A) -> Frame {
         }
         f = nf;
     }
-    Frame::from_triangles(v.into_iter().map(|p| p + center).collect(), f)
+    Frame::from_triangles(v.into_iter().map(|p| p + center).collect(), f).unwrap()
 }
 
 #[test]
@@ -178,8 +181,8 @@ fn t4_closed_icosphere_never_lets_a_ray_escape() {
         let mut rng = Rng::new(11);
         let mut rays = Vec::new();
         // Through every vertex and edge midpoint, and random directions.
-        for (i, tri) in frame.triangles.iter().enumerate().take(400) {
-            let p = tri.map(|k| frame.positions[k as usize]);
+        for (i, tri) in frame.triangles().iter().enumerate().take(400) {
+            let p = tri.map(|k| frame.positions()[k as usize]);
             let o = center + rng.unit_vec() * 0.3;
             rays.push(Ray::new(o, p[0] - o));
             rays.push(Ray::new(o, (p[0] + p[1]) * 0.5 - o));
@@ -223,7 +226,7 @@ fn t6_huge_triangle_is_hit_on_its_plane() {
         Vec3A::new(1e9, 9.0, -1e9),
         Vec3A::new(0.0, 9.0, 1e9),
     ];
-    let frame = Frame::from_triangles(tri.to_vec(), vec![[0, 1, 2]]);
+    let frame = Frame::from_triangles(tri.to_vec(), vec![[0, 1, 2]]).unwrap();
     let mut rng = Rng::new(3);
     let (mut worst, mut grazing_misses) = (0f32, 0);
     for _ in 0..2000 {
@@ -293,7 +296,7 @@ fn t9_degenerate_triangles_never_hit() {
             if let Some(t) = hit32(&ray, tri) {
                 assert!(t.is_finite());
             }
-            let frame = Frame::from_triangles(tri.to_vec(), vec![[0, 1, 2]]);
+            let frame = Frame::from_triangles(tri.to_vec(), vec![[0, 1, 2]]).unwrap();
             let mut s = Counters::default();
             assert!(Reference.intersect(&frame, &ray, &mut s).is_none());
             assert!(BruteF32::default()
@@ -359,7 +362,7 @@ fn t12_ray_through_a_shared_vertex_takes_the_f64_path_and_hits() {
             tris.push([a, a + 4, a + 3]);
         }
     }
-    let frame = Frame::from_triangles(p, tris);
+    let frame = Frame::from_triangles(p, tris).unwrap();
     let ray = Ray::new(Vec3A::new(1.0, 1.0, 5.0), Vec3A::NEG_Z);
     let mut s = Counters::default();
     let h = BruteF32::default()
@@ -386,7 +389,7 @@ fn t13_f32_agrees_with_f64_away_from_edges() {
         let ray = Ray::new(o, rng.unit_vec() * 3.0 - o);
         let a = hit32(&ray, tri);
         let b = intersect_f64(&RayPre64::new(&ray), tri[0], tri[1], tri[2]);
-        let frame = Frame::from_triangles(tri.to_vec(), vec![[0, 1, 2]]);
+        let frame = Frame::from_triangles(tri.to_vec(), vec![[0, 1, 2]]).unwrap();
         let d = dynray::verify::edge_distance(&frame, &ray, 0);
         if d.is_some_and(|d| d.abs() > 1e-4) {
             checked += 1;
@@ -422,7 +425,7 @@ fn h7_non_finite_vertices_never_hit_and_never_panic() {
         tris.push([base, base + 1, base + 2]);
         let _ = i;
     }
-    let frame = Frame::from_triangles(p, tris);
+    let frame = Frame::from_triangles(p, tris).unwrap();
     let mut s = Counters::default();
     let mut rng = Rng::new(1);
     for _ in 0..10_000 {
@@ -458,17 +461,8 @@ fn h7_non_finite_vertices_never_hit_and_never_panic() {
 fn slab_cases_b1_to_b12() {
     use dynray::Aabb;
     let b = Aabb::new(Vec3A::ZERO, Vec3A::ONE);
-    let perms: [[usize; 3]; 6] = [
-        [0, 1, 2],
-        [0, 2, 1],
-        [1, 0, 2],
-        [1, 2, 0],
-        [2, 0, 1],
-        [2, 1, 0],
-    ];
-    let permute = |v: Vec3A, p: [usize; 3]| Vec3A::new(v[p[0]], v[p[1]], v[p[2]]);
     let case = |o: Vec3A, d: Vec3A| -> Vec<bool> {
-        perms
+        PERMS
             .iter()
             .map(|&p| {
                 let bp = Aabb::new(permute(b.min, p), permute(b.max, p));
@@ -548,18 +542,7 @@ fn b10_slab_is_a_superset_of_the_f64_answer_on_tiny_far_boxes() {
         let target = b.min + (b.max - b.min) * Vec3A::new(rng.f32(), rng.f32(), rng.f32());
         let ray = Ray::new(o, target - o);
         // Exact (f64) slab test.
-        let (o64, d64) = (ray.origin.as_dvec3(), ray.dir.as_dvec3());
-        let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
-        for a in 0..3 {
-            let inv = 1.0 / d64[a];
-            let (ta, tb) = (
-                (b.min[a] as f64 - o64[a]) * inv,
-                (b.max[a] as f64 - o64[a]) * inv,
-            );
-            t0 = t0.max(ta.min(tb));
-            t1 = t1.min(ta.max(tb));
-        }
-        if t0 <= t1 {
+        if slab_f64(ray.origin, ray.dir, (0.0, f64::INFINITY), &b) {
             exact_hits += 1;
             assert!(b.intersect_ray(&ray).is_some(), "false miss: {ray:?} {b:?}");
         }

@@ -12,7 +12,7 @@ fuzz_target!(|data: &[u8]| {
     if let Ok(l) = gltf::load_bytes(path, data, &LoadOptions::default()) {
         let mut f = l.scene.frame();
         for t in [0.0, 0.37, 1.0] {
-            l.scene.evaluate(l.scene.time_range.1 * t, &mut f);
+            l.scene.evaluate(l.scene.time_range().1 * t, &mut f);
         }
         let _ = f.bounds();
     }

@@ -29,8 +29,8 @@ impl Accel for BruteF32 {
     type Scratch = Counters;
     fn name(&self) -> String {
         match self.kernel {
-            Kernel::Watertight => "brute_f32".into(),
-            Kernel::MollerTrumbore => "brute_f32_mt".into(),
+            Kernel::Watertight => "brute".into(),
+            Kernel::MollerTrumbore => "brute-mt".into(),
         }
     }
     fn update(&mut self, _frame: &Frame) -> Result<UpdateStats> {

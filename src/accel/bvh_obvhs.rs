@@ -54,9 +54,9 @@ impl ObvhsMode {
     /// Short name used in reports.
     pub fn name(self) -> &'static str {
         match self {
-            ObvhsMode::Rebuild => "obvhs_rebuild",
-            ObvhsMode::Refit => "obvhs_refit",
-            ObvhsMode::Cwbvh => "obvhs_cwbvh",
+            ObvhsMode::Rebuild => "obvhs-rebuild",
+            ObvhsMode::Refit => "obvhs-refit",
+            ObvhsMode::Cwbvh => "obvhs-cwbvh",
         }
     }
 }
@@ -241,7 +241,12 @@ impl<K: TriKernel> Accel for ObvhsBvh<K> {
     type Scratch = Counters;
 
     fn name(&self) -> String {
-        format!("{}{}", self.mode.name(), K::SUFFIX)
+        match (self.mode, K::SUFFIX) {
+            (m, "") => m.name().into(),
+            // The rebuilt tree is the one other kernels are measured on (`obvhs-mt`).
+            (ObvhsMode::Rebuild, k) => format!("obvhs{k}"),
+            (m, k) => format!("{}{k}", m.name()),
+        }
     }
 
     fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
@@ -251,7 +256,7 @@ impl<K: TriKernel> Accel for ObvhsBvh<K> {
             estimate_bytes(n, self.mode),
         )?;
         self.compute_boxes(frame);
-        let key = (frame.len(), frame.triangles.as_ptr() as usize);
+        let key = (frame.len(), frame.triangles().as_ptr() as usize);
         match self.mode {
             ObvhsMode::Rebuild => self.rebuild_bvh2(),
             ObvhsMode::Refit => {

@@ -113,10 +113,10 @@ impl EmbreeAccel {
                     0,
                     Format::FLOAT3,
                     12,
-                    frame.positions.len().max(1),
+                    frame.positions().len().max(1),
                 )
                 .map_err(|e| embree_err("vertex buffer", e))?;
-            for (d, p) in vb.iter_mut().zip(&frame.positions) {
+            for (d, p) in vb.iter_mut().zip(frame.positions()) {
                 *d = p.to_array();
             }
         }
@@ -127,10 +127,10 @@ impl EmbreeAccel {
                     0,
                     Format::UINT3,
                     12,
-                    frame.triangles.len().max(1),
+                    frame.triangles().len().max(1),
                 )
                 .map_err(|e| embree_err("index buffer", e))?;
-            for (d, t) in ib.iter_mut().zip(frame.triangles.iter()) {
+            for (d, t) in ib.iter_mut().zip(frame.triangles().iter()) {
                 *d = *t;
             }
         }
@@ -164,15 +164,15 @@ impl Accel for EmbreeAccel {
             EmbreePacket::Single => 1,
             EmbreePacket::Packet16 => 16,
         };
-        let r = if self.robust { "robust_" } else { "" };
-        format!("embree_{r}{b}_{p}")
+        let r = if self.robust { "robust-" } else { "" };
+        format!("embree-{r}{b}-{p}")
     }
 
     fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
         let key = (
-            frame.positions.len(),
+            frame.positions().len(),
             frame.len(),
-            frame.triangles.as_ptr() as usize,
+            frame.triangles().as_ptr() as usize,
         );
         if frame.is_empty() {
             self.scene = None;
@@ -184,7 +184,7 @@ impl Accel for EmbreeAccel {
                 let id = self.geom_id;
                 scene
                     .with_geometry_buffer_mut::<[f32; 3], _>(id, BufferUsage::VERTEX, 0, |vb| {
-                        for (d, p) in vb.iter_mut().zip(&frame.positions) {
+                        for (d, p) in vb.iter_mut().zip(frame.positions()) {
                             *d = p.to_array();
                         }
                     })

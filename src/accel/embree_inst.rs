@@ -52,12 +52,15 @@ pub struct EmbreeInstanced {
 
 /// Mesh `m`'s triangles on its own `n` object-space vertices, if they index only those.
 fn local_tris(scene: &Scene, m: usize, n: usize) -> Option<Vec<[u32; 3]>> {
-    let mesh = scene.meshes.get(m)?;
+    let mesh = scene.meshes().get(m)?;
     let v0 = mesh.verts.start;
     mesh.tris
         .clone()
         .map(|t| {
-            let l = scene.triangles.get(t as usize)?.map(|v| v.wrapping_sub(v0));
+            let l = scene
+                .triangles()
+                .get(t as usize)?
+                .map(|v| v.wrapping_sub(v0));
             l.iter().all(|&v| (v as usize) < n).then_some(l)
         })
         .collect()
@@ -79,19 +82,19 @@ impl EmbreeInstanced {
         top.set_build_quality(BuildQuality::LOW);
         let frame = scene.frame();
         let mut me = EmbreeInstanced {
-            mats: vec![Mat4::IDENTITY; scene.meshes.len()],
-            anim: Some(scene.animation.clone()),
+            mats: vec![Mat4::IDENTITY; scene.meshes().len()],
+            anim: Some(scene.animation().clone()),
             triangles: scene.triangle_count(),
             ..EmbreeInstanced::default()
         };
         let has_mats = scene
-            .animation
-            .mesh_transforms(scene.time_range.0, &mut me.mats);
+            .animation()
+            .mesh_transforms(scene.time_range().0, &mut me.mats);
         let (mut fixed, mut moving) = (Vec::new(), Vec::new());
         let mut shapes: Vec<(u32, usize)> = Vec::new();
-        for m in 0..scene.meshes.len() {
+        for m in 0..scene.meshes().len() {
             let kind = scene.mesh_motion(m).kind;
-            let obj = scene.animation.object_positions(m);
+            let obj = scene.animation().object_positions(m);
             let local = obj.and_then(|o| local_tris(scene, m, o.len()));
             if let (MotionKind::Rigid, true, Some(obj), Some(tris)) = (kind, has_mats, obj, local) {
                 let key = scene.mesh_motion(m).shape;
@@ -109,7 +112,7 @@ impl EmbreeInstanced {
                     child,
                     Slot::Rigid {
                         mesh: m as u32,
-                        first_tri: scene.meshes[m].tris.start,
+                        first_tri: scene.meshes()[m].tris.start,
                     },
                 )?;
                 me.rigid.push((id, m));
@@ -125,16 +128,16 @@ impl EmbreeInstanced {
             }
             let ids: Vec<u32> = meshes
                 .iter()
-                .flat_map(|&m| scene.meshes[m].tris.clone())
+                .flat_map(|&m| scene.meshes()[m].tris.clone())
                 .collect();
-            let tris: Vec<[u32; 3]> = ids.iter().map(|&t| scene.triangles[t as usize]).collect();
-            let c = me.child(&device, &frame.positions, &tris, quality)?;
+            let tris: Vec<[u32; 3]> = ids.iter().map(|&t| scene.triangles()[t as usize]).collect();
+            let c = me.child(&device, frame.positions(), &tris, quality)?;
             me.instance(&device, &mut top, c, Slot::Ids(ids.into()))?;
             if quality == BuildQuality::REFIT {
                 let runs = meshes
                     .iter()
                     .map(|&m| {
-                        let v = &scene.meshes[m].verts;
+                        let v = &scene.meshes()[m].verts;
                         v.start as usize..v.end as usize
                     })
                     .collect();
@@ -244,7 +247,7 @@ impl Accel for EmbreeInstanced {
     type Scratch = Counters;
 
     fn name(&self) -> String {
-        "embree_inst_16".into()
+        "embree-inst-16".into()
     }
 
     fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
@@ -266,7 +269,7 @@ impl Accel for EmbreeInstanced {
             child
                 .with_geometry_buffer_mut::<[f32; 3], _>(0, BufferUsage::VERTEX, 0, |vb| {
                     for r in runs {
-                        for (d, p) in vb[r.clone()].iter_mut().zip(&frame.positions[r.clone()]) {
+                        for (d, p) in vb[r.clone()].iter_mut().zip(&frame.positions()[r.clone()]) {
                             *d = p.to_array();
                         }
                     }
@@ -276,7 +279,7 @@ impl Accel for EmbreeInstanced {
             child.commit_geometry(0);
             child.commit();
         }
-        if !self.rigid.is_empty() && anim.mesh_transforms(frame.time, &mut self.mats) {
+        if !self.rigid.is_empty() && anim.mesh_transforms(frame.time(), &mut self.mats) {
             for &(id, m) in &self.rigid {
                 top.set_geometry_transform(id, 0, &self.mats[m].to_cols_array());
                 top.commit_geometry(id);

@@ -11,11 +11,14 @@ use super::{
 };
 #[cfg(feature = "embree")]
 use super::{EmbreeAccel, EmbreeBuild, EmbreeInstanced, EmbreePacket};
+use super::{Hit4, TileRays, UpdateSplit, UpdateStats};
 #[cfg(feature = "obvhs")]
 use super::{ObvhsBvh, ObvhsMode};
 use crate::error::{Error, Result};
 use crate::geom::kernel::{MollerTrumbore, WatertightNoFallback};
-use crate::scene::Scene;
+use crate::math::{Hit, Ray};
+use crate::scene::{Frame, Scene};
+use crate::simd::Ray4;
 
 /// The structures the CLI and the report can run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -319,7 +322,7 @@ impl AccelKind {
                 v.visit(ObvhsBvh::<MollerTrumbore>::with_kernel(ObvhsMode::Rebuild))
             }
             AccelKind::KdTreeFrustumCorners => v.visit(KdTreeAccel::new(KdMode::FrustumCorners)),
-            AccelKind::BvhShadowEps => v.visit(BvhAccel::new(BvhMode::Refit)),
+            AccelKind::BvhShadowEps => v.visit(Named::new(self, BvhAccel::new(BvhMode::Refit))),
             #[cfg(feature = "embree")]
             AccelKind::EmbreeRobustLow1 => {
                 v.visit(EmbreeAccel::new(EmbreeBuild::Low, EmbreePacket::Single).robust(true))
@@ -383,7 +386,13 @@ impl AccelKind {
             AccelKind::SpaceTime => {
                 Ok(v.visit(SpaceTimeKd::build(scene, SpaceTimeParams::default())?))
             }
-            AccelKind::Auto => Ok(v.visit(TwoLevel::build(scene, &Plan::for_scene(scene))?)),
+            AccelKind::Auto => {
+                let auto = TwoLevel::build(scene, &Plan::for_scene(scene))?;
+                Ok(v.visit(Named {
+                    pick: true,
+                    ..Named::new(self, auto)
+                }))
+            }
             AccelKind::TwoLevel => Ok(v.visit(TwoLevel::build(scene, &Plan::split(scene))?)),
             #[cfg(feature = "embree")]
             AccelKind::EmbreeInst16 => Ok(v.visit(EmbreeInstanced::build(scene)?)),
@@ -392,7 +401,7 @@ impl AccelKind {
                     sampled_frames: SPACETIME_COARSE_SAMPLES,
                     ..SpaceTimeParams::default()
                 };
-                Ok(v.visit(SpaceTimeKd::build(scene, params)?))
+                Ok(v.visit(Named::new(self, SpaceTimeKd::build(scene, params)?)))
             }
             AccelKind::BvhLerpKeys => Ok(v.visit(KeyLerp::build(
                 scene,
@@ -410,6 +419,69 @@ pub trait AccelVisitor {
     type Output;
     /// Runs with the concrete structure.
     fn visit<A: Accel + 'static>(self, accel: A) -> Self::Output;
+}
+
+/// A structure under the name of the kind that chose it, for the kinds that share a type with
+/// another kind (`auto` and `two-level`, `spacetime-coarse`, `bvh-shadow-eps`); with `pick`, it
+/// reports what the inner structure picked (the split into parts when it names nothing).
+struct Named<A> {
+    name: &'static str,
+    pick: bool,
+    inner: A,
+}
+
+impl<A: Accel> Named<A> {
+    fn new(kind: AccelKind, inner: A) -> Self {
+        Named {
+            name: kind.name(),
+            pick: false,
+            inner,
+        }
+    }
+}
+
+impl<A: Accel> Accel for Named<A> {
+    type Scratch = A::Scratch;
+
+    fn name(&self) -> String {
+        self.name.into()
+    }
+    fn picked(&self) -> Option<String> {
+        let p = self.inner.picked();
+        if self.pick {
+            p.or_else(|| Some(self.inner.name()))
+        } else {
+            p
+        }
+    }
+    fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
+        self.inner.update(frame)
+    }
+    fn update_split(&self) -> Option<UpdateSplit> {
+        self.inner.update_split()
+    }
+    #[inline]
+    fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut A::Scratch) -> Option<Hit> {
+        self.inner.intersect(frame, ray, s)
+    }
+    #[inline]
+    fn occluded(&self, frame: &Frame, ray: &Ray, s: &mut A::Scratch) -> bool {
+        self.inner.occluded(frame, ray, s)
+    }
+    #[inline]
+    fn intersect4(&self, frame: &Frame, rays: &Ray4, s: &mut A::Scratch) -> Hit4 {
+        self.inner.intersect4(frame, rays, s)
+    }
+    #[inline]
+    fn trace_tile(
+        &self,
+        frame: &Frame,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut A::Scratch,
+    ) {
+        self.inner.trace_tile(frame, tile, out, s)
+    }
 }
 
 #[cfg(test)]
@@ -432,7 +504,8 @@ mod tests {
             .build(500, 2)
             .expect("scene");
         for &k in AccelKind::ALL {
-            assert!(k.visit(&scene, Name).is_ok(), "{}", k.name());
+            let name = k.visit(&scene, Name).expect(k.name());
+            assert_eq!(name, k.name(), "one name per structure");
         }
         for n in [0, 3, 5, 32] {
             assert!(AccelKind::GridCgt(n).visit(&scene, Name).is_err(), "{n}");

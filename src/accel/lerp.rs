@@ -43,13 +43,13 @@ impl<A: Accel> KeyLerp<A> {
             frames.push(last);
         }
         let mut frame = scene.frame();
-        let bytes = frames.len() as u64 * frame.positions.len() as u64 * 16;
+        let bytes = frames.len() as u64 * frame.positions().len() as u64 * 16;
         crate::budget::check(
             || {
                 format!(
                     "{} keys of {} vertices",
                     frames.len(),
-                    frame.positions.len()
+                    frame.positions().len()
                 )
             },
             bytes,
@@ -60,7 +60,7 @@ impl<A: Accel> KeyLerp<A> {
             let t = scene.frame_time(f);
             scene.evaluate(t, &mut frame);
             times.push(t);
-            keys.push(frame.positions.clone());
+            keys.push(frame.positions().to_vec());
         }
         Ok(Self {
             inner,
@@ -76,12 +76,12 @@ impl<A: Accel> KeyLerp<A> {
             inner,
             times: Vec::new(),
             keys: Vec::new(),
-            frame: Frame::from_triangles(Vec::new(), Vec::new()),
+            frame: Frame::empty(),
         }
     }
 
     /// Writes the positions interpolated at `t` (clamped to the keys' range) into `self.frame`.
-    fn interpolate(&mut self, t: f32) {
+    fn interpolate(&mut self, t: f32) -> Result<()> {
         let k = self
             .times
             .partition_point(|&x| x <= t)
@@ -95,11 +95,8 @@ impl<A: Accel> KeyLerp<A> {
             0.0
         };
         let (a, b) = (&self.keys[k], &self.keys[k1]);
-        self.frame.positions.clear();
         self.frame
-            .positions
-            .extend(a.iter().zip(b).map(|(&p, &q)| p + (q - p) * w));
-        self.frame.time = t;
+            .refill(t, a.iter().zip(b).map(|(&p, &q)| p + (q - p) * w))
     }
 }
 
@@ -111,11 +108,11 @@ impl<A: Accel> Accel for KeyLerp<A> {
     }
 
     fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
-        if self.keys.is_empty() || frame.positions.len() != self.keys[0].len() {
+        if self.keys.is_empty() || frame.positions().len() != self.keys[0].len() {
             // Not the scene the keys were sampled from: trace the frame as given.
             self.frame = frame.clone();
         } else {
-            self.interpolate(frame.time);
+            self.interpolate(frame.time())?;
         }
         self.inner.update(&self.frame)
     }

@@ -113,12 +113,24 @@ impl TileRays<'_> {
 /// structures rebuild or refit from whatever frame they are given; the structures built from
 /// the whole animation ([`SpaceTimeKd`], [`TwoLevel`]) accept any time of their scene and
 /// refuse, with an error, a frame whose triangle count differs from it.
+///
+/// **Input.** A [`Frame`] is valid by construction ([`Frame::new`] checks every index and mesh
+/// range), so no structure checks indices again; vertices that are not finite make their
+/// triangles never hit. Tracing a frame other than the last updated one breaks the rule above:
+/// its hits are unspecified (debug builds assert the triangle count).
 pub trait Accel: Send + Sync {
     /// Per-thread state: mailboxes, stacks, counters.
     type Scratch: Scratch;
 
-    /// A short name for reports (`grid`, `kdtree`, `reference`, ...).
+    /// The structure's one name: on the command line ([`AccelKind::name`]) and in every report
+    /// (`grid-cgt`, `kdtree-frustum`, `reference`, ...).
     fn name(&self) -> String;
+
+    /// What a structure that chooses per scene picked, for reports (`auto` over one flat
+    /// structure: `bvh`; `None` for the others and for a split into parts).
+    fn picked(&self) -> Option<String> {
+        None
+    }
 
     /// Brings the structure up to date with `frame`, reusing its buffers between frames.
     fn update(&mut self, frame: &Frame) -> Result<UpdateStats>;

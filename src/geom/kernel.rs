@@ -58,7 +58,7 @@ impl TriKernel for Watertight {
 
 impl TriKernel for MollerTrumbore {
     type Pre = Ray;
-    const SUFFIX: &'static str = "_mt";
+    const SUFFIX: &'static str = "-mt";
     const EXACT: bool = false;
     #[inline]
     fn pre(ray: &Ray) -> Self::Pre {
@@ -76,7 +76,7 @@ impl TriKernel for MollerTrumbore {
 
 impl TriKernel for WatertightNoFallback {
     type Pre = watertight::RayPre;
-    const SUFFIX: &'static str = "_nofallback";
+    const SUFFIX: &'static str = "-nofallback";
     const EXACT: bool = false;
     #[inline]
     fn pre(ray: &Ray) -> Self::Pre {

@@ -229,7 +229,7 @@ impl Film {
                         let d = basis.dir(x as u32, y as u32).normalize_or_zero();
                         let k = 0.2 + 0.8 * n.dot(d).abs();
                         let base = scene
-                            .meshes
+                            .meshes()
                             .get(h.mesh as usize)
                             .map_or([0.8; 3], |m| m.color);
                         *o = [base[0] * k, base[1] * k, base[2] * k, 1.0];

@@ -156,9 +156,9 @@ impl Shading {
         if !self.lights.is_empty() {
             return self.lights.clone();
         }
-        if !scene.lights.is_empty() {
+        if !scene.lights().is_empty() {
             return scene
-                .lights
+                .lights()
                 .iter()
                 .take(super::MAX_LIGHTS)
                 .map(|l| {

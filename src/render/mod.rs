@@ -251,7 +251,7 @@ impl<A: Accel> Renderer<A> {
         settings: &RenderSettings,
         film: &mut Film,
     ) -> Result<()> {
-        let camera = scene.camera.at(frame.time);
+        let camera = scene.camera().at(frame.time());
         let layout = self.trace(accel, frame, &camera, settings)?;
         film.reset(settings.width, settings.height, settings.aovs);
         let basis = camera.basis(settings.width, settings.height);
@@ -281,7 +281,7 @@ impl<A: Accel> Renderer<A> {
                 format!("{} lights, at most {MAX_LIGHTS}", shading.lights.len()),
             ));
         }
-        let camera = scene.camera.at(frame.time);
+        let camera = scene.camera().at(frame.time());
         let layout = self.layout_for(settings);
         let per = layout.tile_pixels();
         let n = layout.tiles() * per;

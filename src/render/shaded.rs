@@ -99,7 +99,7 @@ impl FrameShading<'_> {
 
     /// The interpolated vertex normal at `h`, turned to the viewer's side of the triangle.
     fn shading_normal(&self, h: &Hit, ng: Vec3A) -> Vec3A {
-        let t = self.frame.triangles[h.tri as usize];
+        let t = self.frame.triangles()[h.tri as usize];
         let n = |i: usize| self.normals.get(t[i] as usize).copied().unwrap_or(ng);
         let w = 1.0 - h.u - h.v;
         let mut ns = (n(0) * w + n(1) * h.u + n(2) * h.v).normalize_or(ng);
@@ -186,13 +186,13 @@ impl<A: Accel> Renderer<A> {
             };
             let s = fs.surface(&h, dirs[i]);
             let ns = fs.shading_normal(&h, s.ng);
-            let app = &fs.scene.appearance;
-            let tri = fs.frame.triangles[h.tri as usize];
+            let app = fs.scene.appearance();
+            let tri = fs.frame.triangles()[h.tri as usize];
             let albedo = match app.base_color(h.mesh, tri, h.u, h.v) {
                 Some(c) => [c[0], c[1], c[2]],
                 None => fs
                     .scene
-                    .meshes
+                    .meshes()
                     .get(h.mesh as usize)
                     .map_or([0.8; 3], |m| m.color),
             };
@@ -227,9 +227,9 @@ impl<A: Accel> Renderer<A> {
 /// are left out.
 pub(crate) fn smooth_normals(frame: &Frame, out: &mut Vec<Vec3A>) {
     out.clear();
-    out.resize(frame.positions.len(), Vec3A::ZERO);
-    for t in frame.triangles.iter() {
-        let [a, b, c] = t.map(|i| frame.positions[i as usize]);
+    out.resize(frame.positions().len(), Vec3A::ZERO);
+    for t in frame.triangles().iter() {
+        let [a, b, c] = t.map(|i| frame.positions()[i as usize]);
         let n = (b - a).cross(c - a);
         if n.is_finite() {
             for &i in t {
@@ -250,7 +250,7 @@ pub(crate) fn frame_shading<'a>(
     shading: &Shading,
     normals: &'a [Vec3A],
 ) -> FrameShading<'a> {
-    let camera = scene.camera.at(frame.time);
+    let camera = scene.camera().at(frame.time());
     let b = frame.bounds();
     let far = if b.is_valid() {
         4.0 * b.extent().length().max(f32::MIN_POSITIVE) + b.center().length()
@@ -261,7 +261,7 @@ pub(crate) fn frame_shading<'a>(
         scene,
         frame,
         basis,
-        lights: shading.lights_for(scene, frame.time, &camera),
+        lights: shading.lights_for(scene, frame.time(), &camera),
         ambient: shading.ambient,
         normals,
         far,

@@ -96,10 +96,11 @@ impl BenchConfig {
 /// One row of the report: a structure (with its knob settings) or the oracle floor.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
-    /// The structure's report name ([`Accel::name`]).
+    /// The structure's one name ([`Accel::name`], the command line's [`AccelKind::name`]).
     pub structure: String,
-    /// The `AccelKind` name it was chosen by (empty for rows added by code).
-    pub kind: String,
+    /// What the name leaves out: the structure `auto` picked ([`Accel::picked`]), or the rays
+    /// the row measures when they are not camera rays (`shadow rays`).
+    pub detail: Option<String>,
     /// Mean update (build or refit) time per frame.
     pub update_ms: f64,
     /// Mean trace time per frame.
@@ -123,6 +124,14 @@ pub struct Row {
 }
 
 impl Row {
+    /// The name with its detail, for tables and plots (`auto (bvh)`).
+    pub fn label(&self) -> String {
+        match &self.detail {
+            Some(d) => format!("{} ({d})", self.structure),
+            None => self.structure.clone(),
+        }
+    }
+
     /// `update + trace`.
     pub fn frame_ms(&self) -> f64 {
         self.update_ms + self.trace_ms
@@ -222,7 +231,7 @@ impl Fixture {
         for (fi, &f) in config.frames.iter().enumerate() {
             let mut frame = scene.frame();
             scene.evaluate(scene.frame_time(f), &mut frame);
-            let camera = scene.camera.at(frame.time);
+            let camera = scene.camera().at(frame.time());
             let basis = camera.basis(config.width, config.height);
             let mut rng = Rng::new(config.seed ^ (fi as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
             let pixels: Vec<usize> = if config.check_rays >= n_pixels {
@@ -272,7 +281,6 @@ type PixelTris = Vec<Vec<Option<u32>>>;
 /// Runs `accel` over the fixture's frames: returns its row and, when asked, its per-pixel hits.
 pub fn run_structure<A: Accel>(
     mut accel: A,
-    kind: &str,
     fixture: &Fixture,
     config: &BenchConfig,
     keep_hits: bool,
@@ -333,7 +341,7 @@ pub fn run_structure<A: Accel>(
     };
     let row = Row {
         structure: accel.name(),
-        kind: kind.to_string(),
+        detail: accel.picked(),
         update_ms: update / nf,
         trace_ms: trace / nf,
         rays_per_frame: config.width as u64 * config.height as u64,
@@ -437,7 +445,6 @@ pub fn is_brute_force(kind: AccelKind) -> bool {
 }
 
 struct RunKind<'a> {
-    name: &'static str,
     fixture: &'a Fixture,
     config: &'a BenchConfig,
     keep: bool,
@@ -449,8 +456,7 @@ impl AccelVisitor for RunKind<'_> {
     type Output = Result<(Row, Option<PixelTris>)>;
     fn visit<A: Accel + 'static>(self, accel: A) -> Self::Output {
         let prep = self.start.elapsed().as_secs_f64() * 1e3;
-        let (mut row, hits) =
-            run_structure(accel, self.name, self.fixture, self.config, self.keep)?;
+        let (mut row, hits) = run_structure(accel, self.fixture, self.config, self.keep)?;
         row.preprocess_ms = Some(prep);
         Ok((row, hits))
     }
@@ -504,7 +510,6 @@ impl Report {
             let (mut row, hits) = kind.visit(
                 scene,
                 RunKind {
-                    name: kind.name(),
                     fixture,
                     config,
                     keep,
@@ -512,13 +517,6 @@ impl Report {
                 },
             )??;
             row.preprocess_ms = row.preprocess_ms.filter(|_| kind.preprocesses());
-            if kind == AccelKind::SpaceTimeCoarse {
-                row.structure = format!(
-                    "{}_coarse{}",
-                    row.structure,
-                    crate::accel::SPACETIME_COARSE_SAMPLES
-                );
-            }
             // The oracle's triangles come from the first structure that agrees on every sampled
             // ray (its per-pixel hits are then exact up to edge ambiguity).
             if let (Some(h), false) = (hits, row.flagged()) {
@@ -556,7 +554,7 @@ impl Report {
             .iter()
             .filter(|r| {
                 r.structure.starts_with("embree")
-                    && r.structure.ends_with("_16")
+                    && r.structure.ends_with("-16")
                     && !r.structure.contains("robust")
             })
             .min_by(|a, b| a.frame_ms().total_cmp(&b.frame_ms()))

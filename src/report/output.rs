@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// CSV columns, in order.
-pub const CSV_HEADER: &str = "structure,kind,update_ms,trace_ms,frame_ms,mrays_per_s,tri_tests_per_ray,steps_per_ray,checked_rays,holes,false_hits,leaks,wrong_triangle,t_error,edge_ambiguous,ties,max_rel_t_err,disagreement_rate,flagged,x_embree16,x_oracle";
+pub const CSV_HEADER: &str = "structure,detail,update_ms,trace_ms,frame_ms,mrays_per_s,tri_tests_per_ray,steps_per_ray,checked_rays,holes,false_hits,leaks,wrong_triangle,t_error,edge_ambiguous,ties,max_rel_t_err,disagreement_rate,flagged,x_embree16,x_oracle";
 
 fn opt(v: Option<f64>) -> String {
     v.map_or_else(|| "-".to_string(), |x| format!("{x:.2}"))
@@ -36,7 +36,7 @@ impl Report {
         row.rays_per_frame == self.config.width as u64 * self.config.height as u64
     }
 
-    /// The report as CSV: [`CSV_HEADER`], one line per structure, then `oracle_floor`.
+    /// The report as CSV: [`CSV_HEADER`], one line per structure, then `oracle` (the floor).
     pub fn to_csv(&self) -> String {
         let mut s = String::from(CSV_HEADER);
         s.push('\n');
@@ -46,7 +46,7 @@ impl Report {
                 s,
                 "{},{},{:.3},{:.3},{:.3},{:.3},{},{},{},{},{},{},{},{},{},{},{:.3e},{:.8},{},{},{}",
                 r.structure,
-                r.kind,
+                r.detail.as_deref().unwrap_or(""),
                 r.update_ms,
                 r.trace_ms,
                 r.frame_ms(),
@@ -76,7 +76,7 @@ impl Report {
             };
             let _ = writeln!(
                 s,
-                "oracle_floor,oracle,0.000,{:.3},{:.3},{:.3},1.00,0.00,0,0,0,0,0,0,0,0,0.000e0,0.00000000,false,{},1.00",
+                "oracle,,0.000,{:.3},{:.3},{:.3},1.00,0.00,0,0,0,0,0,0,0,0,0.000e0,0.00000000,false,{},1.00",
                 o.trace_ms,
                 o.trace_ms,
                 mrays,
@@ -124,7 +124,7 @@ impl Report {
             let _ = writeln!(
                 s,
                 "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} | {:.1e} | {} | {} | {} |",
-                r.structure,
+                r.label(),
                 r.update_ms,
                 r.trace_ms,
                 r.frame_ms(),
@@ -173,7 +173,7 @@ impl Report {
                 let _ = writeln!(
                     s,
                     "\n`{}`: preprocessing {:.0} ms, once for the whole animation (before frame 0; not in the update column).",
-                    r.structure, p
+                    r.label(), p
                 );
             }
         }
@@ -182,7 +182,7 @@ impl Report {
         if !flagged.is_empty() {
             s.push_str("\n**Structures that disagree with the reference:**\n");
             for r in flagged {
-                let _ = writeln!(s, "- `{}`: {}", r.structure, r.tally);
+                let _ = writeln!(s, "- `{}`: {}", r.label(), r.tally);
             }
         }
         if !self.skipped.is_empty() {
@@ -227,7 +227,7 @@ Update split (ms per frame) and the triangles updated per frame, of ",
             let _ = writeln!(
                 s,
                 "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} |",
-                r.structure,
+                r.label(),
                 r.update_ms,
                 u.top_ms,
                 u.rigid_ms,
@@ -247,7 +247,7 @@ Update split (ms per frame) and the triangles updated per frame, of ",
                 let t = &r.tally;
                 serde_json::json!({
                     "structure": r.structure,
-                    "kind": r.kind,
+                    "detail": r.detail,
                     "update_ms": r.update_ms,
                     "trace_ms": r.trace_ms,
                     "frame_ms": r.frame_ms(),
@@ -297,7 +297,7 @@ Update split (ms per frame) and the triangles updated per frame, of ",
                 "hit_fraction": o.hit_fraction,
                 "source": self.oracle_source,
             })),
-            "skipped": self.skipped.iter().map(|(k, w)| serde_json::json!({"kind": k, "reason": w})).collect::<Vec<_>>(),
+            "skipped": self.skipped.iter().map(|(k, w)| serde_json::json!({"structure": k, "reason": w})).collect::<Vec<_>>(),
         });
         serde_json::to_string_pretty(&v).unwrap_or_default()
     }

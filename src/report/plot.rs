@@ -245,7 +245,7 @@ impl Report {
                 .then(b.0.total_cmp(&a.0))
         });
         for (x, y, r) in pts {
-            let label = r.structure.clone();
+            let label = r.label();
             let w = label.chars().count() as f64 * CHAR_W;
             let (lx, ly) = placer.place(x, y, w);
             let (cx, cy) = (lx.clamp(x - w, x), (ly + FONT / 2.0 + 1.0));

@@ -152,8 +152,8 @@ pub(super) fn run_shadow_row(
     }
     let nf = fixture.frames.len().max(1) as f64;
     Ok(Row {
-        structure: format!("{} (shadow rays)", kind.name()),
-        kind: kind.name().to_string(),
+        structure: kind.name().to_string(),
+        detail: Some("shadow rays".into()),
         update_ms: update / nf,
         trace_ms: trace / nf,
         rays_per_frame: (rays as f64 / nf) as u64,

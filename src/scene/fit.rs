@@ -174,13 +174,13 @@ pub fn fit_camera(scene: &Scene, frames: &[u32], width: u32, height: u32, fit: F
     for &f in frames {
         let t = scene.frame_time(f);
         scene.evaluate(t, &mut frame);
-        let e = view.extremes(&frame.positions);
+        let e = view.extremes(frame.positions());
         match fit {
             Fit::Clip => all = all.merge(e),
             Fit::Frame => {
                 let here = scene.camera.at(t);
                 let v = View::of(&here, aspect);
-                let cam = v.camera(&v.extremes(&frame.positions), &here);
+                let cam = v.camera(&v.extremes(frame.positions()), &here);
                 keys.push((t, cam.unwrap_or(here)));
             }
         }

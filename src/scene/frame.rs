@@ -1,3 +1,4 @@
+use crate::error::{Error, Result};
 use crate::math::Aabb;
 use glam::Vec3A;
 use std::sync::Arc;
@@ -13,31 +14,142 @@ pub struct MeshRange {
 
 /// World-space geometry of one instant; owned by the caller and reused frame to frame. Every
 /// structure reads vertices from here at trace time, so one buffer serves them all.
+///
+/// **Invariants** (checked by [`Frame::new`], kept by every mutation): every triangle index is
+/// below `positions().len()`, and the mesh ranges start at triangle 0 (when there is a triangle)
+/// with first triangles in order and at most `len()`. Positions may be non-finite: a triangle
+/// with a non-finite vertex is never hit and is left out of every box. The time is any `f32`;
+/// the structures built from the whole animation refuse a non-finite one.
 #[derive(Clone, Debug)]
 pub struct Frame {
-    /// The time the frame was evaluated at.
-    pub time: f32,
-    /// World-space vertex positions.
-    pub positions: Vec<Vec3A>,
-    /// Triangles as indices into `positions`, shared by every frame of a scene.
-    pub triangles: Arc<[[u32; 3]]>,
-    /// Triangle ranges of the meshes, by first triangle.
-    pub mesh_of: Arc<[MeshRange]>,
+    time: f32,
+    positions: Vec<Vec3A>,
+    triangles: Arc<[[u32; 3]]>,
+    mesh_of: Arc<[MeshRange]>,
 }
 
 impl Frame {
-    /// A frame from explicit geometry with one mesh (for tests and simple uses).
-    pub fn from_triangles(positions: Vec<Vec3A>, triangles: Vec<[u32; 3]>) -> Self {
-        Self {
-            time: 0.0,
+    /// A frame at `time` from vertex `positions`, `triangles` (indices into `positions`) and the
+    /// meshes' triangle ranges `mesh_of` (by first triangle); an error unless the invariants of
+    /// [`Frame`] hold.
+    pub fn new(
+        time: f32,
+        positions: Vec<Vec3A>,
+        triangles: Arc<[[u32; 3]]>,
+        mesh_of: Arc<[MeshRange]>,
+    ) -> Result<Self> {
+        check_indices(&triangles, positions.len())?;
+        check_mesh_ranges(&mesh_of, triangles.len())?;
+        Ok(Self {
+            time,
             positions,
-            triangles: triangles.into(),
-            mesh_of: vec![MeshRange {
-                first_tri: 0,
-                mesh: 0,
-            }]
-            .into(),
+            triangles,
+            mesh_of,
+        })
+    }
+
+    /// A frame at time 0 from explicit geometry with one mesh (for tests and simple uses);
+    /// checked like [`Frame::new`].
+    pub fn from_triangles(positions: Vec<Vec3A>, triangles: Vec<[u32; 3]>) -> Result<Self> {
+        let mesh_of = vec![MeshRange {
+            first_tri: 0,
+            mesh: 0,
+        }];
+        Self::new(0.0, positions, triangles.into(), mesh_of.into())
+    }
+
+    /// The time the frame was evaluated at.
+    #[inline]
+    pub fn time(&self) -> f32 {
+        self.time
+    }
+
+    /// World-space vertex positions.
+    #[inline]
+    pub fn positions(&self) -> &[Vec3A] {
+        &self.positions
+    }
+
+    /// Triangles as indices into [`Frame::positions`], shared by every frame of a scene.
+    #[inline]
+    pub fn triangles(&self) -> &Arc<[[u32; 3]]> {
+        &self.triangles
+    }
+
+    /// Triangle ranges of the meshes, by first triangle.
+    #[inline]
+    pub fn mesh_ranges(&self) -> &Arc<[MeshRange]> {
+        &self.mesh_of
+    }
+
+    /// The positions to overwrite in place (an animation evaluating into the frame): their
+    /// number is fixed, so every triangle index stays valid.
+    #[inline]
+    pub fn positions_mut(&mut self) -> &mut [Vec3A] {
+        &mut self.positions
+    }
+
+    /// Sets the time the positions belong to.
+    #[inline]
+    pub fn set_time(&mut self, time: f32) {
+        self.time = time;
+    }
+
+    /// Overwrites every position with those of `src` and sets the time; an error (the frame
+    /// unchanged in length) unless `src` yields exactly `positions().len()` positions.
+    pub fn refill(&mut self, time: f32, src: impl IntoIterator<Item = Vec3A>) -> Result<()> {
+        let mut src = src.into_iter();
+        let mut n = 0;
+        for (d, p) in self.positions.iter_mut().zip(&mut src) {
+            *d = p;
+            n += 1;
         }
+        let extra = if n == self.positions.len() {
+            src.count()
+        } else {
+            0
+        };
+        if n != self.positions.len() || extra > 0 {
+            return Err(Error::InvalidScene(format!(
+                "a refill of a frame of {} vertices gave {}",
+                self.positions.len(),
+                n + extra
+            )));
+        }
+        self.time = time;
+        Ok(())
+    }
+
+    /// A frame without vertices or triangles (a buffer to fill).
+    pub(crate) fn empty() -> Self {
+        Self {
+            time: f32::NAN,
+            positions: Vec::new(),
+            triangles: Arc::new([]),
+            mesh_of: Arc::new([]),
+        }
+    }
+
+    /// Makes this the frame of a scene with `triangles`, `mesh_of` (both already checked against
+    /// `vertices`) and `vertices` positions, then evaluates it at `time` with `eval`, reusing the
+    /// buffer.
+    pub(crate) fn reset_and_fill(
+        &mut self,
+        time: f32,
+        triangles: &Arc<[[u32; 3]]>,
+        mesh_of: &Arc<[MeshRange]>,
+        vertices: usize,
+        eval: impl FnOnce(&mut [Vec3A]),
+    ) {
+        if !Arc::ptr_eq(&self.triangles, triangles) {
+            self.triangles = triangles.clone();
+        }
+        if !Arc::ptr_eq(&self.mesh_of, mesh_of) {
+            self.mesh_of = mesh_of.clone();
+        }
+        self.positions.resize(vertices, Vec3A::ZERO);
+        eval(&mut self.positions);
+        self.time = time;
     }
 
     /// The three vertices of triangle `i`.
@@ -110,6 +222,42 @@ impl Frame {
     }
 }
 
+/// Checks that every index of `triangles` is below the vertex count `nv`.
+pub(crate) fn check_indices(triangles: &[[u32; 3]], nv: usize) -> Result<()> {
+    match triangles
+        .iter()
+        .enumerate()
+        .find(|(_, t)| t.iter().any(|&v| v as usize >= nv))
+    {
+        Some((i, t)) => Err(Error::InvalidScene(format!(
+            "triangle {i} has index {t:?} but there are only {nv} vertices"
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// Checks that mesh ranges start at triangle 0 (when there are `tris` > 0 triangles) and that
+/// their first triangles are in order and at most `tris`.
+pub(crate) fn check_mesh_ranges(mesh_of: &[MeshRange], tris: usize) -> Result<()> {
+    let first = mesh_of.first().map(|r| r.first_tri);
+    if tris > 0 && first != Some(0) {
+        return Err(Error::InvalidScene(format!(
+            "the first mesh range starts at {first:?}, not at triangle 0"
+        )));
+    }
+    let mut last = 0;
+    for (i, r) in mesh_of.iter().enumerate() {
+        if r.first_tri < last || r.first_tri as usize > tris {
+            return Err(Error::InvalidScene(format!(
+                "mesh range {i} starts at triangle {} (after {last}, of {tris})",
+                r.first_tri
+            )));
+        }
+        last = r.first_tri;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -118,12 +266,10 @@ mod tests {
     /// other triangle of that mesh, for several meshes, a single one and none.
     #[test]
     fn mesh_span_agrees_with_mesh_of() {
-        let mut f = Frame::from_triangles(Vec::new(), vec![[0, 0, 0]; 20]);
         let starts = [(0, 4), (3, 9), (8, 2), (15, 7)];
-        f.mesh_of = starts
-            .map(|(first_tri, mesh)| MeshRange { first_tri, mesh })
-            .to_vec()
-            .into();
+        let ranges = starts.map(|(first_tri, mesh)| MeshRange { first_tri, mesh });
+        let tris = vec![[0, 0, 0]; 20];
+        let f = Frame::new(0.0, vec![Vec3A::ZERO], tris.into(), ranges.to_vec().into()).unwrap();
         for tri in 0..20u32 {
             let (mesh, span) = f.mesh_span(tri);
             assert_eq!(mesh, f.mesh_of(tri), "tri {tri}");
@@ -131,10 +277,9 @@ mod tests {
             let mut inside = span.clone().take_while(|&t| t < 20);
             assert!(inside.all(|t| f.mesh_of(t) == mesh), "tri {tri}: {span:?}");
         }
-        let one = Frame::from_triangles(Vec::new(), vec![[0, 0, 0]; 3]);
+        let one = Frame::from_triangles(vec![Vec3A::ZERO], vec![[0, 0, 0]; 3]).unwrap();
         assert_eq!(one.mesh_span(2), (0, 0..u32::MAX));
-        let mut none = one.clone();
-        none.mesh_of = Vec::new().into();
+        let none = Frame::new(0.0, Vec::new(), Vec::new().into(), Vec::new().into()).unwrap();
         assert_eq!(none.mesh_span(1).0, none.mesh_of(1));
     }
 }

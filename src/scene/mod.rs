@@ -41,27 +41,20 @@ pub struct Mesh {
 
 /// An animated scene: constant connectivity, positions from an [`Animation`].
 #[derive(Clone)]
+///
+/// The fields are private: [`Scene::new`] checks the invariants once (indices, mesh ranges, time
+/// range, frame rate) and the setters keep them, so every structure can trust a scene's frames.
 pub struct Scene {
-    /// Name (from the file, or the procedural scene's).
-    pub name: String,
-    /// Meshes, in triangle order.
-    pub meshes: Vec<Mesh>,
-    /// Scene-wide vertex indices (`[u32; 3]` per triangle), constant over the animation.
-    pub triangles: Arc<[[u32; 3]]>,
-    /// Mesh index of every triangle (derived from `meshes`).
-    pub mesh_of: Arc<[MeshRange]>,
-    /// Evaluates every vertex at a time.
-    pub animation: Arc<dyn Animation>,
-    /// The camera over time.
-    pub camera: CameraTrack,
-    /// Time range of the animation in seconds.
-    pub time_range: (f32, f32),
-    /// Frames per second used to turn frame numbers into times.
-    pub fps: f32,
-    /// Materials, textures and per-vertex attributes (empty: each mesh's colour).
-    pub appearance: Arc<Appearance>,
-    /// The file's lights (empty: the renderer's key light).
-    pub lights: Arc<[PunctualLight]>,
+    name: String,
+    meshes: Vec<Mesh>,
+    triangles: Arc<[[u32; 3]]>,
+    mesh_of: Arc<[MeshRange]>,
+    animation: Arc<dyn Animation>,
+    camera: CameraTrack,
+    time_range: (f32, f32),
+    fps: f32,
+    appearance: Arc<Appearance>,
+    lights: Arc<[PunctualLight]>,
 }
 
 impl std::fmt::Debug for Scene {
@@ -130,16 +123,7 @@ impl Scene {
         time_range: (f32, f32),
         fps: f32,
     ) -> Result<Self> {
-        let nv = animation.vertex_count();
-        if let Some((i, t)) = triangles
-            .iter()
-            .enumerate()
-            .find(|(_, t)| t.iter().any(|&v| v as usize >= nv))
-        {
-            return Err(Error::InvalidScene(format!(
-                "triangle {i} has index {t:?} but there are only {nv} vertices"
-            )));
-        }
+        frame::check_indices(&triangles, animation.vertex_count())?;
         if !(time_range.0.is_finite() && time_range.1.is_finite() && time_range.0 <= time_range.1) {
             return Err(Error::InvalidScene(format!(
                 "time range {time_range:?} is not finite and ordered"
@@ -202,22 +186,133 @@ impl Scene {
 
     /// A new frame buffer for this scene (positions at `time_range.0`).
     pub fn frame(&self) -> Frame {
-        let mut f = Frame {
-            time: f32::NAN,
-            positions: Vec::new(),
-            triangles: self.triangles.clone(),
-            mesh_of: self.mesh_of.clone(),
-        };
+        let mut f = Frame::empty();
         self.evaluate(self.time_range.0, &mut f);
         f
     }
 
-    /// Evaluates the animation at `t` into `frame`, reusing its buffer.
+    /// Evaluates the animation at `t` into `frame`, reusing its buffer. A frame of another scene
+    /// becomes this scene's (its triangles and vertex count replaced).
     pub fn evaluate(&self, t: f32, frame: &mut Frame) {
         let n = self.animation.vertex_count();
-        frame.positions.resize(n, Vec3A::ZERO);
-        self.animation.evaluate(t, &mut frame.positions);
-        frame.time = t;
+        frame.reset_and_fill(t, &self.triangles, &self.mesh_of, n, |p| {
+            self.animation.evaluate(t, p)
+        });
+    }
+
+    /// Name (from the file, or the procedural scene's).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Meshes, in triangle order.
+    pub fn meshes(&self) -> &[Mesh] {
+        &self.meshes
+    }
+
+    /// Scene-wide vertex indices (`[u32; 3]` per triangle), constant over the animation.
+    pub fn triangles(&self) -> &Arc<[[u32; 3]]> {
+        &self.triangles
+    }
+
+    /// Triangle ranges of the meshes, by first triangle (derived from the meshes).
+    pub fn mesh_ranges(&self) -> &Arc<[MeshRange]> {
+        &self.mesh_of
+    }
+
+    /// Evaluates every vertex at a time.
+    pub fn animation(&self) -> &Arc<dyn Animation> {
+        &self.animation
+    }
+
+    /// The camera over time.
+    pub fn camera(&self) -> &CameraTrack {
+        &self.camera
+    }
+
+    /// Time range of the animation in seconds.
+    pub fn time_range(&self) -> (f32, f32) {
+        self.time_range
+    }
+
+    /// Frames per second used to turn frame numbers into times.
+    pub fn fps(&self) -> f32 {
+        self.fps
+    }
+
+    /// Materials, textures and per-vertex attributes (empty: each mesh's colour).
+    pub fn appearance(&self) -> &Arc<Appearance> {
+        &self.appearance
+    }
+
+    /// The file's lights (empty: the renderer's key light).
+    pub fn lights(&self) -> &Arc<[PunctualLight]> {
+        &self.lights
+    }
+
+    /// Replaces the camera (a framing, a file camera, the user's).
+    pub fn set_camera(&mut self, camera: CameraTrack) {
+        self.camera = camera;
+    }
+
+    /// Replaces the lights.
+    pub fn set_lights(&mut self, lights: impl Into<Arc<[PunctualLight]>>) {
+        self.lights = lights.into();
+    }
+
+    /// Replaces the appearance; an error unless it names a material (if any) for at most every
+    /// mesh, each below the material count, and its per-vertex attributes are empty or one per
+    /// vertex.
+    pub fn set_appearance(&mut self, app: impl Into<Arc<Appearance>>) -> Result<()> {
+        let app = app.into();
+        let nv = self.animation.vertex_count();
+        let nm = app.materials.len();
+        if app.mesh_material.len() > self.meshes.len() {
+            return Err(Error::InvalidScene(format!(
+                "materials are named for {} meshes, the scene has {}",
+                app.mesh_material.len(),
+                self.meshes.len()
+            )));
+        }
+        if let Some(m) = app
+            .mesh_material
+            .iter()
+            .flatten()
+            .find(|&&m| m as usize >= nm)
+        {
+            return Err(Error::InvalidScene(format!(
+                "material {m} is named but there are {nm}"
+            )));
+        }
+        for (what, n) in [("uv", app.uv.len()), ("colour", app.color.len())] {
+            if n != 0 && n != nv {
+                return Err(Error::InvalidScene(format!(
+                    "{n} vertex {what}s for {nv} vertices"
+                )));
+            }
+        }
+        self.appearance = app;
+        Ok(())
+    }
+
+    /// The same scene with another `animation` of as many vertices and another `name` (a
+    /// resampled or edited motion).
+    pub fn with_animation(
+        &self,
+        name: impl Into<String>,
+        animation: Arc<dyn Animation>,
+    ) -> Result<Self> {
+        let (old, new) = (self.animation.vertex_count(), animation.vertex_count());
+        if old != new {
+            return Err(Error::InvalidScene(format!(
+                "the new animation has {new} vertices, the scene {old}"
+            )));
+        }
+        Ok(Self {
+            name: name.into(),
+            animation,
+            ..self.clone()
+        })
     }
 
     /// The motion of mesh `m`: the animation's per-mesh motion when it has one, else the scene's

@@ -371,12 +371,11 @@ impl Bin {
 }
 
 /// Pass 1 over the triangles `tris` (the first one has index `first`): each kept triangle
-/// (degenerate ones — collinear or with a non-finite vertex, [`is_degenerate`] — and ones with a
-/// vertex index out of range are left out) has its references `[cell, triangle]`, one per cell
-/// it overlaps, appended to
+/// (degenerate ones — collinear or with a non-finite vertex, [`is_degenerate`] — are left out)
+/// has its references `[cell, triangle]`, one per cell it overlaps, appended to
 /// `bins[s]`, `s` the fill slab holding the cell (cells `cell_bounds[s]..cell_bounds[s + 1]`;
 /// `plane_slab[z]` is the slab of outer plane `z`), in ascending triangle order. Returns
-/// (triangles kept, a bad index seen).
+/// (triangles kept, the reference cap passed).
 #[allow(clippy::too_many_arguments)]
 fn bin_triangles<const O: usize, M: CellMap>(
     l: &Layout,
@@ -387,7 +386,7 @@ fn bin_triangles<const O: usize, M: CellMap>(
     (cell_bounds, plane_slab): (&[usize], &[u32]),
     bins: &mut [Bin],
     cap: usize,
-) -> (usize, bool, bool) {
+) -> (usize, bool) {
     const _: () = assert!(MAX_RES as usize <= u16::MAX as usize + 1);
     const _: () = assert!(MAX_CELLS <= u32::MAX as usize);
     for b in bins.iter_mut() {
@@ -396,19 +395,13 @@ fn bin_triangles<const O: usize, M: CellMap>(
     let (a, b) = others(O);
     let (sa, sb) = (l.stride[a] as u32, l.stride[b] as u32);
     let so = l.stride[O];
-    let (mut kept, mut bad) = (0usize, false);
+    let mut kept = 0usize;
     // References of triangles past the 2×2×2 fast path, an upper bound (their boxes' cells).
     let mut big = 0usize;
-    let pos = &frame.positions;
+    let pos = frame.positions();
     for (j, t) in tris.iter().enumerate() {
-        let (Some(&p), Some(&q), Some(&w)) = (
-            pos.get(t[0] as usize),
-            pos.get(t[1] as usize),
-            pos.get(t[2] as usize),
-        ) else {
-            bad = true;
-            continue;
-        };
+        // Every index is below the vertex count (a `Frame` invariant).
+        let [p, q, w] = t.map(|v| pos[v as usize]);
         if is_degenerate(p, q, w) {
             continue;
         }
@@ -460,7 +453,7 @@ fn bin_triangles<const O: usize, M: CellMap>(
             }
         }
     }
-    (kept, bad, big > cap)
+    (kept, big > cap)
 }
 
 /// Tasks per thread in each parallel pass: more than one, so a thread that gets less of its
@@ -504,17 +497,17 @@ fn vertex_bounds(frame: &Frame) -> Aabb {
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        let n = frame.positions.len();
+        let n = frame.positions().len();
         if n >= PAR_MIN_TRIS {
             let size = n.div_ceil(rayon::current_num_threads() * 2).max(4096);
             return frame
-                .positions
+                .positions()
                 .par_chunks(size)
                 .map(chunk)
                 .reduce(|| Aabb::EMPTY, Aabb::union);
         }
     }
-    chunk(&frame.positions)
+    chunk(frame.positions())
 }
 
 /// The grid geometry for scene bounds `b` holding `n` triangles.
@@ -700,22 +693,7 @@ impl Grid {
             g.tri_count = frame.len();
             g.stats()
         };
-        let bad_index = || {
-            Error::InvalidScene(format!(
-                "a triangle index is out of range ({} vertices)",
-                frame.positions.len()
-            ))
-        };
         if frame.is_empty() || !bounds.is_valid() {
-            // Still check the indices: a broken frame is an error, not an empty grid.
-            if frame
-                .triangles
-                .iter()
-                .flatten()
-                .any(|&v| v as usize >= frame.positions.len())
-            {
-                return Err(bad_index());
-            }
             return Ok(empty(self));
         }
         // N in the resolution formula: all triangles of the frame (degenerate ones are found in
@@ -760,7 +738,7 @@ impl Grid {
             // Pass 1: per-(chunk, slab) references.
             self.bins.resize_with(chunks * slabs, Bin::default);
             let parts: Vec<_> = frame
-                .triangles
+                .triangles()
                 .chunks(size)
                 .zip(self.bins.chunks_mut(slabs))
                 .enumerate()
@@ -778,7 +756,7 @@ impl Grid {
                     (_, None) => bin_triangles::<2, _>(&l, &slow, frame, exact, t, cb, b, cap),
                 }
             });
-            if done.iter().any(|d| d.2) && cells > 1 && !done.iter().any(|d| d.1) {
+            if done.iter().any(|d| d.1) && cells > 1 {
                 lambda /= 8.0;
                 fixed = None;
                 continue;
@@ -786,9 +764,6 @@ impl Grid {
             break (l, slabs, slab_bounds, cell_bounds, done);
         };
         let cells = l.cells();
-        if done.iter().any(|d| d.1) {
-            return Err(bad_index());
-        }
         if done.iter().map(|d| d.0).sum::<usize>() == 0 {
             return Ok(empty(self));
         }

@@ -37,9 +37,7 @@ impl<K: TriKernel> Accel for GridKernel<K> {
     }
 
     fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut GridScratch) -> Option<Hit> {
-        if frame.len() != self.grid.tri_count {
-            return None;
-        }
+        debug_assert_eq!(frame.len(), self.grid.tri_count, "trace the updated frame");
         traverse::intersect_dda_with::<K>(&self.grid, frame, ray, s)
     }
 }

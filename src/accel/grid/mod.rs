@@ -341,7 +341,7 @@ impl Accel for Grid {
                 } else {
                     "-nomailbox"
                 };
-                format!("grid_dda{overlap}{mb}")
+                format!("grid{overlap}{mb}")
             }
             Traversal::Cgt { packet } => {
                 let cull = if self.config.frustum_cull {
@@ -349,7 +349,12 @@ impl Accel for Grid {
                 } else {
                     "-nocull"
                 };
-                format!("grid_cgt{packet}{overlap}{cull}")
+                let p = if packet == 16 {
+                    String::new()
+                } else {
+                    packet.to_string()
+                };
+                format!("grid-cgt{p}{overlap}{cull}")
             }
         }
     }
@@ -359,17 +364,13 @@ impl Accel for Grid {
     }
 
     fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut GridScratch) -> Option<Hit> {
-        if frame.len() != self.tri_count {
-            return None;
-        }
+        debug_assert_eq!(frame.len(), self.tri_count, "trace the updated frame");
         traverse::intersect_dda(self, frame, ray, s)
     }
 
     fn intersect4(&self, frame: &Frame, rays: &Ray4, s: &mut GridScratch) -> Hit4 {
         let mut out: Hit4 = [None; 4];
-        if frame.len() != self.tri_count {
-            return out;
-        }
+        debug_assert_eq!(frame.len(), self.tri_count, "trace the updated frame");
         let lanes: [Ray; 4] = std::array::from_fn(|i| {
             let r = rays.lane(i);
             if rays.is_active(i) {
@@ -393,10 +394,7 @@ impl Accel for Grid {
         out: &mut [Option<Hit>],
         s: &mut GridScratch,
     ) {
-        if frame.len() != self.tri_count {
-            out.fill(None);
-            return;
-        }
+        debug_assert_eq!(frame.len(), self.tri_count, "trace the updated frame");
         match self.config.traversal {
             Traversal::Dda => {
                 for (i, o) in out.iter_mut().enumerate() {

@@ -227,7 +227,7 @@ impl SpaceTimeKd {
     /// Preprocesses `scene`: samples its frames, decomposes the motion, builds the trees.
     pub fn build(scene: &Scene, params: SpaceTimeParams) -> Result<Self> {
         let keys = scene
-            .animation
+            .animation()
             .linear_keys()
             .filter(|k| params.sampled_frames == 0 && !k.is_empty());
         let times: Vec<f32> = if let Some(k) = keys {
@@ -238,7 +238,7 @@ impl SpaceTimeKd {
                 .collect()
         } else {
             let n = params.sampled_frames;
-            let (a, b) = scene.time_range;
+            let (a, b) = scene.time_range();
             (0..n)
                 .map(|i| {
                     if n == 1 {
@@ -251,8 +251,8 @@ impl SpaceTimeKd {
         };
         let mut frame = scene.frame();
         let (samples_bytes, trees_bytes) = estimate_bytes(
-            scene.triangles.len(),
-            frame.positions.len(),
+            scene.triangles().len(),
+            frame.positions().len(),
             times.len(),
             &params,
         );
@@ -260,7 +260,7 @@ impl SpaceTimeKd {
             || {
                 format!(
                     "the space-time kd-tree of {} triangles over {} sampled frames ({} of samples, {} of trees)",
-                    scene.triangles.len(),
+                    scene.triangles().len(),
                     times.len(),
                     crate::budget::human(samples_bytes),
                     crate::budget::human(trees_bytes)
@@ -272,7 +272,7 @@ impl SpaceTimeKd {
             .iter()
             .map(|&t| {
                 scene.evaluate(t, &mut frame);
-                frame.positions.clone()
+                frame.positions().to_vec()
             })
             .collect();
         let seg = params.segment_frames;
@@ -283,7 +283,7 @@ impl SpaceTimeKd {
             while a + 1 < times.len() {
                 let b = (a + seg).min(times.len() - 1);
                 let mut part = Self::from_samples(
-                    &scene.triangles,
+                    scene.triangles(),
                     &times[a..=b],
                     &samples[a..=b],
                     &params.cluster,
@@ -300,13 +300,13 @@ impl SpaceTimeKd {
             prep.build_s = t0.elapsed().as_secs_f64() - prep.decompose_s;
             Self {
                 times,
-                triangle_count: scene.triangles.len(),
+                triangle_count: scene.triangles().len(),
                 segments,
                 prep,
                 ..Self::default()
             }
         } else {
-            Self::from_samples(&scene.triangles, &times, &samples, &params.cluster)?
+            Self::from_samples(scene.triangles(), &times, &samples, &params.cluster)?
         };
         st.linear = keys.is_some();
         Ok(st)
@@ -551,7 +551,7 @@ impl Accel for SpaceTimeKd {
                 ),
             ));
         }
-        let t = frame.time;
+        let t = frame.time();
         if !t.is_finite() {
             return Err(Error::arg("frame", "frame time is not finite"));
         }
@@ -633,7 +633,7 @@ impl Accel for PerFrameBoxKd {
             inner.trees = vec![KdTree::default()];
         }
         inner.trees[0].rebuild(&self.boxes, &self.items)?;
-        inner.times = vec![frame.time];
+        inner.times = vec![frame.time()];
         inner.transforms = vec![vec![Affine64::IDENTITY]];
         inner.inverses = vec![vec![Affine64::IDENTITY]];
         inner.triangle_count = frame.len();

@@ -84,17 +84,17 @@ pub(crate) struct Instances {
 /// Meshes of `scene` that can be instances: their object-space vertices and per-mesh transforms
 /// are known and their triangles index only their own vertices.
 pub(crate) fn instanceable(scene: &Scene, m: usize) -> bool {
-    let mut mats = vec![Mat4::IDENTITY; scene.meshes.len()];
+    let mut mats = vec![Mat4::IDENTITY; scene.meshes().len()];
     scene
-        .animation
-        .mesh_transforms(scene.time_range.0, &mut mats)
+        .animation()
+        .mesh_transforms(scene.time_range().0, &mut mats)
         && local_tris(scene, m).is_some()
 }
 
 /// The triangles of mesh `m` on its object-space vertices, if it has them.
 fn local_tris(scene: &Scene, m: usize) -> Option<Vec<[u32; 3]>> {
-    let mesh = scene.meshes.get(m)?;
-    let obj = scene.animation.object_positions(m)?;
+    let mesh = scene.meshes().get(m)?;
+    let obj = scene.animation().object_positions(m)?;
     let (v0, nv) = (mesh.verts.start, mesh.verts.end - mesh.verts.start);
     if obj.len() != nv as usize {
         return None;
@@ -102,7 +102,7 @@ fn local_tris(scene: &Scene, m: usize) -> Option<Vec<[u32; 3]>> {
     mesh.tris
         .clone()
         .map(|t| {
-            let tri = scene.triangles.get(t as usize)?;
+            let tri = scene.triangles().get(t as usize)?;
             let l = tri.map(|v| v.wrapping_sub(v0));
             l.iter().all(|&v| v < nv).then_some(l)
         })
@@ -118,7 +118,7 @@ impl Instances {
         for &m in meshes {
             let bad = || Error::arg("accel", format!("mesh {m} cannot be instanced"));
             let tris = local_tris(scene, m).ok_or_else(bad)?;
-            let obj = scene.animation.object_positions(m).ok_or_else(bad)?;
+            let obj = scene.animation().object_positions(m).ok_or_else(bad)?;
             let key = scene.mesh_motion(m).shape;
             // Instances of one shape share a tree when they draw the same vertices and triangles.
             let found = keys
@@ -130,12 +130,12 @@ impl Instances {
             let shape = match found {
                 Some(i) => i,
                 None => {
-                    shapes.push(Shape::build(obj, tris, m as u32));
+                    shapes.push(Shape::build(obj, tris, m as u32)?);
                     keys.push((key, shapes.len() - 1));
                     shapes.len() - 1
                 }
             };
-            let mesh = &scene.meshes[m];
+            let mesh = &scene.meshes()[m];
             insts.push(Inst {
                 mesh: m as u32,
                 shape: shape as u32,
@@ -148,8 +148,8 @@ impl Instances {
             places: vec![Place::default(); insts.len()],
             shapes,
             insts,
-            mats: vec![Mat4::IDENTITY; scene.meshes.len()],
-            anim: scene.animation.clone(),
+            mats: vec![Mat4::IDENTITY; scene.meshes().len()],
+            anim: scene.animation().clone(),
         })
     }
 
@@ -166,7 +166,7 @@ impl Instances {
     /// Places every instance for `frame` (which must be the scene's evaluation at `frame.time`:
     /// checked on each instance's first vertex).
     pub(super) fn update(&mut self, frame: &Frame) -> Result<()> {
-        if !self.anim.mesh_transforms(frame.time, &mut self.mats) {
+        if !self.anim.mesh_transforms(frame.time(), &mut self.mats) {
             return Err(Error::arg(
                 "accel",
                 "the animation lost its mesh transforms",
@@ -175,7 +175,7 @@ impl Instances {
         for (inst, place) in self.insts.iter().zip(self.places.iter_mut()) {
             let shape = &self.shapes[inst.shape as usize];
             let m = self.mats[inst.mesh as usize];
-            let first = frame.positions.get(inst.first_vert as usize).copied();
+            let first = frame.positions().get(inst.first_vert as usize).copied();
             if let (Some(&p), Some(w)) = (shape.object.first(), first) {
                 let placed = m.transform_point3a(p);
                 if placed != w && !(placed.is_nan() && w.is_nan()) {
@@ -183,7 +183,8 @@ impl Instances {
                         "frame",
                         format!(
                             "mesh {}: the frame is not the scene evaluated at t = {}",
-                            inst.mesh, frame.time
+                            inst.mesh,
+                            frame.time()
                         ),
                     ));
                 }
@@ -313,13 +314,9 @@ pub(crate) struct BlockOrigin {
 
 impl Shape {
     /// The tree over object-space vertices `obj` and triangles `tris` of mesh `mesh`.
-    fn build(obj: &[Vec3A], tris: Vec<[u32; 3]>, mesh: u32) -> Shape {
-        let frame = Frame {
-            time: 0.0,
-            positions: obj.to_vec(),
-            triangles: tris.clone().into(),
-            mesh_of: vec![MeshRange { first_tri: 0, mesh }].into(),
-        };
+    fn build(obj: &[Vec3A], tris: Vec<[u32; 3]>, mesh: u32) -> Result<Shape> {
+        let ranges = vec![MeshRange { first_tri: 0, mesh }];
+        let frame = Frame::new(0.0, obj.to_vec(), tris.clone().into(), ranges.into())?;
         let mut bvh = Bvh::default();
         bvh.build(&frame);
         let fin = obj.iter().filter(|p| p.is_finite());
@@ -327,13 +324,13 @@ impl Shape {
         let radius = fin
             .map(|p| p.abs().max_element() as f64)
             .fold(0.0, f64::max);
-        Shape {
+        Ok(Shape {
             bvh,
             root,
             radius,
             object: obj.to_vec(),
             tris,
-        }
+        })
     }
 }
 

@@ -136,7 +136,7 @@ impl TwoLevel {
                 continue;
             }
             let i = parts.len();
-            let mut part = Part::new(scene, &p.meshes, &flat, Bottom::new(p.bottom), p.per_frame);
+            let mut part = Part::new(scene, &p.meshes, &flat, Bottom::new(p.bottom), p.per_frame)?;
             if p.per_frame {
                 per_frame.push((i, p.label == "rigid"));
             } else {
@@ -172,11 +172,16 @@ impl Accel for TwoLevel {
     type Scratch = TwoLevelScratch;
 
     fn name(&self) -> String {
-        if self.flat.is_some() {
-            "auto-flat".into()
-        } else {
-            "auto-2level".into()
-        }
+        "two-level".into()
+    }
+
+    fn picked(&self) -> Option<String> {
+        let flat = match self.flat.as_ref()? {
+            Bottom::Kd(_) => "kdtree-frustum",
+            Bottom::Grid(_) => "grid-cgt",
+            Bottom::Bvh(_) => "bvh",
+        };
+        Some(flat.into())
     }
 
     fn update_split(&self) -> Option<UpdateSplit> {
@@ -209,7 +214,7 @@ impl Accel for TwoLevel {
         }
         let t0 = Instant::now();
         for &(i, _) in &self.per_frame {
-            self.parts[i].copy_vertices(frame);
+            self.parts[i].copy_vertices(frame)?;
         }
         self.split.top_ms = t0.elapsed().as_secs_f64() * 1e3;
         self.split.deforming_ms = 0.0;
@@ -234,7 +239,7 @@ impl Accel for TwoLevel {
         st.memory_bytes = self
             .parts
             .iter()
-            .map(|p| p.frame.positions.capacity() * 16 + p.tri_ids.capacity() * 4)
+            .map(|p| p.frame.positions().len() * 16 + p.tri_ids.capacity() * 4)
             .sum();
         Ok(st)
     }

@@ -44,11 +44,11 @@ impl Part {
         flat: &Frame,
         bottom: Bottom,
         per_frame: bool,
-    ) -> Part {
+    ) -> Result<Part> {
         let mut tri_ids = Vec::new();
         let mut mesh_of = Vec::new();
         for &m in meshes {
-            let r = &scene.meshes[m].tris;
+            let r = &scene.meshes()[m].tris;
             mesh_of.push(MeshRange {
                 first_tri: tri_ids.len() as u32,
                 mesh: m as u32,
@@ -58,7 +58,7 @@ impl Part {
         // The vertices used, sorted and unique, as runs of consecutive flat indices.
         let mut used: Vec<u32> = tri_ids
             .iter()
-            .flat_map(|&t| scene.triangles[t as usize])
+            .flat_map(|&t| scene.triangles()[t as usize])
             .collect();
         used.sort_unstable();
         used.dedup();
@@ -72,16 +72,12 @@ impl Part {
         let local = |v: u32| used.partition_point(|&u| u < v) as u32;
         let triangles: Vec<[u32; 3]> = tri_ids
             .iter()
-            .map(|&t| scene.triangles[t as usize].map(local))
+            .map(|&t| scene.triangles()[t as usize].map(local))
             .collect();
         let n = triangles.len();
+        let positions = vec![Vec3A::ZERO; used.len()];
         let mut part = Part {
-            frame: Frame {
-                time: flat.time,
-                positions: Vec::with_capacity(used.len()),
-                triangles: triangles.into(),
-                mesh_of: mesh_of.into(),
-            },
+            frame: Frame::new(flat.time(), positions, triangles.into(), mesh_of.into())?,
             tri_ids,
             vert_runs,
             bounds: Aabb::EMPTY,
@@ -89,27 +85,25 @@ impl Part {
             triangles: n,
             per_frame,
         };
-        part.copy_vertices(flat);
-        part
+        part.copy_vertices(flat)?;
+        Ok(part)
     }
 
-    /// Copies the part's vertices from the flat frame (no allocation after the first frame) and
-    /// recomputes its bounds.
-    pub(crate) fn copy_vertices(&mut self, flat: &Frame) {
-        let dst = &mut self.frame.positions;
-        dst.clear();
-        for r in &self.vert_runs {
-            if let Some(src) = flat.positions.get(r.start as usize..r.end as usize) {
-                dst.extend_from_slice(src);
-            }
-        }
-        self.frame.time = flat.time;
+    /// Copies the part's vertices from the flat frame (no allocation) and recomputes its bounds;
+    /// an error when `flat` lacks some of them (a frame of another scene).
+    pub(crate) fn copy_vertices(&mut self, flat: &Frame) -> Result<()> {
+        let src = flat.positions();
+        let runs = self.vert_runs.iter();
+        let run = |r: &Range<u32>| src.get(r.start as usize..r.end as usize).unwrap_or(&[]);
+        self.frame
+            .refill(flat.time(), runs.flat_map(run).copied())?;
         let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
-        for &p in dst.iter().filter(|p| p.is_finite()) {
+        for &p in self.frame.positions().iter().filter(|p| p.is_finite()) {
             lo = lo.min(p);
             hi = hi.max(p);
         }
         self.bounds = Aabb::new(lo, hi);
+        Ok(())
     }
 
     /// Rebuilds or refits the bottom level over the part's current frame.

@@ -104,7 +104,7 @@ impl Plan {
         Plan {
             parts: vec![PlanPart {
                 label: "moving",
-                meshes: (0..scene.meshes.len()).collect(),
+                meshes: (0..scene.meshes().len()).collect(),
                 triangles: scene.triangle_count(),
                 bottom,
                 per_frame: true,
@@ -122,7 +122,7 @@ impl Plan {
         let (mut fixed, mut moving) = (Vec::new(), Vec::new());
         let mut nf = 0usize;
         let mut rigid = Vec::new();
-        for (m, mesh) in scene.meshes.iter().enumerate() {
+        for (m, mesh) in scene.meshes().iter().enumerate() {
             let kind = scene.mesh_motion(m).kind;
             if kind == MotionKind::Rigid && super::instance::instanceable(scene, m) {
                 rigid.push(m);
@@ -145,7 +145,7 @@ impl Plan {
                 per_frame: false,
             });
         }
-        let nr: usize = rigid.iter().map(|&m| scene.meshes[m].tris.len()).sum();
+        let nr: usize = rigid.iter().map(|&m| scene.meshes()[m].tris.len()).sum();
         if !rigid.is_empty() {
             parts.push(PlanPart {
                 label: "rigid",
@@ -161,7 +161,7 @@ impl Plan {
                 .all(|&m| scene.mesh_motion(m).kind == MotionKind::Rigid);
             parts.push(PlanPart {
                 label: if rigid { "rigid" } else { "moving" },
-                triangles: meshes.iter().map(|&m| scene.meshes[m].tris.len()).sum(),
+                triangles: meshes.iter().map(|&m| scene.meshes()[m].tris.len()).sum(),
                 meshes,
                 bottom: CLUSTER_BOTTOM,
                 per_frame: true,
@@ -242,14 +242,14 @@ pub(crate) fn moving_clusters(scene: &Scene, moving: &[usize]) -> Vec<Vec<usize>
     }
     let mut boxes = vec![Aabb::EMPTY; moving.len()];
     let mut f = scene.frame();
-    let (t0, t1) = scene.time_range;
+    let (t0, t1) = scene.time_range();
     for i in 0..CLUSTER_SAMPLES {
         let t = t0 + (t1 - t0) * i as f32 / (CLUSTER_SAMPLES - 1) as f32;
         scene.evaluate(t, &mut f);
         for (b, &m) in boxes.iter_mut().zip(moving) {
-            let v = &scene.meshes[m].verts;
+            let v = &scene.meshes()[m].verts;
             let pts = f
-                .positions
+                .positions()
                 .get(v.start as usize..v.end as usize)
                 .unwrap_or(&[]);
             for &p in pts.iter().filter(|p| p.is_finite()) {

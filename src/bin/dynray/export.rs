@@ -29,20 +29,23 @@ pub fn write_obj(w: &mut impl std::io::Write, scene: &Scene, frame: &Frame) -> s
     writeln!(
         w,
         "# dynray export: `{}`, t = {} s, {} vertices, {} triangles in dynray's order (face k = tri_id k - 1)",
-        scene.name,
-        frame.time,
-        frame.positions.len(),
-        frame.triangles.len()
+        scene.name(),
+        frame.time(),
+        frame.positions().len(),
+        frame.triangles().len()
     )?;
-    for p in &frame.positions {
+    for p in frame.positions() {
         writeln!(w, "v {} {} {}", p.x, p.y, p.z)?;
     }
     let mut mesh = None;
-    for (i, t) in frame.triangles.iter().enumerate() {
+    for (i, t) in frame.triangles().iter().enumerate() {
         let m = frame.mesh_of(i as u32);
         if mesh != Some(m) {
             mesh = Some(m);
-            let name = scene.meshes.get(m as usize).map_or("", |x| x.name.as_str());
+            let name = scene
+                .meshes()
+                .get(m as usize)
+                .map_or("", |x| x.name.as_str());
             let name: String = name
                 .chars()
                 .map(|c| if c.is_whitespace() { '_' } else { c })

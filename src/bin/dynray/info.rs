@@ -34,24 +34,24 @@ fn motion_text(m: MotionKind) -> &'static str {
 /// The report `dynray info` prints.
 pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) -> String {
     let mut s = String::new();
-    let nv = scene.animation.vertex_count();
+    let nv = scene.animation().vertex_count();
     let _ = writeln!(
         s,
         "scene       {}{}",
-        scene.name,
+        scene.name(),
         if info.format.is_empty() {
             String::new()
         } else {
             format!(" ({})", info.format)
         }
     );
-    let _ = writeln!(s, "meshes      {}", scene.meshes.len());
+    let _ = writeln!(s, "meshes      {}", scene.meshes().len());
     let shown = if all_meshes { usize::MAX } else { 16 };
     let _ = writeln!(
         s,
         "  (in triangle-id order: glTF meshes follow the scene's node traversal, depth first)"
     );
-    for (i, m) in scene.meshes.iter().enumerate().take(shown) {
+    for (i, m) in scene.meshes().iter().enumerate().take(shown) {
         let mm = scene.mesh_motion(i);
         let _ = writeln!(
             s,
@@ -63,8 +63,8 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
             mm.shape
         );
     }
-    if scene.meshes.len() > shown {
-        let _ = writeln!(s, "  ... and {} more", scene.meshes.len() - shown);
+    if scene.meshes().len() > shown {
+        let _ = writeln!(s, "  ... and {} more", scene.meshes().len() - shown);
     }
     let _ = write!(s, "triangles   {}", scene.triangle_count());
     if info.document_triangles != 0 && info.document_triangles != scene.triangle_count() {
@@ -95,9 +95,9 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
     let _ = writeln!(
         s,
         "time        {:.3} .. {:.3} s at {} fps ({} frames)",
-        scene.time_range.0,
-        scene.time_range.1,
-        scene.fps,
+        scene.time_range().0,
+        scene.time_range().1,
+        scene.fps(),
         scene.frame_count()
     );
     let mut frame = scene.frame();
@@ -107,10 +107,10 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
     let mut changes = false;
     for i in 0..n {
         let t = if n == 1 {
-            scene.time_range.0
+            scene.time_range().0
         } else {
-            scene.time_range.0
-                + (scene.time_range.1 - scene.time_range.0) * i as f32 / (n - 1) as f32
+            scene.time_range().0
+                + (scene.time_range().1 - scene.time_range().0) * i as f32 / (n - 1) as f32
         };
         scene.evaluate(t, &mut frame);
         let b = frame.bounds();
@@ -132,7 +132,7 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
     } else {
         let _ = writeln!(s, "bounds      empty");
     }
-    let _ = writeln!(s, "motion      {}", motion_text(scene.animation.motion()));
+    let _ = writeln!(s, "motion      {}", motion_text(scene.animation().motion()));
     for (k, meshes, tris) in scene.motion_counts() {
         let _ = writeln!(
             s,
@@ -142,10 +142,10 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
     }
     s.push_str(&dynray::Plan::for_scene(scene).describe());
     s.push_str(&dynray::Plan::split(scene).describe_as("two-level"));
-    s.push_str(&appearance_text(&scene.appearance));
-    if !scene.lights.is_empty() {
+    s.push_str(&appearance_text(scene.appearance()));
+    if !scene.lights().is_empty() {
         let list: Vec<String> = scene
-            .lights
+            .lights()
             .iter()
             .map(|l| {
                 let kind = match l.source.kind {

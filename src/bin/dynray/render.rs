@@ -183,16 +183,16 @@ fn check_film_budget(width: u32, height: u32, aovs: &Aovs, png: bool) -> Result<
 
 /// The frame range a clip plans without `--frames`, refused past [`MAX_IMPLICIT_FRAMES`].
 fn implicit_range(scene: &Scene) -> Result<std::ops::Range<u32>> {
-    let (t0, t1) = scene.time_range;
-    let frames = ((t1 as f64 - t0 as f64) * scene.fps as f64).floor() + 1.0;
+    let (t0, t1) = scene.time_range();
+    let frames = ((t1 as f64 - t0 as f64) * scene.fps() as f64).floor() + 1.0;
     if !frames.is_finite() || frames > MAX_IMPLICIT_FRAMES as f64 {
         bail!(
             "{}: the animation lasts {:.6} s, {} frames at {} fps; more than {MAX_IMPLICIT_FRAMES} \
              frames need an explicit --frames A..B",
-            scene.name,
+            scene.name(),
             t1 - t0,
             frames,
-            scene.fps
+            scene.fps()
         );
     }
     Ok(0..frames.max(1.0) as u32)
@@ -201,7 +201,7 @@ fn implicit_range(scene: &Scene) -> Result<std::ops::Range<u32>> {
 /// Refuses a frame with a coordinate beyond [`MAX_COORDINATE`] (where f32 tests overflow).
 fn check_coordinates(scene: &Scene, frame: &dynray::Frame, f: u32) -> Result<()> {
     let big = frame
-        .positions
+        .positions()
         .iter()
         .map(|p| p.abs().max_element())
         .fold(0.0f32, f32::max);
@@ -209,7 +209,7 @@ fn check_coordinates(scene: &Scene, frame: &dynray::Frame, f: u32) -> Result<()>
         bail!(
             "{}: frame {f} has a coordinate of magnitude {big:e}, beyond the {MAX_COORDINATE:e} \
              that exact f32 ray tests allow; rescale the scene",
-            scene.name
+            scene.name()
         );
     }
     Ok(())
@@ -340,7 +340,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
                 job: &job,
             },
         )
-        .with_context(|| format!("{}: building {}", scene.name, kind.name()))?
+        .with_context(|| format!("{}: building {}", scene.name(), kind.name()))?
     })
 }
 
@@ -396,7 +396,7 @@ impl AccelVisitor for RenderJob<'_> {
                     scene.evaluate(scene.frame_time(f), &mut frame);
                     check_coordinates(scene, &frame, f)?;
                     accel.update(&frame).with_context(|| {
-                        format!("{}: frame {f}: updating {}", scene.name, accel.name())
+                        format!("{}: frame {f}: updating {}", scene.name(), accel.name())
                     })?;
                     // A closed channel means the writer failed: its error is reported below.
                     let Ok(mut film) = returned.recv() else {
@@ -440,7 +440,7 @@ impl AccelVisitor for RenderJob<'_> {
             } else {
                 String::new()
             },
-            scene.name,
+            scene.name(),
             scene.triangle_count(),
             accel.name(),
             start.elapsed().as_secs_f64(),

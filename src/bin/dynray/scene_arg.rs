@@ -71,7 +71,8 @@ impl LoadedScene {
         let fit = fit.or((!self.own_camera).then_some(Fit::Clip));
         if let Some(mode) = fit {
             let picked = spread(frames, MAX_FIT_FRAMES);
-            self.scene.camera = fit_camera(&self.scene, &picked, width, height, mode);
+            self.scene
+                .set_camera(fit_camera(&self.scene, &picked, width, height, mode));
         }
         (self.scene, fit)
     }
@@ -99,7 +100,7 @@ pub fn load(a: &SceneArgs) -> Result<Scene> {
 pub fn load_scene(a: &SceneArgs) -> Result<LoadedScene> {
     let mut l = load_scene_own(a)?;
     if let Some(c) = a.camera {
-        l.scene.camera = dynray::CameraTrack::Fixed(c);
+        l.scene.set_camera(dynray::CameraTrack::Fixed(c));
         l.own_camera = true;
     }
     Ok(l)
@@ -166,7 +167,7 @@ fn load_scene_own(a: &SceneArgs) -> Result<LoadedScene> {
     }
     let mut l = load_file_info(path, a)?;
     if let Some(sel) = a.camera_node.as_deref() {
-        l.scene.camera = pick_camera_node(&l.info, sel)?;
+        l.scene.set_camera(pick_camera_node(&l.info, sel)?);
     }
     Ok(LoadedScene {
         own_camera: l.info.file_camera,

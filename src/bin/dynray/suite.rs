@@ -230,15 +230,6 @@ struct Cell {
     checked: u64,
 }
 
-/// The structure's command-line name (its report name for rows added by code).
-fn name_of(r: &dynray::report::Row) -> String {
-    if r.kind.is_empty() {
-        r.structure.clone()
-    } else {
-        r.kind.clone()
-    }
-}
-
 fn is_embree(name: &str) -> bool {
     name.starts_with("embree")
 }
@@ -246,7 +237,9 @@ fn is_embree(name: &str) -> bool {
 impl Measured {
     /// Embree's best per-frame mode: the faster frame of its 16-ray rows.
     fn embree_best(&self) -> Option<(String, f64)> {
-        self.report.embree16().map(|r| (name_of(r), r.frame_ms()))
+        self.report
+            .embree16()
+            .map(|r| (r.structure.clone(), r.frame_ms()))
     }
 
     fn cells(&self) -> Vec<Cell> {
@@ -256,7 +249,7 @@ impl Measured {
             .rows
             .iter()
             .map(|r| Cell {
-                structure: name_of(r),
+                structure: r.structure.clone(),
                 frame: r.frame_ms(),
                 update: r.update_ms,
                 trace: r.trace_ms,

@@ -120,7 +120,7 @@ pub fn run(a: VerifyArgs) -> Result<()> {
     );
     let mut failed = Vec::new();
     for row in &report.rows {
-        let exact = AccelKind::parse(&row.kind).map_or(true, |k| k.is_exact());
+        let exact = AccelKind::parse(&row.structure).map_or(true, |k| k.is_exact());
         let mark = if row.flagged() && exact {
             failed.push(row.structure.clone());
             "FAIL"

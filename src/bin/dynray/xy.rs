@@ -58,7 +58,7 @@ impl AccelVisitor for RunXy<'_> {
             let t0 = Instant::now();
             accel.update(&frame)?;
             let t1 = Instant::now();
-            let camera = scene.camera.at(frame.time);
+            let camera = scene.camera().at(frame.time());
             r.trace(&accel, &frame, &camera, &self.settings)?;
             let t2 = Instant::now();
             r.render_full(&accel, scene, &frame, &self.settings, &shading, &mut film)?;

@@ -278,12 +278,18 @@ fn build(
         (0.0, clip.duration),
         fps,
     )?;
-    scene.appearance = Arc::new(app);
-    scene.camera = camera::camera_track(&scene, &cameras);
+    scene.set_appearance(app)?;
+    scene.set_camera(camera::camera_track(&scene, &cameras));
     let bounds = scene.animation_bounds(1);
     let timing = (clip.duration, fps);
-    scene.lights =
-        lights::read_lights(doc, &animation, &h.drawn, timing, &bounds, &mut warnings).into();
+    scene.set_lights(lights::read_lights(
+        doc,
+        &animation,
+        &h.drawn,
+        timing,
+        &bounds,
+        &mut warnings,
+    ));
     Ok(Loaded {
         scene,
         info: LoadInfo {
