@@ -164,7 +164,7 @@ fn scene() -> Scene {
         base_texture,
         ..Material::default()
     };
-    s.appearance = Arc::new(Appearance {
+    s.set_appearance(Appearance {
         materials: vec![
             mat(false, AlphaMode::Opaque, None),
             mat(true, AlphaMode::Mask(0.5), tex(0)),
@@ -189,7 +189,8 @@ fn scene() -> Scene {
         mesh_material: vec![Some(0), Some(1), Some(2), Some(3), None, Some(0)],
         uv: (0..n).flat_map(|_| uv.clone()).collect(),
         ..Appearance::default()
-    });
+    })
+    .expect("valid appearance");
     s
 }
 
@@ -277,7 +278,8 @@ impl AccelVisitor for Check<'_> {
 fn reference_culls_back_faces_and_masked_texels() {
     let scene = scene();
     let frame = scene.frame();
-    let bare = Frame::from_triangles(frame.positions.clone(), frame.triangles.to_vec());
+    let bare = Frame::from_triangles(frame.positions().to_vec(), frame.triangles().to_vec())
+        .expect("valid frame");
     let (mut changed, mut masked_hits, mut total) = (0, 0, 0);
     for (eye, dirs) in tiles() {
         for &d in &dirs {

@@ -241,7 +241,8 @@ mod tests {
             Vec3A::new(3.0, -2.0, -1.0),
             Vec3A::new(0.0, 3.0, -1.0),
         ];
-        let frame = Frame::from_triangles(v.to_vec(), vec![[1, 3, 2], [0, 1, 2], [4, 5, 6]]);
+        let frame = Frame::from_triangles(v.to_vec(), vec![[1, 3, 2], [0, 1, 2], [4, 5, 6]])
+            .expect("valid frame");
         let index = ReferenceIndex::new(&frame);
         for (x, y) in [
             (0.5, 0.5),
@@ -271,7 +272,7 @@ mod real_scenes {
     /// through vertices (zero direction components, origins on box planes).
     fn probe_rays(frame: &Frame) -> Vec<Ray> {
         let (mut lo, mut hi) = (Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY));
-        for p in frame.positions.iter() {
+        for p in frame.positions() {
             lo = lo.min(*p);
             hi = hi.max(*p);
         }

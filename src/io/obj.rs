@@ -313,7 +313,7 @@ pub fn load_file(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         opts.fps.unwrap_or(crate::io::DEFAULT_FPS),
     )?;
     if let Some(a) = look {
-        scene.appearance = Arc::new(a);
+        scene.set_appearance(a)?;
     }
     Ok(Loaded {
         scene,
@@ -483,7 +483,7 @@ pub fn load_sequence(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         fps,
     )?;
     if let Some(a) = look {
-        scene.appearance = Arc::new(a);
+        scene.set_appearance(a)?;
     }
     Ok(Loaded {
         scene,
@@ -541,12 +541,12 @@ mod tests {
         )
         .unwrap();
         let loaded = load_file(&d.join("a.obj"), &LoadOptions::default()).expect("loads");
-        let a = &loaded.scene.appearance;
+        let a = loaded.scene.appearance();
         assert_eq!(a.materials.len(), 1);
         assert_eq!(a.materials[0].base_color, [0.9, 0.1, 0.2, 0.5]);
         assert_eq!(a.mesh_material, vec![Some(0), None]);
-        assert_eq!(loaded.scene.meshes[0].color, [0.9, 0.1, 0.2]);
-        assert_eq!(loaded.scene.meshes[1].color, PALETTE[1]);
+        assert_eq!(loaded.scene.meshes()[0].color, [0.9, 0.1, 0.2]);
+        assert_eq!(loaded.scene.meshes()[1].color, PALETTE[1]);
         assert!(
             loaded.info.warnings.iter().any(|w| w.contains("map_Kd")),
             "{:?}",
@@ -573,7 +573,7 @@ mod tests {
             let text = TWO_OBJECTS.replace("mtllib m.mtl", &format!("mtllib {lib}"));
             std::fs::write(inner.join("a.obj"), text).unwrap();
             let loaded = load_file(&inner.join("a.obj"), &LoadOptions::default()).expect(lib);
-            assert!(loaded.scene.appearance.materials.is_empty(), "{lib}");
+            assert!(loaded.scene.appearance().materials.is_empty(), "{lib}");
             assert!(
                 loaded.info.warnings.iter().any(|w| w.contains(why)),
                 "{lib}: {:?}",
@@ -586,7 +586,7 @@ mod tests {
             let text = TWO_OBJECTS.replace("mtllib m.mtl", "mtllib link.mtl");
             std::fs::write(inner.join("a.obj"), text).unwrap();
             let loaded = load_file(&inner.join("a.obj"), &LoadOptions::default()).unwrap();
-            assert!(loaded.scene.appearance.materials.is_empty());
+            assert!(loaded.scene.appearance().materials.is_empty());
             assert!(
                 loaded.info.warnings.iter().any(|w| w.contains("outside")),
                 "{:?}",
