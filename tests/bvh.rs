@@ -219,6 +219,37 @@ fn refit_cost_and_rebuild_threshold() {
     assert!(acc2.bvh.sah_cost() <= acc2.bvh.built_cost());
 }
 
+/// A frame identical to the last one skips the refit; any moved vertex (even by one ulp, in the
+/// same buffers) is refitted: the tree stays valid and its hits exact through still and moving
+/// frames.
+#[test]
+fn unchanged_frames_skip_the_refit_moved_vertices_do_not() {
+    let scene = Procedural::Twister.build(3_000, 4).expect("scene");
+    let mut frame = scene.frame();
+    scene.evaluate(scene.time_range.0, &mut frame);
+    let rays = camera_rays(&scene, scene.time_range.0, 48, 48);
+    let mut acc = BvhAccel::new(BvhMode::Refit);
+    acc.rebuild_ratio = f32::INFINITY;
+    acc.update(&frame).expect("build");
+    let cost = acc.bvh.sah_cost();
+    for _ in 0..2 {
+        acc.update(&frame).expect("still frame");
+        assert_eq!(acc.bvh.sah_cost(), cost);
+        acc.bvh.validate(&frame).expect("validate still");
+    }
+    let i = frame.triangles[frame.len() / 2][1] as usize;
+    for step in [Vec3A::new(0.0, 0.0, 0.0), Vec3A::new(0.0, 0.5, 0.0)] {
+        let p = frame.positions[i];
+        frame.positions[i] = Vec3A::new(f32::from_bits(p.x.to_bits() + 1), p.y, p.z) + step;
+        acc.update(&frame).expect("moved vertex");
+        assert_eq!(acc.rebuilds, 1, "refit only");
+        acc.bvh.validate(&frame).expect("validate moved");
+        let want = reference_hits(&frame, &rays);
+        check_acc("moved vertex", &acc, &frame, &rays, &want);
+    }
+    assert_ne!(acc.bvh.sah_cost(), cost, "the moved vertex was refitted");
+}
+
 #[test]
 fn subset_build_sees_only_its_triangles() {
     let scene = Procedural::Marbles.build(4_000, 5).expect("scene");

@@ -57,6 +57,8 @@ pub struct Bvh {
     prims: Vec<Prim>,
     cost: f32,
     cost_built: f32,
+    /// The frame last refitted to (whole-frame trees).
+    stamp: refit::FrameStamp,
 }
 
 impl Bvh {
@@ -102,7 +104,7 @@ impl Bvh {
     /// Refits the tree to `frame`. Returns `false` when it cannot be refitted (the frame has a
     /// different triangle count, or a triangle's finiteness changed): rebuild then.
     pub fn refit(&mut self, frame: &Frame) -> bool {
-        frame.len() == self.frame_len && self.refit_boxes(frame)
+        frame.len() == self.frame_len && (self.refitted_to(frame) || self.refit_boxes(frame))
     }
 
     /// Refits, or rebuilds when refitting is impossible or the SAH cost has grown past
@@ -145,6 +147,7 @@ impl Bvh {
             + self.ids.capacity() * 4
             + self.verts.capacity() * std::mem::size_of::<[Vec3A; 3]>()
             + self.prims.capacity() * std::mem::size_of::<Prim>()
+            + self.stamp.memory_bytes()
     }
 
     /// Checks the tree's invariants against `frame`: every child box holds its subtree's

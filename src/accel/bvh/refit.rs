@@ -9,6 +9,11 @@
 //!
 //! The leaf-ordered vertex copy (`verts`) is refreshed here too, so traversal reads a leaf's
 //! triangles from one contiguous run instead of through the index buffer.
+//!
+//! A tree over a whole frame keeps the positions it was last refitted to ([`FrameStamp`]): a
+//! frame whose positions are bit for bit those, over the same index buffer, has the same boxes,
+//! vertex copy and cost (all are functions of the gathered vertices only), so its refit is
+//! skipped (a static scene, or a clip holding still).
 
 use super::node::{Node4, EMPTY};
 use super::Bvh;
@@ -16,6 +21,7 @@ use crate::math::Aabb;
 use crate::scene::Frame;
 use glam::Vec3A;
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// Triangles per parallel gather task.
 const GATHER_CHUNK: usize = 8192;
@@ -25,16 +31,25 @@ impl Bvh {
     /// unusable, rebuild needed) when a triangle in the tree has a non-finite vertex or a
     /// triangle left out at the build (non-finite then) has become finite.
     pub(crate) fn refit_boxes(&mut self, frame: &Frame) -> bool {
+        self.stamp.clear();
         let n = self.ids.len();
         self.verts.resize(n, [Vec3A::ZERO; 3]);
         if self.ids.iter().any(|&i| i as usize >= frame.len()) {
             return false;
         }
+        // Every position finite: every triangle is, and the gather needs no per-vertex check.
+        let all_finite = frame.positions.iter().all(|p| p.is_finite());
         let finite = self
             .verts
             .par_chunks_mut(GATHER_CHUNK)
             .zip(self.ids.par_chunks(GATHER_CHUNK))
             .map(|(vs, ids)| {
+                if all_finite {
+                    for (v, &id) in vs.iter_mut().zip(ids) {
+                        *v = frame.tri(id);
+                    }
+                    return true;
+                }
                 let mut ok = true;
                 for (v, &id) in vs.iter_mut().zip(ids) {
                     *v = frame.tri(id);
@@ -50,7 +65,61 @@ impl Bvh {
             return false;
         }
         self.cost = refit_nodes(&mut self.nodes, &self.verts);
+        if self.subset.is_none() {
+            self.stamp.record(frame);
+        }
         true
+    }
+
+    /// True when `frame` is the one the tree was last refitted to (see [`FrameStamp`]): its
+    /// refit would change nothing.
+    pub(crate) fn refitted_to(&self, frame: &Frame) -> bool {
+        self.stamp.matches(frame)
+    }
+}
+
+/// The positions and index buffer of the frame a whole-frame tree was last refitted to (empty:
+/// none, or a subset tree, which keeps no copy of the whole frame).
+#[derive(Debug, Default)]
+pub(crate) struct FrameStamp {
+    positions: Vec<Vec3A>,
+    triangles: Option<Arc<[[u32; 3]]>>,
+}
+
+impl FrameStamp {
+    /// Forgets the frame (the tree is being changed).
+    pub(crate) fn clear(&mut self) {
+        self.positions.clear();
+        self.triangles = None;
+    }
+
+    /// Remembers `frame` as the one the tree now fits.
+    fn record(&mut self, frame: &Frame) {
+        self.positions.clear();
+        self.positions.extend_from_slice(&frame.positions);
+        self.triangles = Some(frame.triangles.clone());
+    }
+
+    /// `frame` has the recorded index buffer (the same allocation) and positions of the same
+    /// bits (x, y and z; the padding lane is not read).
+    pub(crate) fn matches(&self, frame: &Frame) -> bool {
+        let same_tris = self
+            .triangles
+            .as_ref()
+            .is_some_and(|t| Arc::ptr_eq(t, &frame.triangles));
+        let bits = |p: &Vec3A| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+        same_tris
+            && self.positions.len() == frame.positions.len()
+            && self
+                .positions
+                .iter()
+                .zip(&frame.positions)
+                .all(|(a, b)| bits(a) == bits(b))
+    }
+
+    /// Bytes held.
+    pub(crate) fn memory_bytes(&self) -> usize {
+        self.positions.capacity() * std::mem::size_of::<Vec3A>()
     }
 }
 
