@@ -9,7 +9,6 @@ use common::{planar_scene, quad, reference_hits, scene_rays, tally};
 use dynray::glam::Vec3A;
 use dynray::procedural::{Procedural, Rng};
 use dynray::verify::Tally;
-use dynray::Ray4;
 use dynray::{Accel, Bvh, BvhAccel, BvhMode, Counters, TileRays};
 use dynray::{Aovs, RenderSettings, Renderer};
 use dynray::{Frame, Scene};

@@ -504,7 +504,9 @@ mod tests {
             .build(500, 2)
             .expect("scene");
         for &k in AccelKind::ALL {
-            let name = k.visit(&scene, Name).expect(k.name());
+            let name = k
+                .visit(&scene, Name)
+                .unwrap_or_else(|e| panic!("{}: {e}", k.name()));
             assert_eq!(name, k.name(), "one name per structure");
         }
         for n in [0, 3, 5, 32] {
