@@ -210,7 +210,7 @@ fn appearance_text(app: &dynray::Appearance) -> String {
         let _ = writeln!(
             s,
             "culled      {single} single-sided (back faces not hit), {masked} alpha MASK \
-             (texels below the cutoff not hit), in every structure"
+             (texels below the cutoff not hit), in every structure but Embree's"
         );
     }
     for u in &app.unmodelled {
