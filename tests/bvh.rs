@@ -172,8 +172,8 @@ fn refit_cost_and_rebuild_threshold() {
 fn unchanged_frames_skip_the_refit_moved_vertices_do_not() {
     let scene = Procedural::Twister.build(3_000, 4).expect("scene");
     let mut frame = scene.frame();
-    scene.evaluate(scene.time_range.0, &mut frame);
-    let rays = camera_rays(&scene, scene.time_range.0, 48, 48);
+    scene.evaluate(scene.time_range().0, &mut frame);
+    let rays = scene_rays(&scene, scene.time_range().0, 48, 48);
     let mut acc = BvhAccel::new(BvhMode::Refit);
     acc.rebuild_ratio = f32::INFINITY;
     acc.update(&frame).expect("build");
@@ -183,10 +183,10 @@ fn unchanged_frames_skip_the_refit_moved_vertices_do_not() {
         assert_eq!(acc.bvh.sah_cost(), cost);
         acc.bvh.validate(&frame).expect("validate still");
     }
-    let i = frame.triangles[frame.len() / 2][1] as usize;
+    let i = frame.triangles()[frame.len() / 2][1] as usize;
     for step in [Vec3A::new(0.0, 0.0, 0.0), Vec3A::new(0.0, 0.5, 0.0)] {
-        let p = frame.positions[i];
-        frame.positions[i] = Vec3A::new(f32::from_bits(p.x.to_bits() + 1), p.y, p.z) + step;
+        let p = frame.positions()[i];
+        frame.positions_mut()[i] = Vec3A::new(f32::from_bits(p.x.to_bits() + 1), p.y, p.z) + step;
         acc.update(&frame).expect("moved vertex");
         assert_eq!(acc.rebuilds, 1, "refit only");
         acc.bvh.validate(&frame).expect("validate moved");

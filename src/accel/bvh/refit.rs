@@ -38,7 +38,7 @@ impl Bvh {
             return false;
         }
         // Every position finite: every triangle is, and the gather needs no per-vertex check.
-        let all_finite = frame.positions.iter().all(|p| p.is_finite());
+        let all_finite = frame.positions().iter().all(|p| p.is_finite());
         let finite = self
             .verts
             .par_chunks_mut(GATHER_CHUNK)
@@ -96,8 +96,8 @@ impl FrameStamp {
     /// Remembers `frame` as the one the tree now fits.
     fn record(&mut self, frame: &Frame) {
         self.positions.clear();
-        self.positions.extend_from_slice(&frame.positions);
-        self.triangles = Some(frame.triangles.clone());
+        self.positions.extend_from_slice(frame.positions());
+        self.triangles = Some(frame.triangles().clone());
     }
 
     /// `frame` has the recorded index buffer (the same allocation) and positions of the same
@@ -106,14 +106,14 @@ impl FrameStamp {
         let same_tris = self
             .triangles
             .as_ref()
-            .is_some_and(|t| Arc::ptr_eq(t, &frame.triangles));
+            .is_some_and(|t| Arc::ptr_eq(t, frame.triangles()));
         let bits = |p: &Vec3A| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
         same_tris
-            && self.positions.len() == frame.positions.len()
+            && self.positions.len() == frame.positions().len()
             && self
                 .positions
                 .iter()
-                .zip(&frame.positions)
+                .zip(frame.positions())
                 .all(|(a, b)| bits(a) == bits(b))
     }
 

@@ -79,8 +79,7 @@ impl Part {
         let positions = vec![Vec3A::ZERO; used.len()];
         let mut part = Part {
             frame: {
-                let mut f =
-                    Frame::new(flat.time(), positions, triangles.into(), mesh_of.into())?;
+                let mut f = Frame::new(flat.time(), positions, triangles.into(), mesh_of.into())?;
                 f.hit_filter = HitFilter::of_scene(scene).and_then(|h| h.subset(&tri_ids));
                 f
             },
