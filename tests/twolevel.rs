@@ -3,11 +3,12 @@
 //! bit-identical) and the f64 reference.
 
 mod common;
+use common::placed::{Placed, Placement};
 
 use dynray::io::{load_scene, LoadOptions};
 use dynray::verify::check_rays;
 use dynray::{Accel, BruteF32, Plan, TileRays, TwoLevel};
-use dynray::{Animation, Camera, CameraTrack, Frame, Mesh, MeshMotion, MotionKind, Scene};
+use dynray::{Camera, CameraTrack, Frame, Mesh, MeshMotion, MotionKind, Scene};
 use dynray::{Hit, Ray};
 use glam::{Mat4, Vec3, Vec3A};
 use std::path::PathBuf;
@@ -302,44 +303,6 @@ fn two_level_hits_equal_flat_on_shared_models() {
 /// A hand-made scene: a mirrored (negative determinant) static mesh, a non-uniformly scaled
 /// rigid mesh that moves through it, and a second instance of the same shape, all sharing
 /// edges with rays aimed along them.
-type Placement = (MotionKind, fn(f32) -> Mat4);
-
-struct Placed {
-    object: Vec<Vec3A>,
-    meshes: Vec<Placement>,
-    motion: Vec<MeshMotion>,
-}
-
-impl Animation for Placed {
-    fn vertex_count(&self) -> usize {
-        self.object.len() * self.meshes.len()
-    }
-    fn evaluate(&self, t: f32, out: &mut [Vec3A]) {
-        let n = self.object.len();
-        for (m, (_, f)) in self.meshes.iter().enumerate() {
-            let mat = f(t);
-            for (o, &p) in out[m * n..(m + 1) * n].iter_mut().zip(&self.object) {
-                *o = mat.transform_point3a(p);
-            }
-        }
-    }
-    fn motion(&self) -> MotionKind {
-        MotionKind::Rigid
-    }
-    fn mesh_motion(&self) -> Option<&[MeshMotion]> {
-        Some(&self.motion)
-    }
-    fn object_positions(&self, _mesh: usize) -> Option<&[Vec3A]> {
-        Some(&self.object)
-    }
-    fn mesh_transforms(&self, t: f32, out: &mut [Mat4]) -> bool {
-        for (o, (_, f)) in out.iter_mut().zip(&self.meshes) {
-            *o = f(t);
-        }
-        true
-    }
-}
-
 fn placed_scene() -> Scene {
     // A 6×6 grid of quads in the unit square (shared edges and vertices).
     let k = 6u32;

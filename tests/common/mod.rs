@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod placed;
+
 use dynray::verify::{check_rays, Tally};
 use dynray::{Aabb, Hit, Ray};
 use dynray::{Accel, Ray4, Scratch, TileRays};
