@@ -15,7 +15,7 @@
 
 use super::shear::ShearN;
 use super::wide::{Isa, TriN};
-use super::{dirs_soa, intersect_tri4, F32x4, M32x4, RayPre4};
+use super::{intersect_tri4, F32x4, M32x4, RayPre4};
 use crate::math::{Aabb, SLAB_EXIT_SCALE};
 use glam::Vec3A;
 
@@ -65,15 +65,28 @@ impl CoRays16 {
     /// are inactive.
     #[inline]
     pub(crate) fn fill(&mut self, origin: Vec3A, t_min: f32, dirs: &[Vec3A; 16], lanes: u32) {
-        let one = F32x4::splat(1.0);
+        let mut d = [[0.0; 16]; 3];
+        for (i, v) in dirs.iter().enumerate() {
+            d[0][i] = v.x;
+            d[1][i] = v.y;
+            d[2][i] = v.z;
+        }
+        self.fill_soa(origin, t_min, &d, lanes);
+    }
+
+    /// [`CoRays16::fill`] with the directions in SoA form (`d[axis][lane]`).
+    #[inline]
+    pub(crate) fn fill_soa(&mut self, origin: Vec3A, t_min: f32, d: &[[f32; 16]; 3], lanes: u32) {
+        let (one, zero) = (F32x4::splat(1.0), F32x4::splat(0.0));
         let mut valid = 0;
-        for (g, q) in dirs.chunks_exact(4).enumerate() {
-            let q: &[Vec3A; 4] = q.try_into().unwrap_or(&[Vec3A::ZERO; 4]);
-            let (d, ok) = dirs_soa(q);
-            let r = 4 * g..4 * g + 4;
-            for (a, &da) in d.iter().enumerate() {
-                self.d[a][r.clone()].copy_from_slice(&da.to_array());
-                self.inv_d[a][r.clone()].copy_from_slice(&(one / da).to_array());
+        for c in 0..4 {
+            let r = 4 * c..4 * c + 4;
+            let da = [0, 1, 2].map(|a| quad(&d[a], c));
+            let ok = (da[0].is_finite() & da[1].is_finite() & da[2].is_finite())
+                .andnot(da[0].cmpeq(zero) & da[1].cmpeq(zero) & da[2].cmpeq(zero));
+            for (a, x) in da.iter().enumerate() {
+                self.d[a][r.clone()].copy_from_slice(&x.to_array());
+                self.inv_d[a][r.clone()].copy_from_slice(&(one / *x).to_array());
             }
             valid |= ok.bitmask() << r.start;
         }

@@ -48,6 +48,7 @@
 //! assert!(f.cull_box(&Aabb::new(Vec3A::splat(5.0), Vec3A::splat(6.0))));
 //! ```
 
+mod affine;
 mod coherent;
 mod frustum;
 mod ray4;
@@ -70,6 +71,7 @@ pub use scalar::{F32x4, M32x4};
 #[cfg(all(target_arch = "x86_64", not(feature = "force-scalar")))]
 pub use sse::{F32x4, M32x4};
 
+pub(crate) use affine::{transform_dir, transform_dirs16};
 pub(crate) use coherent::{CoPre16, CoRays16, CO_LANES};
 pub use frustum::Frustum;
 pub use ray4::{
