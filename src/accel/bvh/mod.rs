@@ -13,7 +13,8 @@
 //!   twin);
 //! * `packet.rs`: `trace_tile` as large packets of 16-ray chunks;
 //! * `placed.rs`: single rays through a tree built in object space and placed by a transform
-//!   (rigid instances), leaves tested in world space.
+//!   (rigid instances), leaves tested in world space;
+//! * `placed_packet.rs`: the same for packets of 16-ray chunks, on `packet.rs`'s traversal.
 //!
 //! [`Bvh`] can be built over all of a frame's triangles or over a given list of triangle ids
 //! (a bottom level of a two-level scene); [`BvhAccel`] wraps it as an [`Accel`].
@@ -23,10 +24,12 @@ mod frustum;
 mod node;
 mod packet;
 mod placed;
+mod placed_packet;
 mod refit;
 mod traverse;
 
 pub(crate) use placed::{placed_stack, PlacedRay, PlacedStack};
+pub(crate) use placed_packet::{packet_rects, BoxGroups, PlacedOrigin, TilePacket};
 
 use super::{Accel, Counters, TileRays, UpdateStats};
 use crate::error::Result;

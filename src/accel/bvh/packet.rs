@@ -32,44 +32,104 @@ use std::ops::Range;
 
 /// Edge of a packet in rays. Measured (composite_stage, 1 thread, callgrind, trace Ir): 256²
 /// 4: 56.6M, 8: 48.9M, 16: 62.6M; 1024² 8: 460M, 16: 436M.
-const PACKET_EDGE: u32 = 8;
+pub(super) const PACKET_EDGE: u32 = 8;
 /// Chunks of a full packet.
-const MAX_CHUNKS: usize = ((PACKET_EDGE / 4) * (PACKET_EDGE / 4)) as usize;
+pub(super) const MAX_CHUNKS: usize = ((PACKET_EDGE / 4) * (PACKET_EDGE / 4)) as usize;
 
 /// A chunk of a packet (a block of at most 4×4 rays): its rays, the watertight precomputation,
-/// the closest hits so far (`t` starts at the lane's `t_max`, `-inf` in inactive lanes;
-/// `tri == u32::MAX`: none) and the lanes' indices in the tile.
+/// the closest hits so far and the lanes' indices in the tile.
 #[derive(Clone, Copy, Debug)]
-struct Chunk {
-    rays: CoRays16,
-    pre: CoPre16,
-    t: [f32; LANES],
-    tri: [u32; LANES],
-    u: [f32; LANES],
-    v: [f32; LANES],
-    idx: [u32; LANES],
-    k: usize,
-    /// `pre` is computed on the chunk's first leaf (rays that reach none never need it).
-    pre_ready: bool,
+pub(super) struct Chunk {
+    pub(super) rays: CoRays16,
+    pub(super) pre: LazyPre,
+    pub(super) best: Best,
+    pub(super) idx: [u32; LANES],
+    pub(super) k: usize,
+}
+
+/// A chunk's watertight set-up, made on the chunk's first leaf (rays that reach none never need
+/// it).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct LazyPre {
+    pub(super) pre: CoPre16,
+    pub(super) ready: bool,
+}
+
+impl LazyPre {
+    /// The set-up of `rays`, made now if it is not yet.
+    #[inline]
+    pub(super) fn get(&mut self, rays: &CoRays16) -> &CoPre16 {
+        if !self.ready {
+            self.pre.set(rays);
+            self.ready = true;
+        }
+        &self.pre
+    }
+}
+
+/// The closest hits of a chunk's lanes so far: `t` starts at the lane's `t_max` (`-inf` in
+/// inactive lanes), `tri == u32::MAX`: none.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Best {
+    pub(super) t: [f32; LANES],
+    pub(super) tri: [u32; LANES],
+    pub(super) u: [f32; LANES],
+    pub(super) v: [f32; LANES],
+}
+
+impl Best {
+    /// Offers lane `i` the hit of triangle `id` at `h.t[i]`: kept when closer by the tie rule
+    /// of [`Hit::closer_than`] (smaller `t`, then smaller triangle id); true when kept. Every
+    /// packet traversal accepts its candidate hits here.
+    #[inline(always)]
+    pub(super) fn offer(&mut self, i: usize, id: u32, h: &TriN<LANES>) -> bool {
+        let t = h.t[i];
+        let keep = t < self.t[i] || (t == self.t[i] && id < self.tri[i]);
+        if keep {
+            self.t[i] = t;
+            self.tri[i] = id;
+            self.u[i] = h.u[i];
+            self.v[i] = h.v[i];
+        }
+        keep
+    }
+
+    /// The largest `t` any lane still accepts.
+    #[inline]
+    pub(super) fn max_t(&self) -> f32 {
+        let q = |c: usize| {
+            F32x4::from_array([
+                self.t[4 * c],
+                self.t[4 * c + 1],
+                self.t[4 * c + 2],
+                self.t[4 * c + 3],
+            ])
+        };
+        q(0).max(q(1)).max(q(2).max(q(3))).hmax()
+    }
 }
 
 impl Chunk {
-    fn new() -> Self {
+    pub(super) fn new() -> Self {
         Self {
             rays: CoRays16::new(),
-            pre: CoPre16::new(),
-            t: [f32::NEG_INFINITY; LANES],
-            tri: [u32::MAX; LANES],
-            u: [0.0; LANES],
-            v: [0.0; LANES],
+            pre: LazyPre {
+                pre: CoPre16::new(),
+                ready: false,
+            },
+            best: Best {
+                t: [f32::NEG_INFINITY; LANES],
+                tri: [u32::MAX; LANES],
+                u: [0.0; LANES],
+                v: [0.0; LANES],
+            },
             idx: [0; LANES],
             k: 0,
-            pre_ready: false,
         }
     }
 
     /// Sets the chunk to the rays of `rect` `(x, y, w, h)` of `tile` (row-major), in place.
-    fn fill(&mut self, tile: &TileRays, (x0, y0, w, h): (u32, u32, u32, u32)) {
+    pub(super) fn fill(&mut self, tile: &TileRays, (x0, y0, w, h): (u32, u32, u32, u32)) {
         let mut dirs = [Vec3A::ZERO; LANES];
         let mut k = 0;
         for y in y0..y0 + h {
@@ -87,52 +147,98 @@ impl Chunk {
             (1u32 << k) - 1
         };
         self.rays.fill(tile.origin, 0.0, &dirs, lanes);
-        self.pre_ready = false;
+        self.pre.ready = false;
         let active = self.rays.active;
-        self.t = std::array::from_fn(|i| {
+        self.best.t = std::array::from_fn(|i| {
             if active >> i & 1 != 0 {
                 tile.t_max
             } else {
                 f32::NEG_INFINITY
             }
         });
-        self.tri = [u32::MAX; LANES];
+        self.best.tri = [u32::MAX; LANES];
+    }
+
+    /// The tile indices of the chunk's lanes.
+    #[inline]
+    pub(super) fn lanes(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        self.idx[..self.k]
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| (i, x as usize))
     }
 
     /// Writes the chunk's hits into `out` (by tile index); `mesh` caches the last mesh found
     /// and its triangle range.
-    fn write_hits(&self, frame: &Frame, mesh: &mut (u32, Range<u32>), out: &mut [Option<Hit>]) {
-        for i in 0..self.k {
-            let tri = self.tri[i];
+    pub(super) fn write_hits(
+        &self,
+        frame: &Frame,
+        mesh: &mut (u32, Range<u32>),
+        out: &mut [Option<Hit>],
+    ) {
+        let b = &self.best;
+        for (i, o) in self.lanes() {
+            let tri = b.tri[i];
             if tri == u32::MAX {
                 continue;
             }
             if !mesh.1.contains(&tri) {
                 *mesh = frame.mesh_span(tri);
             }
-            out[self.idx[i] as usize] = Some(Hit {
-                t: self.t[i],
+            out[o] = Some(Hit {
+                t: b.t[i],
                 tri,
                 mesh: mesh.0,
-                u: self.u[i],
-                v: self.v[i],
+                u: b.u[i],
+                v: b.v[i],
             });
         }
     }
+}
 
-    /// The largest `t` any lane still accepts.
-    #[inline]
-    fn max_t(&self) -> f32 {
-        let q = |c: usize| {
-            F32x4::from_array([
-                self.t[4 * c],
-                self.t[4 * c + 1],
-                self.t[4 * c + 2],
-                self.t[4 * c + 3],
-            ])
-        };
-        q(0).max(q(1)).max(q(2).max(q(3))).hmax()
+/// Where a packet traversal finds a leaf's triangles, the set-up its chunks test them with, and
+/// how much it widens the node boxes: the flat tree ([`FlatLeaves`]) stores its world-space
+/// triangles in leaf order and culls with the rays it tests; a placed tree (`placed_packet.rs`)
+/// culls with object-space rays and tests the frame's world triangles with the world rays.
+pub(super) trait Leaves {
+    /// Margin added to every side of every box (0: the boxes as stored).
+    fn margin(&self) -> f32;
+    /// The world vertices and the hit's triangle id of leaf entry `k` of `bvh`.
+    fn tri(&self, bvh: &Bvh, k: usize) -> ([Vec3A; 3], u32);
+    /// The watertight set-up of chunk `c` (`rays`, `own` its own lazy set-up).
+    fn pre<'a>(&'a self, c: usize, rays: &CoRays16, own: &'a mut LazyPre) -> &'a CoPre16;
+}
+
+/// The flat tree's leaves: triangles in leaf order, culled and tested with the same rays.
+pub(super) struct FlatLeaves;
+
+impl Leaves for FlatLeaves {
+    #[inline(always)]
+    fn margin(&self) -> f32 {
+        0.0
     }
+    #[inline(always)]
+    fn tri(&self, bvh: &Bvh, k: usize) -> ([Vec3A; 3], u32) {
+        (bvh.verts[k], bvh.ids[k])
+    }
+    #[inline(always)]
+    fn pre<'a>(&'a self, _: usize, rays: &CoRays16, own: &'a mut LazyPre) -> &'a CoPre16 {
+        own.get(rays)
+    }
+}
+
+/// `r` widened by `m` on every side (`m = 0`: unchanged, bit for bit).
+#[inline(always)]
+fn widen(mut r: RelBoxes, m: f32) -> RelBoxes {
+    if m != 0.0 {
+        for a in 0..3 {
+            for j in 0..4 {
+                r.lo[a][j] -= m;
+                r.hi[a][j] += m;
+            }
+        }
+    }
+    r
 }
 
 /// The children of `mask` that some ray of the chunks from `from` on meets (robust slab test,
@@ -145,7 +251,7 @@ fn first_active(ch: &[Chunk], from: usize, rel: &RelBoxes, mask: u32) -> (u32, [
         if left == 0 {
             break;
         }
-        let mut met = chunk.rays.meets4(&rel.lo, &rel.hi, left, &chunk.t);
+        let mut met = chunk.rays.meets4(&rel.lo, &rel.hi, left, &chunk.best.t);
         left &= !met;
         while met != 0 {
             first[met.trailing_zeros() as usize] = c as u8;
@@ -158,7 +264,7 @@ fn first_active(ch: &[Chunk], from: usize, rel: &RelBoxes, mask: u32) -> (u32, [
 /// A stack entry: an inner node (`slot == NODE`) or the leaf in slot `slot` of node `node`,
 /// with the first chunk that meets it and its entry bound.
 #[derive(Clone, Copy, Debug, Default)]
-struct Entry {
+pub(super) struct Entry {
     node: u32,
     slot: u8,
     first: u8,
@@ -214,7 +320,7 @@ impl Bvh {
                         continue;
                     }
                 }
-                self.trace_packet(chunks, fr.as_ref(), &mut stack, s);
+                self.trace_packet(chunks, fr.as_ref(), &mut stack, &FlatLeaves, s);
                 for c in chunks.iter() {
                     c.write_hits(frame, &mut mesh, out);
                 }
@@ -225,18 +331,19 @@ impl Bvh {
         }
     }
 
-    /// One packet through the tree.
-    fn trace_packet(
+    /// One packet through the tree, leaves from `leaves`.
+    pub(super) fn trace_packet<L: Leaves>(
         &self,
         ch: &mut [Chunk],
         fr: Option<&PacketFrustum>,
         stack: &mut [Entry; STACK],
+        leaves: &L,
         s: &mut Counters,
     ) {
         let nc = ch.len();
         let mut cmax = [f32::NEG_INFINITY; MAX_CHUNKS];
         for (m, c) in cmax.iter_mut().zip(ch.iter()) {
-            *m = c.max_t();
+            *m = c.best.max_t();
         }
         let mut max_t = cmax.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
         if nc == 0 || max_t.is_nan() || max_t < 0.0 {
@@ -257,14 +364,14 @@ impl Bvh {
                 continue;
             }
             if e.slot != NODE {
-                if self.leaf(ch, e, &mut cmax) {
+                if self.leaf(ch, e, &mut cmax, leaves) {
                     max_t = cmax.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
                 }
                 continue;
             }
             crate::count!(s, steps += 1);
             let n = &self.nodes[e.node as usize];
-            let rel = n.relative(origin);
+            let rel = widen(n.relative(origin), leaves.margin());
             let (mask, enter) = match fr {
                 Some(f) => f.cull4_rel(&rel, max_t),
                 None => (0xf, F32x4::splat(0.0)),
@@ -301,13 +408,25 @@ impl Bvh {
 
     /// The leaf of entry `e` against the chunks from its first active one; true when a hit
     /// changed (`cmax` keeps each chunk's largest `t`).
-    fn leaf(&self, ch: &mut [Chunk], e: Entry, cmax: &mut [f32; MAX_CHUNKS]) -> bool {
+    fn leaf<L: Leaves>(
+        &self,
+        ch: &mut [Chunk],
+        e: Entry,
+        cmax: &mut [f32; MAX_CHUNKS],
+        leaves: &L,
+    ) -> bool {
         let n = &self.nodes[e.node as usize];
         let j = e.slot as usize;
         let b = n.child_box(j);
+        let origin = ch[0].rays.origin;
+        let (mut lo, mut hi) = (b.min - origin, b.max - origin);
+        let m = leaves.margin();
+        if m != 0.0 {
+            lo -= Vec3A::splat(m);
+            hi += Vec3A::splat(m);
+        }
+        let (lo, hi) = (lo.to_array(), hi.to_array());
         let r = n.link[j] as usize..(n.link[j] + n.count[j]) as usize;
-        let tris = &self.verts[r.clone()];
-        let ids = &self.ids[r];
         let mut changed = false;
         let first = e.first as usize;
         let mut h = TriN {
@@ -316,18 +435,20 @@ impl Bvh {
             u: [0.0; LANES],
             v: [0.0; LANES],
         };
-        for (c, cm) in ch[first..].iter_mut().zip(cmax[first..].iter_mut()) {
-            let m = c.rays.hits(&b, &c.t);
-            if m == 0 {
+        let chunks = ch[first..].iter_mut().zip(cmax[first..].iter_mut());
+        for (c, (chunk, cm)) in chunks.enumerate() {
+            let Chunk {
+                rays, pre, best, ..
+            } = chunk;
+            let lanes = rays.hits_rel(lo, hi, &best.t);
+            if lanes == 0 {
                 continue;
             }
-            if !c.pre_ready {
-                c.pre.set(&c.rays);
-                c.pre_ready = true;
-            }
+            let pre = leaves.pre(first + c, rays, pre);
             let mut hit_here = false;
-            for (tv, &id) in tris.iter().zip(ids) {
-                let mut hm = c.pre.tri(*tv, &c.t, m, &mut h);
+            for k in r.clone() {
+                let (tv, id) = leaves.tri(self, k);
+                let mut hm = pre.tri(tv, &best.t, lanes, &mut h);
                 // Degenerate in this frame (the tree is refitted): the reference never hits it.
                 if hm != 0 && is_degenerate(tv[0], tv[1], tv[2]) {
                     continue;
@@ -335,18 +456,11 @@ impl Bvh {
                 while hm != 0 {
                     let i = hm.trailing_zeros() as usize;
                     hm &= hm - 1;
-                    let t = h.t[i];
-                    if t < c.t[i] || (t == c.t[i] && id < c.tri[i]) {
-                        c.t[i] = t;
-                        c.tri[i] = id;
-                        c.u[i] = h.u[i];
-                        c.v[i] = h.v[i];
-                        hit_here = true;
-                    }
+                    hit_here |= best.offer(i, id, &h);
                 }
             }
             if hit_here {
-                *cm = c.max_t();
+                *cm = best.max_t();
                 changed = true;
             }
         }
