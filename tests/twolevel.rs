@@ -523,6 +523,60 @@ fn rays_near_instance_boundaries_are_exact() {
     }
 }
 
+/// The packet path of two-level tiles with invalid lanes (zero and NaN directions), a finite
+/// range and tiles of odd widths (partial 4×4 chunks and 8×8 packets, a ragged last row): every
+/// ray's hit equals the flat f32 brute force's with the same range, on the mirrored and scaled
+/// instances of the placed scene (three instances of one shared tree) and on the milk truck
+/// (two wheel instances of one tree), at three times.
+#[test]
+fn packet_tiles_with_invalid_lanes_and_a_range_are_exact() {
+    let scenes = [
+        placed_scene(),
+        load("khronos_CesiumMilkTruck/CesiumMilkTruck.glb", None),
+    ];
+    for scene in &scenes {
+        let mut two = TwoLevel::build(scene, &Plan::split(scene)).unwrap();
+        let mut brute = BruteF32::default();
+        let mut frame = scene.frame();
+        for t in times(scene) {
+            scene.evaluate(t, &mut frame);
+            two.update(&frame).unwrap();
+            brute.update(&frame).unwrap();
+            // Even sizes: no ray runs exactly down the static mirrored mesh's grid lines (there
+            // the flat BVH's tie bug, a box pruned when its entry rounds above the tie's t, is
+            // met in the static part whatever the instances do).
+            let b = scene.camera.at(t).basis(36, 28);
+            for (width, t_max) in [(36u32, f32::INFINITY), (13, 4.5), (5, 1e30)] {
+                let mut dirs: Vec<Vec3A> = (0..36 * 28).map(|i| b.dir(i % 36, i / 36)).collect();
+                for (i, d) in dirs.iter_mut().enumerate() {
+                    match i % 53 {
+                        0 => *d = Vec3A::ZERO,
+                        7 => *d = Vec3A::new(f32::NAN, 0.0, 1.0),
+                        _ => {}
+                    }
+                }
+                let n = dirs.len() - 3; // a ragged last row for most widths
+                let tile = TileRays {
+                    origin: b.eye,
+                    dirs: &dirs[..n],
+                    width,
+                    t_max,
+                };
+                let mut out = vec![None; n];
+                let (mut s2, mut sb) = (Default::default(), Default::default());
+                two.trace_tile(&frame, &tile, &mut out, &mut s2);
+                for (i, got) in out.iter().enumerate() {
+                    let want = brute.intersect(&frame, &tile.ray(i), &mut sb);
+                    assert_eq!(*got, want, "{} t={t} width {width} ray {i}", scene.name);
+                }
+                if t_max == f32::INFINITY {
+                    assert!(out.iter().flatten().count() > n / 8, "{}", scene.name);
+                }
+            }
+        }
+    }
+}
+
 /// A frame that is not the scene's evaluation at its time is refused, not traced inexactly.
 #[test]
 fn instances_refuse_a_frame_of_another_time() {
@@ -534,31 +588,41 @@ fn instances_refuse_a_frame_of_another_time() {
     assert!(two.update(&frame).is_err());
 }
 
-/// The rule: composite_stage (80K static triangles of 135K) gets the flat BVH, the fully
-/// deforming scenes and the small ones the flat grid; the split of the stage puts its 55K moving
-/// triangles in per-frame parts.
+/// The rule: composite_stage (80K static and 8.7K instanced triangles of 135K) gets the split,
+/// the smaller scenes with static or rigid meshes and the crowd (11 % not deformed) the flat
+/// BVH, fully deforming scenes the flat grid.
 #[test]
 fn auto_plan_splits_only_where_it_pays() {
     let stage_scene = load("composite_stage/composite_stage.glb", None);
     let stage = Plan::for_scene(&stage_scene);
-    assert!(stage.is_flat(), "{}", stage.describe());
-    assert_eq!(stage.parts[0].bottom, dynray::BottomKind::Bvh);
-    let split = Plan::split(&stage_scene);
-    assert!(!split.is_flat(), "{}", split.describe());
-    assert_eq!(split.instanced_triangles(), 8673, "{}", split.describe());
-    assert_eq!(split.moving_triangles(), 134690 - 79883 - 8673);
+    assert!(!stage.is_flat(), "{}", stage.describe());
+    assert_eq!(
+        stage,
+        Plan {
+            reason: stage.reason.clone(),
+            ..Plan::split(&stage_scene)
+        }
+    );
+    assert_eq!(stage.instanced_triangles(), 8673, "{}", stage.describe());
+    assert_eq!(stage.moving_triangles(), 134690 - 79883 - 8673);
     for file in [
         "khronos_BoxAnimated/BoxAnimated.glb",
+        "khronos_CesiumMilkTruck/CesiumMilkTruck.glb",
+        "bevy_animations_MoveThemAll/animations.gltf",
         "composite_crowd/composite_crowd.glb",
     ] {
         let p = Plan::for_scene(&load(file, None));
         assert!(p.is_flat(), "{file}: {}", p.describe());
-        assert_eq!(p.parts[0].bottom, dynray::BottomKind::GridCgt, "{file}");
+        assert_eq!(p.parts[0].bottom, dynray::BottomKind::Bvh, "{file}");
     }
+    let fox = Plan::for_scene(&load("khronos_Fox/Fox.glb", None));
+    assert_eq!(fox.parts[0].bottom, dynray::BottomKind::GridCgt);
     let twister = dynray::procedural::Procedural::Twister
         .build(4000, 1)
         .unwrap();
-    assert!(Plan::for_scene(&twister).is_flat());
+    let p = Plan::for_scene(&twister);
+    assert!(p.is_flat());
+    assert_eq!(p.parts[0].bottom, dynray::BottomKind::GridCgt);
 }
 
 /// Embree's instanced row on the shared scenes with rigid instances and on the placed scene:

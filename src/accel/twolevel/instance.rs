@@ -2,29 +2,33 @@
 //! by every instance drawing that shape (CesiumMilkTruck's two wheel nodes), placed in the
 //! world per frame by the instance's transform only; the top level is the list of instance
 //! boxes, recomputed per frame from each shape's root box and transform (a few dozen boxes:
-//! culled per 16×16 block by the block's frustum, then per ray).
+//! culled four at a time per packet of a tile by the packet's interval bounds, then per 16-ray
+//! chunk, or per ray).
 //!
 //! Exactness (`docs/instances.md`): the object-space tree only culls. A ray is transformed into
-//! object space, `o' = L⁻¹(o − t)`, `d' = L⁻¹d` (f64, rounded to f32; the ray parameter is
-//! unchanged by an affine map), and meets the node boxes widened by a margin `m` that covers
-//! (1) the rounding of the posed vertices `P = fl(L p + t)` (`E = γ₄(‖L‖∞ R + ‖t‖∞)`), (2) the
-//! kernel's slack around a world triangle (`η = 64u(‖o‖∞ + R_w)`), both mapped by `‖L⁻¹‖∞`,
-//! (3) the f32 rounding of the object ray along the hit's parameter, of the widened box and of
-//! the slab distances; the leaves' triangles are then tested **in world space**, with the
-//! caller's ray and the frame's posed vertices, by the kernel every flat structure uses, so the
-//! hits are bit for bit the flat structures'. An object-space triangle test would be a different
-//! f32 computation (other vertices, another ray), deciding edge rays and ties differently.
-//! Transforms with `‖L‖∞‖L⁻¹‖∞ > 10⁶` (a scale animated to zero) are traced by testing the
-//! instance's world triangles one by one.
+//! object space, `o' = L⁻¹(o − t)` (f64, rounded to f32, once per origin), `d' = L⁻¹d` (in f32
+//! from the rows of `L⁻¹` rounded to f32, `simd::transform_dir`; the ray parameter is unchanged
+//! by an affine map), and meets the node boxes widened by a margin `m` that covers (1) the
+//! rounding of the posed vertices `P = fl(L p + t)` (`E = γ₄(‖L‖∞ R + ‖t‖∞)`), (2) the kernel's
+//! slack around a world triangle (`η = 64u(‖o‖∞ + R_w)`), both mapped by `‖L⁻¹‖∞`, (3) the f32
+//! direction product (`γ₅‖L⁻¹‖∞(‖o‖∞ + R_w + η)`), (4) the f32 rounding of the object origin,
+//! of the widened box and of the slab distances; the leaves' triangles are then tested **in
+//! world space**, with the caller's ray and the frame's posed vertices, by the kernel every flat
+//! structure uses, so the hits are bit for bit the flat structures'. An object-space triangle
+//! test would be a different f32 computation (other vertices, another ray), deciding edge rays
+//! and ties differently. Transforms with `‖L‖∞‖L⁻¹‖∞ > 10⁶` (a scale animated to zero) are
+//! traced by testing the instance's world triangles one by one.
 
-use crate::accel::bvh::{placed_stack, PlacedRay, PlacedStack};
+use crate::accel::bvh::{
+    placed_stack, BoxGroups, PlacedOrigin, PlacedRay, PlacedStack, TilePacket,
+};
 use crate::accel::{Bvh, Counters, TileRays};
 use crate::error::{Error, Result};
 use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f32, RayPre};
 use crate::math::{Aabb, Hit, Ray};
 use crate::scene::{Animation, Frame, MeshRange, Scene};
-use crate::simd::Frustum;
+use crate::simd::transform_dir;
 use glam::{DMat3, DVec3, Mat4, Vec3A};
 use std::sync::Arc;
 
@@ -59,6 +63,8 @@ struct Inst {
 #[derive(Clone, Copy, Debug, Default)]
 struct Place {
     inv: DMat3,
+    /// The rows of `inv` rounded to f32 (directions are mapped in f32, `transform_dir`).
+    rows: [[f32; 3]; 3],
     t: DVec3,
     /// `‖L⁻¹‖∞`.
     inv_norm: f64,
@@ -212,36 +218,66 @@ impl Instances {
         }
     }
 
-    /// Merges into `best[k]` the closest hit of the block's ray `k` among the instances; the
-    /// block's rays have the frustum `frustum`.
-    pub(super) fn trace_block(
+    /// Sets `origins` to what the origin `origin` of a tile makes of each instance, and
+    /// `groups` to their widened world boxes, for [`Instances::trace_packet`].
+    pub(super) fn prepare(
+        &self,
+        origin: Vec3A,
+        origins: &mut Vec<BlockOrigin>,
+        groups: &mut BoxGroups,
+    ) {
+        origins.clear();
+        origins.extend((0..self.insts.len()).map(|i| self.block_origin(i, origin)));
+        groups.set(origin, origins.iter().map(|o| o.world));
+    }
+
+    /// Merges into packet `pk` (rays of `tile`) the closest hits among the instances, by its
+    /// 16-ray chunks (`bvh/placed_packet.rs`): instances culled four at a time by the packet's
+    /// bounds, then per chunk by their widened world boxes, each survivor traced through its
+    /// object-space tree by the chunks that meet it; ill-conditioned instances, and lanes whose
+    /// object-space direction is not valid, ray by ray. `origins` and `groups` are
+    /// [`Instances::prepare`]'s for the tile's origin.
+    pub(super) fn trace_packet(
         &self,
         frame: &Frame,
-        block: &TileRays,
-        frustum: Option<&Frustum>,
-        best: &mut [Option<Hit>],
-        live: &mut Vec<(usize, BlockOrigin)>,
+        tile: &TileRays,
+        pk: &mut TilePacket,
+        (origins, groups): (&[BlockOrigin], &BoxGroups),
         s: &mut Counters,
     ) {
-        live.clear();
-        for i in 0..self.insts.len() {
-            let o = self.block_origin(i, block.origin);
-            if !frustum.is_some_and(|f| f.cull_box(&o.world)) {
-                live.push((i, o));
-            }
-        }
-        if live.is_empty() {
-            return;
-        }
-        let mut stack = placed_stack();
-        for (k, b) in best.iter_mut().enumerate().take(block.dirs.len()) {
-            let ray = block.ray(k);
-            if !ray.is_valid() {
-                continue;
-            }
-            let mut pre = RayPre::new(&ray);
-            for (i, o) in live.iter() {
-                self.trace_ray(frame, *i, o, (&ray, &mut pre), b, &mut stack, s);
+        for g in 0..groups.len() {
+            let mut met = pk.cull(groups, g);
+            while met != 0 {
+                let i = 4 * g + met.trailing_zeros() as usize;
+                met &= met - 1;
+                let (Some(o), Some(inst), Some(p)) =
+                    (origins.get(i), self.insts.get(i), self.places.get(i))
+                else {
+                    continue;
+                };
+                let lanes = pk.world_lanes(&o.world);
+                if lanes.iter().all(|&m| m == 0) {
+                    continue;
+                }
+                let left = if p.brute {
+                    lanes
+                } else {
+                    let place = PlacedOrigin {
+                        origin: Vec3A::from(o.origin),
+                        rows: p.rows,
+                        margin: o.margin,
+                    };
+                    let bvh = &self.shapes[inst.shape as usize].bvh;
+                    bvh.trace_placed(pk, frame, inst.first_tri, &place, &lanes, s)
+                };
+                if left.iter().any(|&m| m != 0) {
+                    let mut stack = placed_stack();
+                    pk.each_lane(&left, |k, best| {
+                        let ray = tile.ray(k);
+                        let mut pre = RayPre::new(&ray);
+                        self.trace_ray(frame, i, o, (&ray, &mut pre), best, &mut stack, s);
+                    });
+                }
             }
         }
     }
@@ -254,7 +290,9 @@ impl Instances {
         let o = origin.as_dvec3();
         let eta = 64.0 * U * (o.abs().max_element() + p.r_world);
         let oo = p.inv * (o - p.t);
-        let m1 = p.inv_norm * (p.e + eta);
+        // The f32 product `d' = L⁻¹d` (`transform_dir`): `γ₅‖L⁻¹‖‖s·d‖` at the hit's `s`.
+        let dir = gamma(5) * (o.abs().max_element() + p.r_world + eta);
+        let m1 = p.inv_norm * (p.e + eta + dir);
         let margin = 2.0 * (m1 + 8.0 * U * (oo.abs().max_element() + r + m1));
         BlockOrigin {
             origin: oo.as_vec3().to_array(),
@@ -287,7 +325,7 @@ impl Instances {
             brute(frame, inst, pre, ray, best);
             return;
         }
-        let d = (p.inv * ray.dir.as_dvec3()).as_vec3().to_array();
+        let d = transform_dir(&p.rows, ray.dir.to_array());
         let obj = PlacedRay::new(o.origin, d, ray.t_min, o.margin);
         let shape = &self.shapes[inst.shape as usize];
         shape.bvh.intersect_placed(
@@ -363,8 +401,11 @@ impl Place {
         } else {
             world_bounds(frame, inst)
         };
+        let rows =
+            [0, 1, 2].map(|r| [inv.x_axis[r], inv.y_axis[r], inv.z_axis[r]].map(|x| x as f32));
         Place {
             inv,
+            rows,
             t,
             inv_norm,
             e,

@@ -1,6 +1,9 @@
 //! A two-level scene for `--accel auto`: the scene's meshes split by motion class into parts,
 //! each with its own bottom-level structure, under a small top level rebuilt every frame (the
-//! parts' bounds, culled per 16×16 block of a tile by the block's frustum planes).
+//! parts' bounds and the instances' boxes, culled per 8×8-ray packet of a tile by the packet's
+//! interval bounds, then per 16-ray chunk). A tile's packets carry each ray's closest hit
+//! through every BVH of the scene, static, deforming and placed (`bvh/placed_packet.rs`,
+//! `docs/instances.md`); parts of another bottom kind are traced per 16×16 block.
 //!
 //! * `plan.rs`: [`Plan`], which meshes go into which part and why (the measured rule);
 //! * `bottom.rs`: [`BottomKind`] and the bottom-level enum (kd-tree built once, grid rebuilt
@@ -34,6 +37,7 @@ pub use bottom::BottomKind;
 pub use plan::Plan;
 
 use super::{Accel, Counters, GridScratch, Scratch, TileRays, UpdateStats};
+use crate::accel::bvh::{packet_rects, BoxGroups, TilePacket};
 use crate::error::{Error, Result};
 use crate::math::{Hit, Ray};
 use crate::scene::{Frame, Scene};
@@ -68,7 +72,10 @@ pub struct TwoLevelScratch {
     hits: Vec<Option<Hit>>,
     best: Vec<Option<Hit>>,
     dirs: Vec<glam::Vec3A>,
-    live: Vec<(usize, instance::BlockOrigin)>,
+    origins: Vec<instance::BlockOrigin>,
+    inst_groups: BoxGroups,
+    part_groups: BoxGroups,
+    packet_parts: Vec<usize>,
 }
 
 impl Scratch for TwoLevelScratch {
@@ -136,7 +143,7 @@ impl TwoLevel {
                 continue;
             }
             let i = parts.len();
-            let mut part = Part::new(scene, &p.meshes, &flat, Bottom::new(p.bottom), p.per_frame);
+            let mut part = Part::new(scene, &p.meshes, &flat, Bottom::new(p.bottom));
             if p.per_frame {
                 per_frame.push((i, p.label == "rigid"));
             } else {
@@ -278,20 +285,22 @@ impl Accel for TwoLevel {
         }
         let n = tile.dirs.len().min(out.len());
         out[..n].fill(None);
-        let mut rest = &self.parts[..];
-        if let Some((first, more)) = self.parts.split_first().filter(|(p, _)| !p.per_frame) {
-            // The static part's kd-tree culls by its own frustum traversal.
-            first.trace_tile(tile, &mut out[..n], s);
-            rest = more;
-        }
         let w = tile.width.max(1);
         let h = (n as u32) / w;
-        for by in (0..h).step_by(BLOCK as usize) {
-            for bx in (0..w).step_by(BLOCK as usize) {
-                let rect = (bx, by, BLOCK.min(w - bx), BLOCK.min(h - by));
-                self.trace_block(frame, rest, tile, rect, out, s);
+        let rows = TileRays {
+            dirs: &tile.dirs[..(w * h) as usize],
+            ..*tile
+        };
+        self.trace_packets(frame, &rows, &mut out[..n], s);
+        if self.parts.iter().any(|p| p.bvh().is_none()) {
+            for by in (0..h).step_by(BLOCK as usize) {
+                for bx in (0..w).step_by(BLOCK as usize) {
+                    let rect = (bx, by, BLOCK.min(w - bx), BLOCK.min(h - by));
+                    self.trace_block(&self.parts, tile, rect, out, s);
+                }
             }
         }
+        let rest = &self.parts[..];
         // A ragged last row (tiles are whole rows in practice): ray by ray.
         for (i, o) in out.iter_mut().enumerate().take(n).skip((w * h) as usize) {
             for p in rest {
@@ -313,13 +322,64 @@ impl Accel for TwoLevel {
 const BLOCK: u32 = 16;
 
 impl TwoLevel {
-    /// The rays of block `(x0, y0, bw, bh)` of `tile` through the per-frame parts and the rigid
-    /// instances: each part whose bounds the block's frustum meets is traced with the block's
-    /// range cut to the farthest hit so far, and its hits merged into `out`; each instance
-    /// whose widened world box the frustum meets, ray by ray.
-    fn trace_block(
+    /// The rays of the tile's whole rows through every part with a BVH bottom level and every
+    /// rigid instance, by packets of 16-ray chunks that carry each ray's closest hit from one
+    /// tree to the next (`bvh/placed_packet.rs`): parts and instances culled four at a time by
+    /// the packet's bounds; hits accepted by the tie rule on flat triangle ids, so the order of
+    /// the trees changes nothing but the work (the static part goes first: its hits cut the
+    /// others' range).
+    fn trace_packets(
         &self,
         frame: &Frame,
+        tile: &TileRays,
+        out: &mut [Option<Hit>],
+        s: &mut TwoLevelScratch,
+    ) {
+        let mut ids = std::mem::take(&mut s.packet_parts);
+        ids.clear();
+        ids.extend(
+            (0..self.parts.len())
+                .filter(|&i| self.parts[i].triangles > 0 && self.parts[i].bvh().is_some()),
+        );
+        let mut pg = std::mem::take(&mut s.part_groups);
+        pg.set(tile.origin, ids.iter().map(|&i| self.parts[i].bounds));
+        let mut ig = std::mem::take(&mut s.inst_groups);
+        let mut origins = std::mem::take(&mut s.origins);
+        if let Some(inst) = &self.instances {
+            inst.prepare(tile.origin, &mut origins, &mut ig);
+        }
+        let mut pk = TilePacket::new();
+        for rect in packet_rects(tile) {
+            pk.fill(tile, rect, out);
+            for g in 0..pg.len() {
+                let mut met = pk.cull(&pg, g);
+                while met != 0 {
+                    let j = 4 * g + met.trailing_zeros() as usize;
+                    met &= met - 1;
+                    if let Some(p) = ids.get(j).map(|&i| &self.parts[i]) {
+                        if let Some(b) = p.bvh() {
+                            b.trace_part(&mut pk, &p.tri_ids, &mut s.kd);
+                        }
+                    }
+                }
+            }
+            if let Some(inst) = &self.instances {
+                inst.trace_packet(frame, tile, &mut pk, (&origins, &ig), &mut s.kd);
+            }
+            pk.write(frame, out);
+        }
+        s.packet_parts = ids;
+        s.part_groups = pg;
+        s.inst_groups = ig;
+        s.origins = origins;
+    }
+
+    /// The rays of block `(x0, y0, bw, bh)` of `tile` through the parts without a BVH bottom
+    /// level (packets do the others): each part
+    /// whose bounds the block's frustum meets is traced with the block's range cut to the
+    /// farthest hit so far, and its hits merged into `out`.
+    fn trace_block(
+        &self,
         parts: &[Part],
         tile: &TileRays,
         (x0, y0, bw, bh): (u32, u32, u32, u32),
@@ -338,26 +398,7 @@ impl TwoLevel {
         }
         let frustum = Frustum::from_rays(tile.origin, &dirs);
         let mut changed = false;
-        if let Some(inst) = &self.instances {
-            let block = TileRays {
-                origin: tile.origin,
-                dirs: &dirs,
-                width: bw,
-                t_max: tile.t_max,
-            };
-            let mut live = std::mem::take(&mut s.live);
-            inst.trace_block(
-                frame,
-                &block,
-                frustum.as_ref(),
-                &mut best,
-                &mut live,
-                &mut s.kd,
-            );
-            s.live = live;
-            changed = true;
-        }
-        for p in parts {
+        for p in parts.iter().filter(|p| p.bvh().is_none()) {
             if p.triangles == 0 || frustum.as_ref().is_some_and(|f| f.cull_box(&p.bounds)) {
                 continue;
             }

@@ -31,20 +31,12 @@ pub(crate) struct Part {
     pub bottom: Bottom,
     /// Triangles of the part.
     pub triangles: usize,
-    /// True when the part is rebuilt every frame.
-    pub per_frame: bool,
 }
 
 impl Part {
     /// The part of the scene's meshes `meshes` (increasing mesh indices), positions from
     /// `flat`.
-    pub(crate) fn new(
-        scene: &Scene,
-        meshes: &[usize],
-        flat: &Frame,
-        bottom: Bottom,
-        per_frame: bool,
-    ) -> Part {
+    pub(crate) fn new(scene: &Scene, meshes: &[usize], flat: &Frame, bottom: Bottom) -> Part {
         let mut tri_ids = Vec::new();
         let mut mesh_of = Vec::new();
         for &m in meshes {
@@ -87,7 +79,6 @@ impl Part {
             bounds: Aabb::EMPTY,
             bottom,
             triangles: n,
-            per_frame,
         };
         part.copy_vertices(flat);
         part
@@ -110,6 +101,14 @@ impl Part {
             hi = hi.max(p);
         }
         self.bounds = Aabb::new(lo, hi);
+    }
+
+    /// The bottom level's tree when it is a BVH (traced by packets with the instances).
+    pub(crate) fn bvh(&self) -> Option<&crate::accel::Bvh> {
+        match &self.bottom {
+            Bottom::Bvh(b) => Some(&b.bvh),
+            _ => None,
+        }
     }
 
     /// Rebuilds or refits the bottom level over the part's current frame.

@@ -1,39 +1,39 @@
-//! What `--accel auto` builds for a scene: one flat structure chosen by how the scene moves and
-//! how large and uneven it is, or (with [`Plan::split`]) a partition of its meshes by motion class
-//! into parts, each with a bottom-level kind.
+//! What `--accel auto` builds for a scene: the two-level split ([`Plan::split`]) when enough of
+//! the scene does not deform, else one flat structure chosen by how large and uneven the scene
+//! is.
 //!
-//! The rule (measured with the real-scene suite, `dynray bench --suite benches/real-scenes.txt`;
-//! figures in README's `--accel auto` section):
-//! * a scene with a large static part (at least [`MIN_STATIC_TRIANGLES`] static triangles and
-//!   [`MIN_STATIC_SHARE`] of the scene: a stage, a city, a scanned prop) or with at least
-//!   [`LARGE_SCENE`] triangles gets the flat `bvh`, refitted per frame: its refit touches every
-//!   triangle but costs less than a grid rebuild, and it traces uneven scenes (a 200 m ground
-//!   under metre-sized characters) far faster than a uniform grid (composite_stage 1024²: frame
-//!   41.6 ms against `grid-cgt`'s 69.6 and the split's 71.4);
-//! * every other scene (characters, evenly spread deforming scenes) gets the flat `grid-cgt`,
-//!   which traces many coherent rays per triangle best (the horse 1024²: 14.2 ms against the
-//!   BVH's 18.6);
-//! * the split ([`Plan::split`], the `two-level` row: static meshes in one `bvh` built once,
-//!   rigid meshes as instances of object-space `bvh`s built once per shape and placed by
-//!   transform, deforming meshes in clusters of overlapping animation bounds, each a `bvh`
-//!   refitted per frame) is kept as a tested alternative but not chosen. Its update is
-//!   proportional to the deforming triangles (composite_stage: 3.5–4.9 ms for 46K deforming
-//!   triangles, 8.7K rigid placed in 0.3 ms, against the flat `bvh`'s 14–15 ms refit of 135K and
-//!   Embree refit's 14–19 ms), but its trace loses 2–5× (stage 256²: 90 ms against the flat
-//!   `bvh`'s 36; the milk truck, BoxAnimated, MoveThemAll: 29–40 ms against 6–24): the rigid
-//!   instances are traced ray by ray (the object-space cull and the world-space test need two
-//!   rays, which the packet traversal does not take) and each extra part costs a frustum and a
-//!   merge per block. Figures: `docs/experiments.md#twolevel-instances`.
+//! The rule (measured side by side, `dynray bench SCENE --structures
+//! auto,two-level,bvh,grid-cgt,embree-low-16,embree-refit-16,embree-inst-16 --threads 2
+//! --frames 0..3` at 256² and 1024²; figures in README's `--accel auto` section and
+//! `docs/instances.md`):
+//! * a scene whose static and instanced rigid triangles number at least [`MIN_KEPT_TRIANGLES`]
+//!   and [`MIN_KEPT_SHARE`] of its triangles (a stage, a city) gets the split: static meshes in one `bvh` built once, rigid meshes as instances
+//!   of object-space `bvh`s built once per shape and placed by transform, deforming meshes in
+//!   clusters of overlapping animation bounds, each a `bvh` refitted per frame. Its update is
+//!   proportional to the deforming triangles, and since a tile's 16-ray chunks carry each ray's
+//!   closest hit through every tree (`bvh/placed_packet.rs`) its trace is within a few tens of
+//!   per cent of the flat `bvh`'s (composite_stage 256², callgrind: 116.5M against 97.9M
+//!   instructions; it was 447.4M with instances traced ray by ray);
+//! * a smaller scene with static or rigid meshes (CesiumMilkTruck, BoxAnimated, MoveThemAll) gets
+//!   the flat `bvh`, refitted per frame: there the split saves a refit of a few thousand
+//!   triangles (under 0.1 ms) and its trace costs 14–16 % more instructions than the flat tree's
+//!   (256², 2 frames: the truck 61.8M against 54.0M, BoxAnimated 51.7M against 44.8M), while
+//!   `grid-cgt` costs 53–79 % more (82.9M, 80.4M);
+//! * a fully deforming scene (characters, OBJ sequences, procedural scenes) with at least
+//!   [`LARGE_SCENE`] triangles gets the flat `bvh` too, and every other one the flat `grid-cgt`,
+//!   which traces many coherent rays per triangle best.
 
 use super::bottom::BottomKind;
 use crate::math::Aabb;
 use crate::scene::{MotionKind, Scene};
 use std::fmt::Write as _;
 
-/// Fewest static triangles for which the static part pays.
-pub(crate) const MIN_STATIC_TRIANGLES: usize = 4096;
-/// Smallest share of the scene's triangles in the static part for which the partition pays.
-pub(crate) const MIN_STATIC_SHARE: f64 = 0.25;
+/// Smallest share of the scene's triangles, static or instanced rigid, for which `auto` takes
+/// the two-level split.
+pub(crate) const MIN_KEPT_SHARE: f64 = 0.25;
+/// Fewest static or instanced rigid triangles for which the split's smaller update pays for
+/// its dearer trace.
+pub(crate) const MIN_KEPT_TRIANGLES: usize = 16_384;
 /// Triangles from which a scene gets the flat `bvh` whatever its motion (the twister at 1M:
 /// frame 26 / 63 ms at 256² / 1024² against `grid-cgt`'s 45 / 69).
 pub(crate) const LARGE_SCENE: usize = 500_000;
@@ -68,21 +68,30 @@ impl Plan {
     /// The plan for `scene` by the rule in the module docs.
     pub fn for_scene(scene: &Scene) -> Plan {
         let split = Plan::split(scene);
-        let nf: usize = split
-            .parts
-            .iter()
-            .filter(|p| !p.per_frame)
-            .map(|p| p.triangles)
-            .sum();
-        let share = nf as f64 / scene.triangle_count().max(1) as f64;
-        let large_static = nf >= MIN_STATIC_TRIANGLES && share >= MIN_STATIC_SHARE;
-        let large = scene.triangle_count() >= LARGE_SCENE;
-        let (bottom, reason) = if large_static || large {
+        let n = scene.triangle_count();
+        let kept = n - split.moving_triangles();
+        let share = kept as f64 / n.max(1) as f64;
+        if kept >= MIN_KEPT_TRIANGLES && share >= MIN_KEPT_SHARE {
+            return Plan {
+                reason: format!(
+                    "{} ({kept} triangles, {:.0} %, not deformed: at least {MIN_KEPT_TRIANGLES} \
+                     and {:.0} %)",
+                    split.reason,
+                    share * 100.0,
+                    MIN_KEPT_SHARE * 100.0
+                ),
+                ..split
+            };
+        }
+        let large = n >= LARGE_SCENE;
+        let (bottom, reason) = if kept > 0 || large {
             (
                 BottomKind::Bvh,
                 format!(
-                    "flat bvh (refitted per frame): {nf} static triangles ({:.0} %){}",
+                    "flat bvh (refitted per frame): {kept} triangles ({:.0} %) not deformed, \
+                     below {MIN_KEPT_TRIANGLES} or {:.0} %{}",
                     share * 100.0,
+                    MIN_KEPT_SHARE * 100.0,
                     if large {
                         format!(", at least {LARGE_SCENE} triangles")
                     } else {
@@ -94,10 +103,8 @@ impl Plan {
             (
                 BottomKind::GridCgt,
                 format!(
-                    "flat grid-cgt: {nf} static triangles ({:.0} %), below {MIN_STATIC_TRIANGLES} \
-                     and {:.0} %, and fewer than {LARGE_SCENE} triangles",
-                    share * 100.0,
-                    MIN_STATIC_SHARE * 100.0
+                    "flat grid-cgt: every triangle deforms, and fewer than {LARGE_SCENE} \
+                     triangles"
                 ),
             )
         };
@@ -105,7 +112,7 @@ impl Plan {
             parts: vec![PlanPart {
                 label: "moving",
                 meshes: (0..scene.meshes.len()).collect(),
-                triangles: scene.triangle_count(),
+                triangles: n,
                 bottom,
                 per_frame: true,
             }],
