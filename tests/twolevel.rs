@@ -589,8 +589,8 @@ fn instances_refuse_a_frame_of_another_time() {
 }
 
 /// The rule: composite_stage (80K static and 8.7K instanced triangles of 135K) gets the split,
-/// the smaller scenes with static or rigid meshes and the crowd (11 % not deformed) the flat
-/// BVH, fully deforming scenes the flat grid.
+/// every other scene the flat BVH (the smaller mixed scenes, the crowd with 11 % not deformed,
+/// fully deforming scenes).
 #[test]
 fn auto_plan_splits_only_where_it_pays() {
     let stage_scene = load("composite_stage/composite_stage.glb", None);
@@ -616,13 +616,14 @@ fn auto_plan_splits_only_where_it_pays() {
         assert_eq!(p.parts[0].bottom, dynray::BottomKind::Bvh, "{file}");
     }
     let fox = Plan::for_scene(&load("khronos_Fox/Fox.glb", None));
-    assert_eq!(fox.parts[0].bottom, dynray::BottomKind::GridCgt);
+    assert!(fox.is_flat());
+    assert_eq!(fox.parts[0].bottom, dynray::BottomKind::Bvh);
     let twister = dynray::procedural::Procedural::Twister
         .build(4000, 1)
         .unwrap();
     let p = Plan::for_scene(&twister);
     assert!(p.is_flat());
-    assert_eq!(p.parts[0].bottom, dynray::BottomKind::GridCgt);
+    assert_eq!(p.parts[0].bottom, dynray::BottomKind::Bvh);
 }
 
 /// Embree's instanced row on the shared scenes with rigid instances and on the placed scene:

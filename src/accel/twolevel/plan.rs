@@ -1,11 +1,9 @@
 //! What `--accel auto` builds for a scene: the two-level split ([`Plan::split`]) when enough of
-//! the scene does not deform, else one flat structure chosen by how large and uneven the scene
-//! is.
+//! the scene does not deform, else the flat `bvh`.
 //!
-//! The rule (measured side by side, `dynray bench SCENE --structures
-//! auto,two-level,bvh,grid-cgt,embree-low-16,embree-refit-16,embree-inst-16 --threads 2
-//! --frames 0..3` at 256² and 1024²; figures in README's `--accel auto` section and
-//! `docs/instances.md`):
+//! The rule (measured by instruction counts, callgrind over the bench's trace with 1 thread, as
+//! the wall clock on the shared machine was too noisy to rank rows; figures and the wall-clock
+//! runs in README's `--accel auto` section and `docs/instances.md`):
 //! * a scene whose static and instanced rigid triangles number at least [`MIN_KEPT_TRIANGLES`]
 //!   and [`MIN_KEPT_SHARE`] of its triangles (a stage, a city) gets the split: static meshes in one `bvh` built once, rigid meshes as instances
 //!   of object-space `bvh`s built once per shape and placed by transform, deforming meshes in
@@ -14,14 +12,15 @@
 //!   closest hit through every tree (`bvh/placed_packet.rs`) its trace is within a few tens of
 //!   per cent of the flat `bvh`'s (composite_stage 256², callgrind: 116.5M against 97.9M
 //!   instructions; it was 447.4M with instances traced ray by ray);
-//! * a smaller scene with static or rigid meshes (CesiumMilkTruck, BoxAnimated, MoveThemAll) gets
-//!   the flat `bvh`, refitted per frame: there the split saves a refit of a few thousand
-//!   triangles (under 0.1 ms) and its trace costs 14–16 % more instructions than the flat tree's
-//!   (256², 2 frames: the truck 61.8M against 54.0M, BoxAnimated 51.7M against 44.8M), while
-//!   `grid-cgt` costs 53–79 % more (82.9M, 80.4M);
-//! * a fully deforming scene (characters, OBJ sequences, procedural scenes) with at least
-//!   [`LARGE_SCENE`] triangles gets the flat `bvh` too, and every other one the flat `grid-cgt`,
-//!   which traces many coherent rays per triangle best.
+//! * every other scene gets the flat `bvh`, refitted per frame. On the smaller mixed scenes
+//!   (CesiumMilkTruck, BoxAnimated, MoveThemAll) the split saves a refit of a few thousand
+//!   triangles (under 0.1 ms) and its trace costs 14–35 % more instructions than the flat tree's
+//!   (callgrind, 256², 2 frames: the truck 61.8M against 54.0M, BoxAnimated 51.7M against
+//!   44.8M, MoveThemAll 42.4M against 31.4M), while `grid-cgt` costs 42–79 % more (82.9M, 80.4M,
+//!   44.5M). On fully deforming scenes the flat `bvh` with its 16-ray chunk kernels now also
+//!   traces with fewer instructions than `grid-cgt`, which the earlier rule picked there (the
+//!   horse: 64.5M against 90.6M at 256², 2 frames; 405.4M against 476.2M at 1024², 1 frame),
+//!   and refits in less time than the grid rebuilds (0.6 against 1.2–4.3 ms).
 
 use super::bottom::BottomKind;
 use crate::math::Aabb;
@@ -34,9 +33,6 @@ pub(crate) const MIN_KEPT_SHARE: f64 = 0.25;
 /// Fewest static or instanced rigid triangles for which the split's smaller update pays for
 /// its dearer trace.
 pub(crate) const MIN_KEPT_TRIANGLES: usize = 16_384;
-/// Triangles from which a scene gets the flat `bvh` whatever its motion (the twister at 1M:
-/// frame 26 / 63 ms at 256² / 1024² against `grid-cgt`'s 45 / 69).
-pub(crate) const LARGE_SCENE: usize = 500_000;
 
 /// One part of a plan.
 #[derive(Clone, Debug, PartialEq)]
@@ -83,31 +79,13 @@ impl Plan {
                 ..split
             };
         }
-        let large = n >= LARGE_SCENE;
-        let (bottom, reason) = if kept > 0 || large {
-            (
-                BottomKind::Bvh,
-                format!(
-                    "flat bvh (refitted per frame): {kept} triangles ({:.0} %) not deformed, \
-                     below {MIN_KEPT_TRIANGLES} or {:.0} %{}",
-                    share * 100.0,
-                    MIN_KEPT_SHARE * 100.0,
-                    if large {
-                        format!(", at least {LARGE_SCENE} triangles")
-                    } else {
-                        String::new()
-                    }
-                ),
-            )
-        } else {
-            (
-                BottomKind::GridCgt,
-                format!(
-                    "flat grid-cgt: every triangle deforms, and fewer than {LARGE_SCENE} \
-                     triangles"
-                ),
-            )
-        };
+        let reason = format!(
+            "flat bvh (refitted per frame): {kept} triangles ({:.0} %) not deformed, below \
+             {MIN_KEPT_TRIANGLES} or {:.0} %",
+            share * 100.0,
+            MIN_KEPT_SHARE * 100.0
+        );
+        let bottom = BottomKind::Bvh;
         Plan {
             parts: vec![PlanPart {
                 label: "moving",
