@@ -32,8 +32,6 @@ pub(crate) struct Part {
     pub bottom: Bottom,
     /// Triangles of the part.
     pub triangles: usize,
-    /// True when the part is rebuilt every frame.
-    pub per_frame: bool,
 }
 
 impl Part {
@@ -44,7 +42,6 @@ impl Part {
         meshes: &[usize],
         flat: &Frame,
         bottom: Bottom,
-        per_frame: bool,
     ) -> Result<Part> {
         let mut tri_ids = Vec::new();
         let mut mesh_of = Vec::new();
@@ -88,7 +85,6 @@ impl Part {
             bounds: Aabb::EMPTY,
             bottom,
             triangles: n,
-            per_frame,
         };
         part.copy_vertices(flat)?;
         Ok(part)
@@ -109,6 +105,14 @@ impl Part {
         }
         self.bounds = Aabb::new(lo, hi);
         Ok(())
+    }
+
+    /// The bottom level's tree when it is a BVH (traced by packets with the instances).
+    pub(crate) fn bvh(&self) -> Option<&crate::accel::Bvh> {
+        match &self.bottom {
+            Bottom::Bvh(b) => Some(&b.bvh),
+            _ => None,
+        }
     }
 
     /// Rebuilds or refits the bottom level over the part's current frame.
