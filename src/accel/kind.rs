@@ -75,9 +75,10 @@ pub enum AccelKind {
     /// Space-time kd-tree by motion decomposition: built once from the whole scene, so it needs
     /// [`AccelKind::visit`].
     SpaceTime,
-    /// Chosen per part by motion class and size ([`Plan`]): static meshes in a kd-tree built
-    /// once, moving ones in a grid rebuilt per frame, or the flat grid when that does not pay.
-    /// Needs [`AccelKind::visit`].
+    /// Chosen by motion class and size ([`Plan`]): the two-level split (static meshes in a
+    /// `bvh` built once, rigid ones as placed instances, deforming clusters refitted) when at
+    /// least 16384 triangles and 25 % of the scene are static or rigid, else the flat `bvh`
+    /// refitted per frame. Needs [`AccelKind::visit`].
     Auto,
     /// The two-level scene whatever the sizes ([`Plan::split`]): static meshes in a `bvh`
     /// built once, rigid ones as instances of object-space trees, deforming ones in per-frame
