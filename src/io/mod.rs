@@ -56,6 +56,7 @@ fn random_u64() -> u64 {
 /// when they leave the folder, only regular files are opened (no FIFO, device or folder), and
 /// the size is checked before reading, so `/dev/zero` or a 2 GB sparse file costs nothing and
 /// no byte of a refused file reaches an error message.
+#[cfg(any(feature = "gltf", feature = "obj"))]
 pub(crate) fn read_confined(
     scene_file: &Path,
     what: &str,

@@ -1,6 +1,6 @@
 //! The speed-against-error report: every structure on the same frames of one scene at one
 //! resolution, side by side with the **oracle floor**, each checked ray by ray against the f64
-//! [`Reference`] on a sample of rays.
+//! [`Reference`](crate::Reference) on a sample of rays.
 //!
 //! Governing figures, per structure and over all measured frames:
 //! `Mrays/s = rays / trace time`, `frame ms = update ms + trace ms`, disagreement rate
