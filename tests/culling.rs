@@ -8,8 +8,7 @@ use dynray::glam::{Mat4, Vec3, Vec3A};
 use dynray::verify::check_rays;
 use dynray::{Accel, AccelKind, AccelVisitor, Hit, Ray, Ray4, Scene, Scratch, TileRays};
 use dynray::{AlphaMode, Appearance, Filter, Image, Material, Texture, TextureRef, Wrap};
-use dynray::{Camera, CameraTrack, Frame, Mesh, MeshMotion, MotionKind};
-use std::sync::Arc;
+use dynray::{Frame, MotionKind};
 
 mod common;
 use common::placed::{Placed, Placement};
@@ -76,46 +75,8 @@ fn scene() -> Scene {
             Mat4::from_translation(Vec3::new(0.1, -0.3, 0.0)) * Mat4::from_rotation_x(-t - 0.7)
         }),
     ];
-    let (nv, nt) = (object.len() as u32, quads.len() as u32);
-    let mut tris = Vec::new();
-    let mut scene_meshes = Vec::new();
-    for m in 0..meshes.len() as u32 {
-        tris.extend(quads.iter().map(|q| q.map(|v| v + m * nv)));
-        scene_meshes.push(Mesh {
-            name: format!("m{m}"),
-            color: [0.5; 3],
-            tris: m * nt..(m + 1) * nt,
-            verts: m * nv..(m + 1) * nv,
-        });
-    }
-    let motion = (0..meshes.len())
-        .map(|m| MeshMotion {
-            kind: meshes[m].0,
-            shape: 0,
-        })
-        .collect();
     let n = meshes.len();
-    let anim = Arc::new(Placed {
-        object,
-        meshes,
-        motion,
-    });
-    let cam = Camera {
-        eye: Vec3A::new(0.0, 0.0, 4.0),
-        target: Vec3A::ZERO,
-        up: Vec3A::Y,
-        vfov_deg: 50.0,
-    };
-    let mut s = Scene::new(
-        "culling",
-        scene_meshes,
-        tris,
-        anim,
-        CameraTrack::Fixed(cam),
-        (0.0, 1.0),
-        10.0,
-    )
-    .unwrap();
+    let mut s = Placed::scene("culling", object, &quads, meshes);
     let tex = |texture| {
         Some(TextureRef {
             texture,

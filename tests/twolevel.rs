@@ -8,11 +8,10 @@ use common::placed::{Placed, Placement};
 use dynray::io::{load_scene, LoadOptions};
 use dynray::verify::check_rays;
 use dynray::{Accel, BruteF32, Plan, TileRays, TwoLevel};
-use dynray::{Camera, CameraTrack, Frame, Mesh, MeshMotion, MotionKind, Scene};
+use dynray::{Frame, MotionKind, Scene};
 use dynray::{Hit, Ray};
 use glam::{Mat4, Vec3, Vec3A};
 use std::path::PathBuf;
-use std::sync::Arc;
 
 fn asset(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -347,44 +346,7 @@ fn placed_scene() -> Scene {
                 * Mat4::from_scale(Vec3::new(0.5, -1.0, 1.0))
         }),
     ];
-    let nv = object.len() as u32;
-    let nt = quads.len() as u32;
-    let mut tris = Vec::new();
-    let mut scene_meshes = Vec::new();
-    for m in 0..meshes.len() as u32 {
-        tris.extend(quads.iter().map(|q| q.map(|v| v + m * nv)));
-        scene_meshes.push(Mesh {
-            name: format!("m{m}"),
-            color: [0.5; 3],
-            tris: m * nt..(m + 1) * nt,
-            verts: m * nv..(m + 1) * nv,
-        });
-    }
-    let motion = meshes
-        .iter()
-        .map(|&(kind, _)| MeshMotion { kind, shape: 0 })
-        .collect();
-    let anim = Arc::new(Placed {
-        object,
-        meshes,
-        motion,
-    });
-    let cam = Camera {
-        eye: Vec3A::new(0.0, 0.0, 4.0),
-        target: Vec3A::ZERO,
-        up: Vec3A::Y,
-        vfov_deg: 50.0,
-    };
-    Scene::new(
-        "placed",
-        scene_meshes,
-        tris,
-        anim,
-        CameraTrack::Fixed(cam),
-        (0.0, 1.0),
-        10.0,
-    )
-    .unwrap()
+    Placed::scene("placed", object, &quads, meshes)
 }
 
 /// Mirrored and non-uniformly scaled instances of one shape, overlapping and sharing edges with

@@ -139,16 +139,21 @@ impl ReferenceIndex {
         let d = ray.dir.as_dvec3();
         let m = MARGIN * (self.extent + o.abs().max_element());
         let mut best: Option<(u32, TriHit64)> = None;
-        let mut stack = Vec::with_capacity(64);
-        stack.push(0usize);
-        while let Some(n) = stack.pop() {
-            let node = self.nodes[n];
+        // Median splits halve every range, so the tree is at most 32 levels deep for u32
+        // triangle counts and this depth-first stack (one pop, two pushes per level) holds at
+        // most 33 entries: no allocation per ray.
+        let mut stack = [0u32; 64];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let node = self.nodes[stack[top] as usize];
             if !line_meets_box(o, d, node.lo - m, node.hi + m) {
                 continue;
             }
             if node.count == 0 {
-                stack.push(node.first as usize);
-                stack.push(node.first as usize + 1);
+                stack[top] = node.first;
+                stack[top + 1] = node.first + 1;
+                top += 2;
                 continue;
             }
             let (s, e) = (node.first as usize, (node.first + node.count) as usize);
