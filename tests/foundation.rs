@@ -203,6 +203,7 @@ fn scene_rejects_bad_indices_and_ranges() {
         target: Vec3A::ZERO,
         up: Vec3A::Y,
         vfov_deg: 45.0,
+        ortho: None,
     });
     let anim = Arc::new(StaticPositions(vec![Vec3A::ZERO; 3]));
     let mesh = |n: u32| Mesh {

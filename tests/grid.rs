@@ -150,6 +150,7 @@ fn procedural_animations_match_reference() {
                             Vec3A::Y
                         },
                         vfov_deg: 70.0,
+                        ortho: None,
                     };
                     let (eye, dirs) = camera_rays(&cam, 32, 32);
                     total.merge(&check_frame(
@@ -386,6 +387,7 @@ fn mixed_sign_packets_match_per_ray() {
             },
             up: Vec3A::Y,
             vfov_deg: 150.0,
+            ortho: None,
         };
         let (eye, mut dirs) = camera_rays(&cam, 32, 32);
         if case == 2 {

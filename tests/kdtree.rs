@@ -160,6 +160,7 @@ fn eye_inside_root_box_frustum() {
                 Vec3A::Y
             },
             vfov_deg: 90.0,
+            ortho: None,
         };
         let basis = cam.basis(40, 40);
         let rays: Vec<Ray> = (0..40)

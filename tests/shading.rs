@@ -151,6 +151,7 @@ fn convex_surfaces_do_not_shadow_themselves() {
         target: Vec3A::ZERO,
         up: Vec3A::Y,
         vfov_deg: 45.0,
+        ortho: None,
     };
     let scene = static_scene(pos, tris, cam);
     let frame = scene.frame();
@@ -274,6 +275,7 @@ fn an_occluder_casts_its_shadow() {
         target: Vec3A::ZERO,
         up: Vec3A::Y,
         vfov_deg: 60.0,
+        ortho: None,
     };
     let scene = static_scene(pos, tris, cam);
     let frame = scene.frame();

@@ -426,6 +426,7 @@ fn collapsing_scene() -> Scene {
             target: Vec3A::new(1.5, 0.0, 0.0),
             up: Vec3A::Z,
             vfov_deg: 60.0,
+            ortho: None,
         }),
         (0.0, 2.0),
         2.0,
@@ -682,6 +683,7 @@ fn frustum_tiles_equal_single_rays() {
                     target,
                     up: Vec3A::Y,
                     vfov_deg: 70.0,
+                    ortho: None,
                 }));
             }
             let mut st = SpaceTimeKd::build(&scene, params(0)).unwrap();

@@ -260,9 +260,13 @@ pub mod gltf;
 mod load;
 #[cfg(feature = "obj")]
 pub mod obj;
+#[cfg(feature = "obj")]
+mod obj_attributes;
+#[cfg(feature = "obj")]
+mod obj_materials;
 #[cfg(feature = "textures")]
-// Used by the glTF loader; the feature alone builds it for its unit tests.
-#[cfg_attr(not(feature = "gltf"), allow(dead_code))]
+// Used by the loaders; the feature alone builds it for its unit tests.
+#[cfg_attr(not(any(feature = "gltf", feature = "obj")), allow(dead_code))]
 pub(crate) mod texture;
 
 pub use load::{

@@ -3,19 +3,19 @@
 //! frame rate, linearly interpolated between files (`p(t) = pᵢ + (pᵢ₊₁ − pᵢ)·s`).
 //! Polygons are fan-triangulated; points and lines are skipped. Every frame of a sequence must
 //! have the connectivity of the first, else the error names the first frame that differs.
-//! Materials (`mtllib`, read by [`read`], not by [`parse`]): each object's `usemtl` material gives
-//! its diffuse colour `Kd` and dissolve `d` as the base colour (full mode) and the mesh colour
-//! (eye mode); a material library is read only from inside the OBJ file's folder (relative path,
-//! no `..`, symbolic links resolved and refused when they leave it). A missing or unreadable
-//! library, and what a material uses that is not modelled (`map_Kd` and the other textures), are
-//! warnings (`dynray info`), never errors: the objects keep their palette colours.
+//! Face corners' texture coordinates (`vt`) and normals (`vn`) become per-vertex attributes by
+//! splitting the vertices whose corners disagree (`obj_attributes`); the normals of a sequence
+//! are interpolated between its files like the positions. Materials (`mtllib`, read by [`read`],
+//! not by [`parse`]; `Kd`, `d`, `map_Kd`) are read from inside the OBJ file's folder only
+//! (`obj_materials`).
 
+use super::obj_attributes::{split, ObjAnimation};
+use super::obj_materials::{appearance, material, read_mtl, texture_means};
 use crate::error::{Error, Result};
 use crate::io::{LoadInfo, LoadOptions, Loaded};
 use crate::math::Aabb;
 use crate::scene::{
-    Animation, Appearance, Camera, CameraTrack, Keyframes, Material, Mesh, MotionKind, Scene,
-    StaticPositions,
+    Animation, Camera, CameraTrack, Keyframes, Material, Mesh, MotionKind, Scene, StaticPositions,
 };
 use glam::Vec3A;
 use rayon::prelude::*;
@@ -36,6 +36,18 @@ pub struct ObjGeometry {
     pub materials: Vec<Material>,
     /// The material of every model (`usemtl`), as an index into `materials`.
     pub model_material: Vec<Option<u32>>,
+    /// The `map_Kd` file name of every material (relative to the OBJ's folder), if any.
+    pub material_textures: Vec<Option<String>>,
+    /// Texture coordinates of every vertex (`vt`, with `v` flipped to point down like glTF's;
+    /// zeros where a corner has none); empty when the file has none.
+    pub uv: Vec<[f32; 2]>,
+    /// Unit normals of every vertex (`vn`; zero where a model has none); empty when no model
+    /// has usable normals.
+    pub normals: Vec<Vec3A>,
+    /// Which models have usable normals.
+    pub model_normals: Vec<bool>,
+    /// The vertex every vertex was split from (see `obj_attributes`); empty when none was.
+    pub weld: Vec<u32>,
     /// What could not be read or is not modelled (material libraries, textures).
     pub warnings: Vec<String>,
 }
@@ -90,61 +102,109 @@ fn parse_with(path: &Path, bytes: &[u8], materials: bool) -> Result<ObjGeometry>
         triangles: Vec::new(),
         materials: Vec::new(),
         model_material: Vec::new(),
+        material_textures: Vec::new(),
+        uv: Vec::new(),
+        normals: Vec::new(),
+        model_normals: Vec::new(),
+        weld: Vec::new(),
         warnings: warnings.into_inner(),
     };
     if materials {
         // tobj reports a failed library again here when no other library loaded: said above.
         let mats = mats.unwrap_or_default();
         g.materials = mats.iter().map(|m| material(m, &mut g.warnings)).collect();
+        g.material_textures = mats.iter().map(|m| m.diffuse_texture.clone()).collect();
     }
     for (mi, m) in models.iter().enumerate() {
-        let mesh = &m.mesh;
-        let first = g.positions.len();
-        let nv = mesh.positions.len() / 3;
-        for (i, c) in mesh.positions.chunks_exact(3).enumerate() {
-            // tobj's `Float` is f64 under its `use_f64` feature.
-            #[allow(clippy::unnecessary_cast)]
-            let p = Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32);
-            if !p.is_finite() {
-                return Err(Error::invalid_file(
-                    path,
-                    format!("object {mi} `{}`: vertex {i} is not finite ({p})", m.name),
-                ));
-            }
-            g.positions.push(p);
-        }
-        if mesh.indices.len() % 3 != 0 {
-            return Err(Error::invalid_file(
-                path,
-                format!("object {mi} `{}`: faces did not triangulate", m.name),
-            ));
-        }
-        let t0 = g.triangles.len() as u32;
-        for c in mesh.indices.chunks_exact(3) {
-            if let Some(&bad) = c.iter().find(|&&v| v as usize >= nv) {
-                return Err(Error::invalid_file(
-                    path,
-                    format!(
-                        "object {mi} `{}`: face index {bad} beyond its {nv} vertices",
-                        m.name
-                    ),
-                ));
-            }
-            let f = first as u32;
-            g.triangles.push([c[0] + f, c[1] + f, c[2] + f]);
-        }
-        g.models
-            .push((m.name.clone(), t0..g.triangles.len() as u32));
-        g.model_material.push(
-            mesh.material_id
-                .filter(|&i| i < g.materials.len())
-                .map(|i| i as u32),
-        );
+        add_model(path, mi, m, &mut g)?;
+    }
+    if g.uv.iter().all(|t| *t == [0.0; 2]) {
+        g.uv = Vec::new();
+    }
+    if !g.model_normals.contains(&true) {
+        g.normals = Vec::new();
+    }
+    if g.weld.iter().enumerate().all(|(i, &w)| i as u32 == w) {
+        g.weld = Vec::new();
     }
     if u32::try_from(g.positions.len()).is_err() {
         return Err(Error::invalid_file(path, "more than 2³² vertices"));
     }
     Ok(g)
+}
+
+/// Appends model `mi` to `g`: its positions (split where its corners' `vt`/`vn` differ, see
+/// `obj_attributes`), triangles, texture coordinates, normals and material.
+fn add_model(path: &Path, mi: usize, m: &tobj::Model, g: &mut ObjGeometry) -> Result<()> {
+    let mesh = &m.mesh;
+    let bad = |msg: String| Error::invalid_file(path, format!("object {mi} `{}`: {msg}", m.name));
+    let first = g.positions.len();
+    let nv = mesh.positions.len() / 3;
+    if mesh.indices.len() % 3 != 0 {
+        return Err(bad("faces did not triangulate".into()));
+    }
+    if let Some(&v) = mesh.indices.iter().find(|&&v| v as usize >= nv) {
+        return Err(bad(format!("face index {v} beyond its {nv} vertices")));
+    }
+    let c = split(
+        nv,
+        &mesh.indices,
+        &mesh.texcoord_indices,
+        &mesh.normal_indices,
+    );
+    let has_vn = !mesh.normal_indices.is_empty() && mesh.normal_indices.len() == mesh.indices.len();
+    let finite = mesh.normals.iter().all(|x| x.is_finite());
+    if has_vn && !finite {
+        g.warnings.push(format!(
+            "object {mi} `{}`: a normal is not finite; its normals are computed from the \
+             triangles instead",
+            m.name
+        ));
+    }
+    let usable = has_vn && finite;
+    for (i, &p) in c.src.iter().enumerate() {
+        // tobj's `Float` is f64 under its `use_f64` feature.
+        #[allow(clippy::unnecessary_cast)]
+        let v3 = |a: &[_], k: u32| {
+            at(a, k, 3).map(|c| Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32))
+        };
+        match v3(&mesh.positions, p) {
+            Some(v) if v.is_finite() => g.positions.push(v),
+            v => return Err(bad(format!("vertex {p} is not finite ({v:?})"))),
+        }
+        g.weld.push((first + p as usize) as u32);
+        #[allow(clippy::unnecessary_cast)]
+        let uv = at(&mesh.texcoords, c.vt[i], 2)
+            .map(|t| [t[0] as f32, 1.0 - t[1] as f32])
+            .filter(|t| t.iter().all(|x| x.is_finite()));
+        g.uv.push(uv.unwrap_or([0.0; 2]));
+        let n = v3(&mesh.normals, c.vn[i]).filter(|_| usable);
+        g.normals
+            .push(n.map_or(Vec3A::ZERO, Vec3A::normalize_or_zero));
+    }
+    g.model_normals.push(usable);
+    let t0 = g.triangles.len() as u32;
+    let f = first as u32;
+    g.triangles.extend(
+        c.indices
+            .chunks_exact(3)
+            .map(|t| [t[0] + f, t[1] + f, t[2] + f]),
+    );
+    g.models
+        .push((m.name.clone(), t0..g.triangles.len() as u32));
+    g.model_material.push(
+        mesh.material_id
+            .filter(|&i| i < g.materials.len())
+            .map(|i| i as u32),
+    );
+    Ok(())
+}
+
+/// The `k` values of entry `i` of a flat attribute array (`None` out of range, as for the
+/// split's `NONE`).
+fn at<T>(a: &[T], i: u32, k: usize) -> Option<&[T]> {
+    let s = (i as usize).checked_mul(k)?;
+    a.get(s..s.checked_add(k)?)
 }
 
 /// The text with every `fo` statement (the obsolete synonym of `f` in the OBJ specification,
@@ -174,70 +234,6 @@ fn fo_as_f(bytes: &[u8]) -> std::borrow::Cow<'_, [u8]> {
 pub fn read(path: &Path) -> Result<ObjGeometry> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     parse_with(path, &bytes, true)
-}
-
-/// The bytes of the material library `lib` named by `obj`, from `obj`'s folder only; the reason
-/// as a warning when it cannot be read.
-fn read_mtl(obj: &Path, lib: &Path) -> std::result::Result<Vec<u8>, String> {
-    use std::path::Component;
-    let shown = lib.display();
-    if lib
-        .components()
-        .any(|c| !matches!(c, Component::Normal(_) | Component::CurDir))
-    {
-        return Err(format!(
-            "material library `{shown}` not read: only files inside the OBJ's folder are"
-        ));
-    }
-    let dir = obj.parent().unwrap_or(Path::new(""));
-    crate::io::read_confined(obj, "material library", dir, lib, None)
-        .map_err(|e| format!("material library `{shown}` not read: {e}"))
-}
-
-/// dynray's material for an OBJ material: `Kd` (default 0.8 grey, the MTL default) with
-/// dissolve `d` as alpha; double-sided (OBJ has no culling flag); unmodelled maps are warned.
-fn material(m: &tobj::Material, warnings: &mut Vec<String>) -> Material {
-    #[allow(clippy::unnecessary_cast)]
-    let kd = m.diffuse.map_or([0.8; 3], |c| c.map(|x| x as f32));
-    #[allow(clippy::unnecessary_cast)]
-    let d = m.dissolve.map_or(1.0, |x| x as f32);
-    let fin = |x: f32| {
-        if x.is_finite() {
-            x.clamp(0.0, 1.0)
-        } else {
-            1.0
-        }
-    };
-    for (what, t) in [
-        ("map_Kd", &m.diffuse_texture),
-        ("map_Ks", &m.specular_texture),
-        ("map_Bump/norm", &m.normal_texture),
-        ("map_d", &m.dissolve_texture),
-    ] {
-        if t.is_some() {
-            warnings.push(format!(
-                "material `{}`: {what} is not read (OBJ textures are not modelled)",
-                m.name
-            ));
-        }
-    }
-    Material {
-        name: m.name.clone(),
-        base_color: [fin(kd[0]), fin(kd[1]), fin(kd[2]), fin(d)],
-        ..Material::default()
-    }
-}
-
-/// The scene's appearance from the first file's materials (`None` when it has none).
-fn appearance(g: &ObjGeometry) -> Option<Appearance> {
-    if g.materials.is_empty() {
-        return None;
-    }
-    Some(Appearance {
-        materials: g.materials.clone(),
-        mesh_material: g.model_material.clone(),
-        ..Appearance::default()
-    })
 }
 
 fn meshes_of(g: &ObjGeometry) -> Vec<Mesh> {
@@ -292,17 +288,57 @@ fn framing(b: &Aabb) -> CameraTrack {
     CameraTrack::Fixed(Camera::framing(b, Vec3A::new(0.6, 0.4, 1.0), 40.0))
 }
 
+/// `positions` with the file normals `keys` (every key's normals at its time; the first
+/// decides which models have them through `flags`) and the `weld` of split vertices, when there
+/// are any.
+fn with_normals(
+    positions: Arc<dyn Animation>,
+    (times, keys): (Vec<f32>, Vec<Vec<Vec3A>>),
+    flags: Vec<bool>,
+    weld: Vec<u32>,
+    meshes: &[Mesh],
+) -> Result<Arc<dyn Animation>> {
+    let any = flags.contains(&true) && keys.first().is_some_and(|k| !k.is_empty());
+    if !any && weld.is_empty() {
+        return Ok(positions);
+    }
+    let normals = if any {
+        Some(Keyframes::new(times, keys, MotionKind::Incoherent)?)
+    } else {
+        None
+    };
+    Ok(Arc::new(ObjAnimation {
+        positions,
+        normals,
+        normal_meshes: flags,
+        mesh_verts: meshes.iter().map(|m| m.verts.clone()).collect(),
+        weld,
+    }))
+}
+
 /// Loads one OBJ file as a static scene.
 pub fn load_file(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
-    let g = read(path)?;
+    let mut g = read(path)?;
     let b = g
         .positions
         .iter()
         .fold(Aabb::EMPTY, |b, &p| b.union(Aabb::new(p, p)));
-    let meshes = meshes_of(&g);
+    let mut meshes = meshes_of(&g);
     let n = g.triangles.len();
-    let look = appearance(&g);
-    let anim: Arc<dyn Animation> = Arc::new(StaticPositions(g.positions));
+    let mut warnings = std::mem::take(&mut g.warnings);
+    let look = appearance(&g, path, &mut warnings);
+    if let Some(a) = &look {
+        texture_means(a, &mut meshes);
+    }
+    let normals = vec![std::mem::take(&mut g.normals)];
+    let (weld, flags) = (std::mem::take(&mut g.weld), g.model_normals.clone());
+    let anim = with_normals(
+        Arc::new(StaticPositions(g.positions)),
+        (vec![0.0], normals),
+        flags,
+        weld,
+        &meshes,
+    )?;
     let mut scene = Scene::new(
         scene_name(path),
         meshes,
@@ -320,7 +356,7 @@ pub fn load_file(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         info: LoadInfo {
             format: "OBJ".into(),
             document_triangles: n,
-            warnings: g.warnings,
+            warnings,
             ..LoadInfo::default()
         },
     })
@@ -410,6 +446,7 @@ pub fn load_sequence(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         None => return Err(Error::invalid_file(path, "empty sequence")),
     };
     let mut keys = Vec::with_capacity(files.len());
+    let mut normal_keys = Vec::with_capacity(files.len());
     let mut bounds = Aabb::EMPTY;
     for (i, g) in frames.enumerate() {
         let i = i + 1;
@@ -452,19 +489,33 @@ pub fn load_sequence(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             .iter()
             .fold(bounds, |b, &p| b.union(Aabb::new(p, p)));
         keys.push(g.positions);
+        if g.model_normals == first.model_normals {
+            normal_keys.push(g.normals);
+        } else if first.model_normals.contains(&true) {
+            first.warnings.push(format!(
+                "sequence frame {i} ({}): its objects with vn differ from frame 0's; the normals \
+                 are computed from the triangles instead",
+                files[i].display()
+            ));
+            first.model_normals.fill(false);
+        }
     }
     bounds = first
         .positions
         .iter()
         .fold(bounds, |b, &p| b.union(Aabb::new(p, p)));
-    let meshes = meshes_of(&first);
+    let mut meshes = meshes_of(&first);
     let n = first.triangles.len();
-    let look = appearance(&first);
-    let warnings = std::mem::take(&mut first.warnings);
+    let mut warnings = std::mem::take(&mut first.warnings);
+    let look = appearance(&first, &files[0], &mut warnings);
+    if let Some(a) = &look {
+        texture_means(a, &mut meshes);
+    }
     let nframes = keys.len() + 1;
     let mut all = Vec::with_capacity(nframes);
     all.push(first.positions);
     all.extend(keys);
+    normal_keys.insert(0, first.normals);
     let times: Vec<f32> = (0..nframes).map(|k| k as f32 / fps).collect();
     let end = times.last().copied().unwrap_or(0.0);
     let motion = if nframes > 1 {
@@ -472,7 +523,14 @@ pub fn load_sequence(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     } else {
         MotionKind::Static
     };
-    let anim: Arc<dyn Animation> = Arc::new(Keyframes::new(times, all, motion)?);
+    let positions = Arc::new(Keyframes::new(times.clone(), all, motion)?);
+    let anim = with_normals(
+        positions,
+        (times, normal_keys),
+        first.model_normals,
+        first.weld,
+        &meshes,
+    )?;
     let mut scene = Scene::new(
         scene_name(path),
         meshes,
@@ -530,7 +588,7 @@ mod tests {
         o red\nusemtl red\nf 1 2 3\no plain\nusemtl nowhere\nf 2 4 3\n";
 
     /// `usemtl` gives an object its `Kd` and `d` (base colour and mesh colour); an unknown
-    /// material name keeps the palette; `map_Kd` is warned about, not read.
+    /// material name keeps the palette; a missing `map_Kd` image is warned about.
     #[test]
     fn material_libraries_give_kd_and_warn_about_textures() {
         let d = temp_dir("mtl");

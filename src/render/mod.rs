@@ -17,7 +17,7 @@ pub use tiles::DEFAULT_TILES_PER_THREAD;
 
 use crate::accel::{Accel, Counters, Scratch, TileRays};
 use crate::error::{Error, Result};
-use crate::math::Hit;
+use crate::math::{Hit, Ray};
 use crate::scene::{Camera, CameraBasis, Frame, Scene};
 use glam::Vec3A;
 use rayon::prelude::*;
@@ -65,6 +65,9 @@ impl RenderSettings {
 struct Slot<S> {
     scratch: S,
     dirs: Vec<Vec3A>,
+    /// Per-pixel ray origins of an orthographic camera's tile (empty: every ray starts at the
+    /// eye).
+    origins: Vec<Vec3A>,
     /// Shadow-ray directions (or points, for directional lights), their hits and the pixels
     /// that cast them (full shading mode).
     sdirs: Vec<Vec3A>,
@@ -77,6 +80,7 @@ impl<S: Default> Slot<S> {
         Self {
             scratch: S::default(),
             dirs: Vec::new(),
+            origins: Vec::new(),
             sdirs: Vec::new(),
             shits: Vec::new(),
             active: Vec::new(),
@@ -176,17 +180,30 @@ impl<A: Accel> Renderer<A> {
     ) -> (u32, usize) {
         let (x0, y0, w, h) = layout.tile_rect(ti);
         slot.dirs.clear();
+        slot.origins.clear();
         for y in y0..y0 + h {
             slot.dirs.extend((x0..x0 + w).map(|x| basis.dir(x, y)));
+            if basis.ortho {
+                slot.origins
+                    .extend((x0..x0 + w).map(|x| basis.origin(x, y)));
+            }
         }
-        let tile = TileRays {
-            origin: basis.eye,
-            dirs: &slot.dirs,
-            width: w,
-            t_max: f32::INFINITY,
-        };
         let n = (w * h) as usize;
-        accel.trace_tile(frame, &tile, &mut out[..n], &mut slot.scratch);
+        if basis.ortho {
+            // Parallel rays from distinct origins: no common origin for the frustum paths, so
+            // each ray goes through the structure's exact single-ray query.
+            for ((o, &origin), &dir) in out[..n].iter_mut().zip(&slot.origins).zip(&slot.dirs) {
+                *o = accel.intersect(frame, &Ray::new(origin, dir), &mut slot.scratch);
+            }
+        } else {
+            let tile = TileRays {
+                origin: basis.eye,
+                dirs: &slot.dirs,
+                width: w,
+                t_max: f32::INFINITY,
+            };
+            accel.trace_tile(frame, &tile, &mut out[..n], &mut slot.scratch);
+        }
         (w, n)
     }
 
@@ -262,7 +279,8 @@ impl<A: Accel> Renderer<A> {
 
 impl<A: Accel> Renderer<A> {
     /// Traces and shades a frame in the full mode ([`ShadeMode::Full`]): camera rays, one shadow
-    /// ray per hit and light (tiles from each point light), smooth shading normals and the
+    /// ray per hit and light (tiles from each point light), shading normals (the file's, else
+    /// area-weighted) and the
     /// scene's albedo, into `film` (resized and reused). The `color` channel holds the shaded
     /// radiance; `albedo`, `shading_normal` and `visibility` are filled when asked for.
     pub fn render_full(
@@ -288,7 +306,7 @@ impl<A: Accel> Renderer<A> {
         self.hits.resize(n, None);
         self.shaded.resize(n, shaded::Shaded::default());
         self.vis.resize(n, 0);
-        shaded::smooth_normals(frame, &mut self.normals);
+        crate::scene::normals::shading_normals(scene, frame, &mut self.normals);
         let basis = camera.basis(settings.width, settings.height);
         let fs = shaded::frame_shading(scene, frame, basis, shading, &self.normals);
         let slots = &self.slots;
@@ -311,7 +329,8 @@ impl<A: Accel> Renderer<A> {
                     cast += slot.active.len() as u64;
                 }
                 shadow_rays.fetch_add(cast, std::sync::atomic::Ordering::Relaxed);
-                Self::shade_tile(&fs, &slot.dirs, &out[..n], &vis[..n], &mut shaded[..n]);
+                let rays = (&slot.origins[..], &slot.dirs[..]);
+                Self::shade_tile(&fs, rays, &out[..n], &vis[..n], &mut shaded[..n]);
             });
         self.layout = Some(layout);
         self.shadow_rays = shadow_rays.into_inner();

@@ -45,7 +45,7 @@ pub(crate) struct FrameShading<'a> {
     pub(crate) basis: CameraBasis,
     pub(crate) lights: Vec<Light>,
     pub(crate) ambient: f32,
-    /// Area-weighted vertex normals of the frame.
+    /// Shading normals of the frame's vertices (the file's, else area-weighted).
     pub(crate) normals: &'a [Vec3A],
     /// Distance a directional light's shadow rays start behind their point.
     pub(crate) far: f32,
@@ -79,14 +79,16 @@ struct Surface {
 }
 
 impl FrameShading<'_> {
-    fn surface(&self, h: &Hit, dir: Vec3A) -> Surface {
+    /// The surface at camera hit `h` of the ray with direction `dir` from `origin` (`None`:
+    /// the eye).
+    fn surface(&self, h: &Hit, origin: Option<&Vec3A>, dir: Vec3A) -> Surface {
         let [a, b, c] = self.frame.tri(h.tri);
         let mut ng = geometric_normal(a, b, c);
         if ng.dot(dir) > 0.0 {
             ng = -ng;
         }
         Surface {
-            p: self.basis.eye + dir * h.t,
+            p: origin.copied().unwrap_or(self.basis.eye) + dir * h.t,
             ng,
         }
     }
@@ -128,7 +130,7 @@ impl<A: Accel> Renderer<A> {
         slot.active.clear();
         for (i, h) in hits.iter().enumerate() {
             let Some(h) = h else { continue };
-            let s = fs.surface(h, slot.dirs[i]);
+            let s = fs.surface(h, slot.origins.get(i), slot.dirs[i]);
             if !fs.faces(&s, light) {
                 continue;
             }
@@ -171,10 +173,11 @@ impl<A: Accel> Renderer<A> {
         }
     }
 
-    /// Shades the tile's pixels from their camera hits and light visibility bits.
+    /// Shades the tile's pixels from their camera hits and light visibility bits (`rays`: the
+    /// camera rays' origins, empty when they start at the eye, and directions).
     pub(super) fn shade_tile(
         fs: &FrameShading,
-        dirs: &[Vec3A],
+        (origins, dirs): (&[Vec3A], &[Vec3A]),
         hits: &[Option<Hit>],
         vis: &[u32],
         out: &mut [Shaded],
@@ -184,7 +187,7 @@ impl<A: Accel> Renderer<A> {
                 *o = Shaded::default();
                 continue;
             };
-            let s = fs.surface(&h, dirs[i]);
+            let s = fs.surface(&h, origins.get(i), dirs[i]);
             let ns = fs.shading_normal(&h, s.ng);
             let app = fs.scene.appearance();
             let tri = fs.frame.triangles()[h.tri as usize];
@@ -217,28 +220,6 @@ impl<A: Accel> Renderer<A> {
                 uv: app.uv_at(tri, h.u, h.v),
             };
         }
-    }
-}
-
-/// Area-weighted vertex normals of `frame` into `out` (reused): each triangle adds its
-/// unnormalised normal `(v1 − v0) × (v2 − v0)` (twice its area) to its three vertices. Vertices
-/// shared by the triangles of a smooth surface get a smooth normal; a mesh whose data split its
-/// vertices at creases (flat shading) keeps its face normals. Triangles with a non-finite vertex
-/// are left out.
-pub(crate) fn smooth_normals(frame: &Frame, out: &mut Vec<Vec3A>) {
-    out.clear();
-    out.resize(frame.positions().len(), Vec3A::ZERO);
-    for t in frame.triangles().iter() {
-        let [a, b, c] = t.map(|i| frame.positions()[i as usize]);
-        let n = (b - a).cross(c - a);
-        if n.is_finite() {
-            for &i in t {
-                out[i as usize] += n;
-            }
-        }
-    }
-    for n in out.iter_mut() {
-        *n = n.normalize_or_zero();
     }
 }
 

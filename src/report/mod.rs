@@ -251,7 +251,7 @@ impl Fixture {
                         (p % config.width as usize) as u32,
                         (p / config.width as usize) as u32,
                     );
-                    Ray::new(basis.eye, basis.dir(x, y))
+                    Ray::new(basis.origin(x, y), basis.dir(x, y))
                 })
                 .collect();
             let index = ReferenceIndex::new(&frame);

@@ -61,7 +61,6 @@ impl ShadowSet {
         width: usize,
     ) -> Self {
         let height = hits.len() / width.max(1);
-        let eye = basis.eye;
         let mut tiles = Vec::new();
         for ty in (0..height).step_by(TILE) {
             for tx in (0..width).step_by(TILE) {
@@ -70,10 +69,12 @@ impl ShadowSet {
                     for x in tx..(tx + TILE).min(width) {
                         let i = y * width + x;
                         let Some(h) = hits[i] else { continue };
-                        let p = eye + basis.dir(x as u32, y as u32) * h.t;
+                        let (px, py) = (x as u32, y as u32);
+                        let d = basis.dir(px, py);
+                        let p = basis.origin(px, py) + d * h.t;
                         let [a, b, c] = frame.tri(h.tri);
                         let mut n = geometric_normal(a, b, c);
-                        if n.dot(eye - p) < 0.0 {
+                        if n.dot(d) > 0.0 {
                             n = -n;
                         }
                         if n.dot(light - p) > 0.0 {

@@ -88,6 +88,22 @@ pub trait Animation: Send + Sync {
     fn mesh_transforms(&self, _t: f32, _out: &mut [Mat4]) -> bool {
         false
     }
+    /// Which meshes carry shading normals from their file, one flag per scene mesh in mesh
+    /// order; `None` (the default) when none does. The renderer computes area-weighted vertex
+    /// normals for the meshes not flagged.
+    fn normal_meshes(&self) -> Option<&[bool]> {
+        None
+    }
+    /// Writes the unit world-space shading normals at `t` of the vertices of the meshes that
+    /// [`Animation::normal_meshes`] flags into `out` (`out.len() == vertex_count()`), moved like
+    /// the positions; every other entry is left as it was.
+    fn evaluate_normals(&self, _t: f32, _out: &mut [Vec3A]) {}
+    /// For every vertex, the vertex whose computed (area-weighted) normal it shares: a loader
+    /// that splits a vertex for its texture coordinates gives the copies their original, so the
+    /// computed normals stay smooth across the seam. `None` (the default): each its own.
+    fn normal_weld(&self) -> Option<&[u32]> {
+        None
+    }
 }
 
 /// Positions that never change.
@@ -155,6 +171,25 @@ impl Keyframes {
     pub fn times(&self) -> &[f32] {
         &self.times
     }
+
+    /// Writes the values of vertices `range` at time `t` into `out` (`out.len() ==
+    /// range.len()`, the range within the keys).
+    pub(crate) fn evaluate_range(&self, t: f32, range: std::ops::Range<usize>, out: &mut [Vec3A]) {
+        let n = self.times.len();
+        let key = |k: usize| &self.keys[k][range.clone()];
+        let i = self.times.partition_point(|&k| k <= t);
+        if i == 0 || n == 1 || !t.is_finite() {
+            out.copy_from_slice(key(0));
+        } else if i >= n {
+            out.copy_from_slice(key(n - 1));
+        } else {
+            let (t0, t1) = (self.times[i - 1], self.times[i]);
+            let s = (t - t0) / (t1 - t0);
+            for ((o, &p), &q) in out.iter_mut().zip(key(i - 1)).zip(key(i)) {
+                *o = p + (q - p) * s;
+            }
+        }
+    }
 }
 
 impl Animation for Keyframes {
@@ -162,20 +197,7 @@ impl Animation for Keyframes {
         self.keys[0].len()
     }
     fn evaluate(&self, t: f32, out: &mut [Vec3A]) {
-        let n = self.times.len();
-        let i = self.times.partition_point(|&k| k <= t);
-        if i == 0 || n == 1 || !t.is_finite() {
-            out.copy_from_slice(&self.keys[0]);
-        } else if i >= n {
-            out.copy_from_slice(&self.keys[n - 1]);
-        } else {
-            let (t0, t1) = (self.times[i - 1], self.times[i]);
-            let s = (t - t0) / (t1 - t0);
-            let (a, b) = (&self.keys[i - 1], &self.keys[i]);
-            for ((o, &p), &q) in out.iter_mut().zip(a).zip(b) {
-                *o = p + (q - p) * s;
-            }
-        }
+        self.evaluate_range(t, 0..self.keys[0].len(), out);
     }
     fn motion(&self) -> MotionKind {
         self.motion

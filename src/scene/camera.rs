@@ -1,18 +1,28 @@
 use crate::math::Aabb;
 use glam::Vec3A;
 
-/// A pinhole camera: eye, look-at target, up vector, vertical field of view (degrees).
-/// The aspect ratio comes from the image size at render time.
+/// A camera: eye, look-at target, up vector, and either a pinhole's vertical field of view
+/// (degrees) or, with `ortho`, an orthographic projection. The aspect ratio comes from the image
+/// size at render time.
+///
+/// **Orthographic** (`ortho = Some(h)`, glTF's `orthographic` camera with `ymag = h`): every
+/// ray has the view direction, and the rays' origins lie on the plane through the eye
+/// perpendicular to it, covering `2h` vertically and `2h·aspect` horizontally. Such rays are
+/// parallel with distinct origins, so the renderer traces them one by one through
+/// [`Accel::intersect`](crate::Accel::intersect) rather than as a tile with a common origin.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
-    /// Eye position.
+    /// Eye position (the centre of the image plane for an orthographic camera).
     pub eye: Vec3A,
     /// The point looked at.
     pub target: Vec3A,
     /// Up direction (need not be orthogonal to the view).
     pub up: Vec3A,
-    /// Vertical field of view in degrees.
+    /// Vertical field of view in degrees (perspective cameras).
     pub vfov_deg: f32,
+    /// `Some(h)`: an orthographic camera whose image covers `2h` vertically (world units);
+    /// `vfov_deg` is then unused.
+    pub ortho: Option<f32>,
 }
 
 /// The camera's orthonormal frame and image-plane scale for one image size.
@@ -26,8 +36,11 @@ pub struct CameraBasis {
     pub du: Vec3A,
     /// Image-plane step per pixel downwards.
     pub dv: Vec3A,
-    /// Direction through the top-left pixel corner.
+    /// Direction through the top-left pixel corner (perspective), or the offset from the eye to
+    /// the top-left pixel corner's ray origin (orthographic).
     pub corner: Vec3A,
+    /// True for an orthographic camera: rays of direction `forward` from per-pixel origins.
+    pub ortho: bool,
 }
 
 impl Camera {
@@ -62,16 +75,20 @@ impl Camera {
             target: c,
             up,
             vfov_deg,
+            ortho: None,
         }
     }
 
-    /// Parses `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG]` (the CLI's `--camera`): up
-    /// defaults to +Y, the vertical field of view to 40°; the eye must differ from the target,
-    /// the up vector must not be parallel to the view, and the field of view lies in (0, 180).
+    /// Parses `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG|,ortho=HALF_HEIGHT]` (the CLI's
+    /// `--camera`): up defaults to +Y, the vertical field of view to 40°; `ortho=H` makes an
+    /// orthographic camera whose image covers `2H` vertically. The eye must differ from the
+    /// target, the up vector must not be parallel to the view, the field of view lies in
+    /// (0, 180) and the half height is positive.
     pub fn parse(s: &str) -> crate::Result<Self> {
         let bad = |m: String| crate::Error::arg("camera", m);
         let toks: Vec<&str> = s.split(',').map(str::trim).collect();
         let (mut eye, mut target, mut up, mut fov) = (None, None, Vec3A::Y, 40.0f32);
+        let mut ortho = None;
         let mut i = 0;
         while i < toks.len() {
             let (key, first) = toks[i]
@@ -99,7 +116,16 @@ impl Camera {
                     i += 1;
                     continue;
                 }
-                _ => return Err(bad(format!("unknown key `{key}` (eye, target, up, fov)"))),
+                "ortho" => {
+                    ortho = Some(num(first)?);
+                    i += 1;
+                    continue;
+                }
+                _ => {
+                    return Err(bad(format!(
+                        "unknown key `{key}` (eye, target, up, fov, ortho)"
+                    )))
+                }
             }
             i += 3;
         }
@@ -116,31 +142,46 @@ impl Camera {
         if !(fov > 0.0 && fov < 180.0) {
             return Err(bad(format!("fov={fov} is outside (0, 180) degrees")));
         }
+        if let Some(h) = ortho.filter(|&h| h <= 0.0) {
+            return Err(bad(format!("ortho={h} is not a positive half height")));
+        }
         Ok(Self {
             eye,
             target,
             up,
             vfov_deg: fov,
+            ortho,
         })
     }
 
-    /// The frame for a `width × height` image. Rays of pixel `(x, y)` have direction
-    /// `corner + (x + 0.5)·du + (y + 0.5)·dv` (not normalised; t is in those units).
+    /// The frame for a `width × height` image. Perspective: the ray of pixel `(x, y)` starts
+    /// at the eye with direction `corner + (x + 0.5)·du + (y + 0.5)·dv` (not normalised; t is
+    /// in those units). Orthographic: it starts at `eye + corner + (x + 0.5)·du + (y + 0.5)·dv`
+    /// with the unit direction `forward`.
     pub fn basis(&self, width: u32, height: u32) -> CameraBasis {
         let forward = (self.target - self.eye).normalize_or(Vec3A::NEG_Z);
         let right = forward.cross(self.up).normalize_or(Vec3A::X);
         let up = right.cross(forward);
         let aspect = width as f32 / height.max(1) as f32;
-        let half_h = (self.vfov_deg.to_radians() * 0.5).tan();
+        let half_h = match self.ortho {
+            Some(h) => h,
+            None => (self.vfov_deg.to_radians() * 0.5).tan(),
+        };
         let half_w = half_h * aspect;
         let du = right * (2.0 * half_w / width.max(1) as f32);
         let dv = -up * (2.0 * half_h / height.max(1) as f32);
+        let corner = -right * half_w + up * half_h;
         CameraBasis {
             eye: self.eye,
             forward,
             du,
             dv,
-            corner: forward - right * half_w + up * half_h,
+            corner: if self.ortho.is_some() {
+                corner
+            } else {
+                forward + corner
+            },
+            ortho: self.ortho.is_some(),
         }
     }
 }
@@ -149,7 +190,22 @@ impl CameraBasis {
     /// Direction of the ray through the centre of pixel `(x, y)`.
     #[inline]
     pub fn dir(&self, x: u32, y: u32) -> Vec3A {
-        self.corner + self.du * (x as f32 + 0.5) + self.dv * (y as f32 + 0.5)
+        if self.ortho {
+            self.forward
+        } else {
+            self.corner + self.du * (x as f32 + 0.5) + self.dv * (y as f32 + 0.5)
+        }
+    }
+
+    /// Origin of the ray through the centre of pixel `(x, y)`: the eye, or for an orthographic
+    /// camera the pixel's point on the image plane.
+    #[inline]
+    pub fn origin(&self, x: u32, y: u32) -> Vec3A {
+        if self.ortho {
+            self.eye + self.corner + self.du * (x as f32 + 0.5) + self.dv * (y as f32 + 0.5)
+        } else {
+            self.eye
+        }
     }
 }
 
@@ -186,6 +242,10 @@ impl CameraTrack {
                     target: a.target.lerp(b.target, s),
                     up: a.up.lerp(b.up, s),
                     vfov_deg: a.vfov_deg + (b.vfov_deg - a.vfov_deg) * s,
+                    ortho: match (a.ortho, b.ortho) {
+                        (Some(x), Some(y)) => Some(x + (y - x) * s),
+                        (o, _) => o,
+                    },
                 }
             }
         }

@@ -12,7 +12,8 @@
 //! smaller (farther back) of the two `e_z`, which keeps both pairs satisfied, and stays centred
 //! on the pair that is not tight. A margin shrinks both tangents, so the outermost vertex lies a
 //! little inside the image edge. The fit is scale-free: a scene of 1e-4 fills the image like one
-//! of 1e4.
+//! of 1e4. An orthographic camera (`τ = 0`) is fitted by its half height instead: centred on
+//! the extents along `r` and `u`, its image plane a little before the nearest point.
 
 use super::{Camera, CameraTrack, Scene};
 use glam::Vec3A;
@@ -90,6 +91,9 @@ struct View {
     f: Vec3A,
     tw: f32,
     th: f32,
+    /// An orthographic camera (`tw = th = 0`: the extremes are the half extents).
+    ortho: bool,
+    aspect: f32,
 }
 
 impl View {
@@ -98,13 +102,20 @@ impl View {
         let f = (like.target - like.eye).normalize_or(Vec3A::NEG_Z);
         let r = f.cross(like.up).normalize_or(Vec3A::X);
         let u = r.cross(f);
-        let th = (like.vfov_deg.to_radians() * 0.5).tan() * (1.0 - FIT_MARGIN);
+        let ortho = like.ortho.is_some();
+        let th = if ortho {
+            0.0
+        } else {
+            (like.vfov_deg.to_radians() * 0.5).tan() * (1.0 - FIT_MARGIN)
+        };
         Self {
             r,
             u,
             f,
             tw: th * aspect,
             th,
+            ortho,
+            aspect,
         }
     }
 
@@ -127,6 +138,9 @@ impl View {
 
     /// The tight camera for `e` (see the module docs), keeping `like`'s field of view and up.
     fn camera(&self, e: &Extremes, like: &Camera) -> Option<Camera> {
+        if self.ortho && !e.is_empty() {
+            return self.ortho_camera(e, like);
+        }
         if e.is_empty() || !(self.tw > 0.0 && self.th > 0.0) {
             return None;
         }
@@ -142,8 +156,31 @@ impl View {
             target: eye + self.f * depth,
             up: self.u,
             vfov_deg: like.vfov_deg,
+            ortho: None,
         };
         (cam.eye.is_finite() && cam.target.is_finite() && cam.target != cam.eye).then_some(cam)
+    }
+
+    /// The tight orthographic camera for `e` (gathered with `τ = 0`, so `A, B, C, D` are the
+    /// extents along `±r, ±u`): centred on them, with the half height that fits both axes
+    /// within the margin, and the image plane a little before the nearest point.
+    fn ortho_camera(&self, e: &Extremes, like: &Camera) -> Option<Camera> {
+        let (ex, ey) = ((e.a - e.b) * 0.5, (e.c - e.d) * 0.5);
+        let (hx, hy) = ((e.a + e.b) * 0.5, (e.c + e.d) * 0.5);
+        let h = hy.max(hx / self.aspect.max(f32::MIN_POSITIVE)) / (1.0 - FIT_MARGIN);
+        let h = h.max(1e-6 * (ex.abs() + ey.abs()).max(1.0));
+        let depth = e.z_max - e.z_min;
+        let ez = e.z_min - (0.05 * depth).max(1e-3 * h.max(e.z_min.abs()));
+        let eye = self.r * ex + self.u * ey + self.f * ez;
+        let cam = Camera {
+            eye,
+            target: eye + self.f * (0.5 * depth + e.z_min - ez),
+            up: self.u,
+            vfov_deg: like.vfov_deg,
+            ortho: Some(h),
+        };
+        (cam.eye.is_finite() && cam.target.is_finite() && cam.target != cam.eye && h.is_finite())
+            .then_some(cam)
     }
 }
 
@@ -220,6 +257,7 @@ mod tests {
             target: Vec3A::ZERO,
             up: Vec3A::Y,
             vfov_deg: 40.0,
+            ortho: None,
         };
         for &(scale, aspect) in &[(1.0f32, 1.0f32), (1e-4, 1.0), (1e4, 2.0), (3.0, 0.5)] {
             let mut pts = Vec::new();
@@ -248,6 +286,41 @@ mod tests {
         }
     }
 
+    /// An orthographic fit keeps the direction, puts every point inside the image (and one
+    /// axis at the margin) and the image plane before every point.
+    #[test]
+    fn ortho_fit_is_inside_and_tight() {
+        let like = Camera {
+            eye: Vec3A::new(3.0, 2.0, 5.0),
+            target: Vec3A::ZERO,
+            up: Vec3A::Y,
+            vfov_deg: 40.0,
+            ortho: Some(1.0),
+        };
+        let pts: Vec<Vec3A> = (0..8)
+            .map(|i| Vec3A::new((i & 1) as f32 * 4.0, (i & 2) as f32, (i & 4) as f32 - 9.0))
+            .collect();
+        for aspect in [1.0f32, 0.5, 3.0] {
+            let cam = Camera::fit_points(&like, &pts, aspect).unwrap();
+            let h = cam.ortho.unwrap();
+            let f = (cam.target - cam.eye).normalize();
+            let r = f.cross(cam.up).normalize();
+            let u = r.cross(f);
+            let mut max = (0.0f32, 0.0f32);
+            for &p in &pts {
+                let d = p - cam.eye;
+                assert!(d.dot(f) > 0.0, "the image plane is before {p}");
+                let (x, y) = (d.dot(r) / (h * aspect), d.dot(u) / h);
+                assert!(x.abs() <= 1.0 - FIT_MARGIN + 1e-4 && y.abs() <= 1.0 - FIT_MARGIN + 1e-4);
+                max = (max.0.max(x.abs()), max.1.max(y.abs()));
+            }
+            assert!(
+                (max.0.max(max.1) - (1.0 - FIT_MARGIN)).abs() < 1e-3,
+                "{max:?}"
+            );
+        }
+    }
+
     /// Non-finite points are ignored; no finite point gives no camera.
     #[test]
     fn non_finite_points_are_ignored() {
@@ -256,6 +329,7 @@ mod tests {
             target: Vec3A::ZERO,
             up: Vec3A::Y,
             vfov_deg: 45.0,
+            ortho: None,
         };
         assert!(Camera::fit_points(&like, &[Vec3A::NAN], 1.0).is_none());
         let a = Camera::fit_points(&like, &[Vec3A::ZERO, Vec3A::ONE], 1.0).unwrap();

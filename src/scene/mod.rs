@@ -9,6 +9,7 @@ mod frame;
 pub(crate) mod hit_filter;
 mod lights;
 mod material;
+pub(crate) mod normals;
 pub mod procedural;
 
 pub use animation::{Animation, Keyframes, MeshMotion, MotionKind, StaticPositions};
@@ -93,6 +94,7 @@ impl Scene {
             target: center,
             up: Vec3A::Y,
             vfov_deg: 45.0,
+            ortho: None,
         });
         let mesh = Mesh {
             name: "triangles".into(),

@@ -15,7 +15,7 @@ pub fn camera_rays(camera: &Camera, w: u32, h: u32) -> Vec<Ray> {
     let b = camera.basis(w, h);
     (0..h)
         .flat_map(|y| (0..w).map(move |x| (x, y)))
-        .map(|(x, y)| Ray::new(b.eye, b.dir(x, y)))
+        .map(|(x, y)| Ray::new(b.origin(x, y), b.dir(x, y)))
         .collect()
 }
 

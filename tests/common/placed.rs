@@ -80,6 +80,7 @@ impl Placed {
             target: Vec3A::ZERO,
             up: Vec3A::Y,
             vfov_deg: 50.0,
+            ortho: None,
         };
         Scene::new(
             name,

@@ -74,6 +74,16 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
     let _ = writeln!(s, "vertices    {nv}");
     let _ = writeln!(s, "joints      {} ({} skins)", info.joints, info.skins);
     let _ = writeln!(s, "morph       {} targets", info.morph_targets);
+    let nm = scene.meshes().len();
+    let filed = scene
+        .animation()
+        .normal_meshes()
+        .map_or(0, |f| f.iter().take(nm).filter(|&&b| b).count());
+    let _ = writeln!(
+        s,
+        "normals     {filed} of {nm} meshes from the file, {} computed (area-weighted)",
+        nm - filed
+    );
     if let Some(n) = info.frames {
         let _ = writeln!(s, "files       {n} OBJ frames");
     }
@@ -158,11 +168,29 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
             .collect();
         let _ = writeln!(s, "lights      {} (KHR_lights_punctual)", list.join(", "));
     }
+    let cam = scene.camera().at(scene.time_range().0);
+    let _ = writeln!(
+        s,
+        "camera      {}{}",
+        camera_kind(&cam),
+        if info.file_camera {
+            " (the file's first camera)"
+        } else {
+            ""
+        }
+    );
     if !info.cameras.is_empty() {
         let list: Vec<String> = info
             .cameras
             .iter()
-            .map(|c| format!("{} `{}`", c.node, c.name))
+            .map(|c| {
+                format!(
+                    "{} `{}` ({})",
+                    c.node,
+                    c.name,
+                    camera_kind(&c.track.at(0.0))
+                )
+            })
             .collect();
         let _ = writeln!(
             s,
@@ -174,6 +202,14 @@ pub fn report(scene: &Scene, info: &LoadInfo, samples: u32, all_meshes: bool) ->
         let _ = writeln!(s, "warning     {w}");
     }
     s
+}
+
+/// `perspective, 40.0°` or `orthographic, half height H`.
+fn camera_kind(cam: &dynray::Camera) -> String {
+    match cam.ortho {
+        Some(h) => format!("orthographic, half height {h}"),
+        None => format!("perspective, {:.1}° vertical field of view", cam.vfov_deg),
+    }
 }
 
 /// The materials line of `dynray info`, and what the materials use that is not modelled.

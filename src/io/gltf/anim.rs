@@ -167,6 +167,40 @@ pub(crate) struct SkinBinding {
     pub weights: Vec<f32>,
 }
 
+impl SkinBinding {
+    /// The joint matrices `G(jointᵢ) · IBMᵢ` from the node matrices `world`, and the mesh
+    /// node's own matrix `node_world` last, written into `scratch` (at least one longer than the
+    /// joint count); returns them.
+    pub(crate) fn joint_matrices<'s>(
+        &self,
+        world: &[Mat4],
+        node_world: Mat4,
+        scratch: &'s mut [Mat4],
+    ) -> &'s [Mat4] {
+        let nj = self.joint_nodes.len();
+        let mats = &mut scratch[..nj + 1];
+        for (j, (&jn, ibm)) in self.joint_nodes.iter().zip(&self.inverse_bind).enumerate() {
+            mats[j] = world[jn as usize] * *ibm;
+        }
+        mats[nj] = node_world;
+        mats
+    }
+
+    /// Vertex `v`'s skinning matrix `Σᵢ wᵢ · mats[jointᵢ]`.
+    #[inline]
+    pub(crate) fn blend(&self, mats: &[Mat4], v: usize) -> Mat4 {
+        let js = &self.joints[v * self.k..(v + 1) * self.k];
+        let ws = &self.weights[v * self.k..(v + 1) * self.k];
+        let mut m = Mat4::ZERO;
+        for (&j, &w) in js.iter().zip(ws) {
+            if w != 0.0 {
+                m += mats[j as usize] * w;
+            }
+        }
+        m
+    }
+}
+
 /// One drawn primitive: a node's instance of a mesh primitive.
 #[derive(Clone, Debug)]
 pub(crate) struct Instance {
@@ -177,6 +211,10 @@ pub(crate) struct Instance {
     pub deltas: Vec<Vec3A>,
     pub targets: usize,
     pub skin: Option<SkinBinding>,
+    /// The file's unit `NORMAL`s (empty: the renderer computes the mesh's normals).
+    pub normals: Vec<Vec3A>,
+    /// Morph target `NORMAL` deltas, target-major like `deltas` (empty when no target has any).
+    pub normal_deltas: Vec<Vec3A>,
 }
 
 /// A glTF scene's animation (one clip), ready to evaluate.
@@ -194,13 +232,15 @@ pub struct GltfAnimation {
     pub(crate) max_joints: usize,
     /// Motion class and shape of every instance (one per scene mesh, same order).
     pub(crate) mesh_motion: Vec<MeshMotion>,
+    /// Which instances have file normals; `None` when none has.
+    pub(crate) normal_meshes: Option<Vec<bool>>,
 }
 
 #[derive(Default)]
-struct Scratch {
-    world: Vec<Mat4>,
-    weights: Vec<f32>,
-    joints: Vec<Mat4>,
+pub(super) struct Scratch {
+    pub(super) world: Vec<Mat4>,
+    pub(super) weights: Vec<f32>,
+    pub(super) joints: Vec<Mat4>,
     value: Vec<f32>,
 }
 
@@ -263,12 +303,26 @@ impl GltfAnimation {
         self.channels.iter().map(|c| c.width).max().unwrap_or(0)
     }
 
-    fn evaluate_with(&self, t: f32, out: &mut [Vec3A], s: &mut Scratch) {
+    /// Sizes the scratch for this animation and evaluates every node's matrix and the morph
+    /// weights at `t` into it.
+    pub(super) fn nodes_at(&self, t: f32, s: &mut Scratch) {
         s.world.resize(self.nodes.len(), Mat4::IDENTITY);
         s.weights.resize(self.default_weights.len(), 0.0);
         s.value.resize(self.max_width(), 0.0);
         s.joints.resize(self.max_joints, Mat4::IDENTITY);
         self.evaluate_nodes(t, &mut s.world, &mut s.weights, &mut s.value);
+    }
+
+    /// Runs `f` with this thread's scratch (a fresh one if an evaluation re-entered itself).
+    pub(super) fn with_scratch(&self, f: impl FnOnce(&mut Scratch)) {
+        SCRATCH.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut s) => f(&mut s),
+            Err(_) => f(&mut Scratch::default()),
+        });
+    }
+
+    fn evaluate_with(&self, t: f32, out: &mut [Vec3A], s: &mut Scratch) {
+        self.nodes_at(t, s);
         for inst in &self.instances {
             let n = inst.base.len();
             let first = inst.first_vertex as usize;
@@ -296,22 +350,9 @@ impl GltfAnimation {
                     }
                 }
                 Some(sk) => {
-                    let nj = sk.joint_nodes.len();
-                    let mats = &mut s.joints[..nj + 1];
-                    for (j, (&jn, ibm)) in sk.joint_nodes.iter().zip(&sk.inverse_bind).enumerate() {
-                        mats[j] = s.world[jn as usize] * *ibm;
-                    }
-                    mats[nj] = node_world;
+                    let mats = sk.joint_matrices(&s.world, node_world, &mut s.joints);
                     for (v, p) in dst.iter_mut().enumerate() {
-                        let js = &sk.joints[v * sk.k..(v + 1) * sk.k];
-                        let ws = &sk.weights[v * sk.k..(v + 1) * sk.k];
-                        let mut m = Mat4::ZERO;
-                        for (&j, &w) in js.iter().zip(ws) {
-                            if w != 0.0 {
-                                m += mats[j as usize] * w;
-                            }
-                        }
-                        *p = m.transform_point3a(*p);
+                        *p = sk.blend(mats, v).transform_point3a(*p);
                     }
                 }
             }
@@ -325,11 +366,20 @@ impl Animation for GltfAnimation {
     }
 
     fn evaluate(&self, t: f32, out: &mut [Vec3A]) {
-        SCRATCH.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut s) => self.evaluate_with(t, out, &mut s),
-            // Only reachable if an evaluation re-entered itself on this thread.
-            Err(_) => self.evaluate_with(t, out, &mut Scratch::default()),
-        });
+        self.with_scratch(|s| self.evaluate_with(t, out, s));
+    }
+
+    fn normal_meshes(&self) -> Option<&[bool]> {
+        self.normal_meshes.as_deref()
+    }
+
+    fn evaluate_normals(&self, t: f32, out: &mut [Vec3A]) {
+        if self.normal_meshes.is_some() {
+            self.with_scratch(|s| {
+                self.nodes_at(t, s);
+                super::normals::write_normals(&self.instances, &self.nodes, s, out);
+            });
+        }
     }
 
     fn motion(&self) -> MotionKind {
@@ -351,17 +401,8 @@ impl Animation for GltfAnimation {
     }
 
     fn mesh_transforms(&self, t: f32, out: &mut [Mat4]) -> bool {
-        SCRATCH.with(|cell| {
-            let mut local = Scratch::default();
-            let mut guard = cell.try_borrow_mut();
-            let s = match guard.as_mut() {
-                Ok(s) => &mut **s,
-                Err(_) => &mut local,
-            };
-            s.world.resize(self.nodes.len(), Mat4::IDENTITY);
-            s.weights.resize(self.default_weights.len(), 0.0);
-            s.value.resize(self.max_width(), 0.0);
-            self.evaluate_nodes(t, &mut s.world, &mut s.weights, &mut s.value);
+        self.with_scratch(|s| {
+            self.nodes_at(t, s);
             for (o, inst) in out.iter_mut().zip(&self.instances) {
                 *o = s.world[inst.node as usize];
             }

@@ -1,11 +1,12 @@
 //! The mesh stage of the glTF loader: every triangle primitive of every drawn node, in the
 //! scene's draw order, becomes one [`Mesh`] (triangle lists, strips and fans; other modes are
-//! skipped with a warning) and one animated [`Instance`] (base positions, morph deltas, skin).
+//! skipped with a warning) and one animated [`Instance`] (base positions, morph deltas, skin,
+//! file normals).
 
 use super::anim::{Channel, Instance, Node, Prop};
 use super::data::{read_f32, read_u32, Ctx};
 use super::skins::SkinData;
-use super::{instance_motion, materials, morphs, name_or, nodes, skins};
+use super::{instance_motion, materials, morphs, name_or, nodes, normals, skins};
 use crate::error::Result;
 use crate::scene::{Appearance, Mesh, MeshMotion};
 use glam::Vec3A;
@@ -24,6 +25,8 @@ pub(super) struct Meshes {
     pub morph_targets: usize,
     pub any_skinned: bool,
     pub mesh_motion: Vec<MeshMotion>,
+    /// Which meshes have usable file normals.
+    pub normal_meshes: Vec<bool>,
     /// True when some primitive has texture coordinates / vertex colours.
     pub any_uv: bool,
     pub any_color: bool,
@@ -114,6 +117,8 @@ fn read_primitive(
     };
     let targets = prim.morph_targets().len();
     let deltas = morphs::position_deltas(ctx, buffers, prim, pos.len(), what)?;
+    let (normals, normal_deltas) =
+        normals::read_normals(ctx, buffers, prim, pos.len(), what, warnings)?;
     out.morph_targets = out.morph_targets.max(targets);
     if targets > inp.targets_of_node[ni as usize] {
         return Err(ctx.err(format!("{what}: inconsistent morph target counts")));
@@ -188,6 +193,7 @@ fn read_primitive(
         kind: instance_motion(skin.is_some(), morphed, nodes::node_moves(inp.nodes, ni)),
         shape,
     });
+    out.normal_meshes.push(!normals.is_empty());
     out.instances.push(Instance {
         node: ni,
         first_vertex: first,
@@ -195,6 +201,8 @@ fn read_primitive(
         deltas,
         targets,
         skin,
+        normals,
+        normal_deltas,
     });
     Ok(())
 }

@@ -6,8 +6,8 @@
 //! The `gltf` crate parses the JSON / GLB container and validates object references; buffers
 //! are resolved and accessors decoded here with every range checked (`data.rs`), because the
 //! crate's readers index without checks. Nothing is fetched from the network and external URIs
-//! must stay inside the scene's folder. Positions, materials (`materials.rs`), texture
-//! coordinates and vertex colours are loaded.
+//! must stay inside the scene's folder. Positions, normals (`normals.rs`), materials
+//! (`materials.rs`), texture coordinates and vertex colours are loaded.
 
 mod anim;
 mod camera;
@@ -19,6 +19,7 @@ mod materials;
 mod meshes;
 mod morphs;
 mod nodes;
+mod normals;
 mod skins;
 
 pub use anim::GltfAnimation;
@@ -262,6 +263,11 @@ fn build(
         motion,
         max_joints: m.max_joints,
         mesh_motion: m.mesh_motion,
+        normal_meshes: m
+            .normal_meshes
+            .iter()
+            .any(|&b| b)
+            .then_some(m.normal_meshes),
     });
     let fps = opts.fps.unwrap_or(crate::io::DEFAULT_FPS);
     let scene_name = ctx

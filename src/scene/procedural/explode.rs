@@ -86,6 +86,7 @@ pub(crate) fn build(triangles: usize, seed: u64) -> Result<Scene> {
             target: Vec3A::ZERO,
             up: Vec3A::Y,
             vfov_deg: 50.0,
+            ortho: None,
         }),
         (0.0, 2.0),
         24.0,

@@ -119,6 +119,7 @@ pub(crate) fn build(triangles: usize, seed: u64) -> Result<Scene> {
             target: Vec3A::new(0.0, 0.25, 0.0),
             up: Vec3A::Y,
             vfov_deg: 50.0,
+            ortho: None,
         }),
         (0.0, 2.0),
         24.0,

@@ -64,6 +64,7 @@ pub(crate) fn build(triangles: usize) -> Result<Scene> {
             target: Vec3A::new(0.0, -0.1, 0.0),
             up: Vec3A::Y,
             vfov_deg: 50.0,
+            ortho: None,
         }),
         (0.0, 2.0),
         24.0,
