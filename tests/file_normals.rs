@@ -45,7 +45,7 @@ fn gltf(
                 buf.extend(f.to_le_bytes());
             }
         }
-        while buf.len() % 4 != 0 {
+        while !buf.len().is_multiple_of(4) {
             buf.push(0);
         }
         let width = match ty {

@@ -140,7 +140,7 @@ fn add_model(path: &Path, mi: usize, m: &tobj::Model, g: &mut ObjGeometry) -> Re
     let bad = |msg: String| Error::invalid_file(path, format!("object {mi} `{}`: {msg}", m.name));
     let first = g.positions.len();
     let nv = mesh.positions.len() / 3;
-    if mesh.indices.len() % 3 != 0 {
+    if !mesh.indices.len().is_multiple_of(3) {
         return Err(bad("faces did not triangulate".into()));
     }
     if let Some(&v) = mesh.indices.iter().find(|&&v| v as usize >= nv) {
