@@ -19,6 +19,7 @@ use crate::accel::{Accel, Counters, Scratch, TileRays};
 use crate::error::{Error, Result};
 use crate::math::{Hit, Ray};
 use crate::scene::{Camera, CameraBasis, Frame, Scene};
+use crate::simd::Ray4;
 use glam::Vec3A;
 use rayon::prelude::*;
 use std::sync::Mutex;
@@ -191,9 +192,17 @@ impl<A: Accel> Renderer<A> {
         let n = (w * h) as usize;
         if basis.ortho {
             // Parallel rays from distinct origins: no common origin for the frustum paths, so
-            // each ray goes through the structure's exact single-ray query.
-            for ((o, &origin), &dir) in out[..n].iter_mut().zip(&slot.origins).zip(&slot.dirs) {
-                *o = accel.intersect(frame, &Ray::new(origin, dir), &mut slot.scratch);
+            // they go four at a time through the structure's exact 4-ray query (`Ray4` has an
+            // origin per lane), the row's last packet padded with inactive lanes.
+            for (k, o) in out[..n].chunks_mut(4).enumerate() {
+                let four =
+                    std::array::from_fn(|j| match (slot.origins.get(4 * k + j), j < o.len()) {
+                        (Some(&origin), true) => Ray::new(origin, slot.dirs[4 * k + j]),
+                        _ => Ray::new(Vec3A::ZERO, Vec3A::ZERO),
+                    });
+                let h = accel.intersect4(frame, &Ray4::from_rays(&four), &mut slot.scratch);
+                let m = o.len();
+                o.copy_from_slice(&h[..m]);
             }
         } else {
             let tile = TileRays {

@@ -8,8 +8,8 @@ use glam::Vec3A;
 /// **Orthographic** (`ortho = Some(h)`, glTF's `orthographic` camera with `ymag = h`): every
 /// ray has the view direction, and the rays' origins lie on the plane through the eye
 /// perpendicular to it, covering `2h` vertically and `2h·aspect` horizontally. Such rays are
-/// parallel with distinct origins, so the renderer traces them one by one through
-/// [`Accel::intersect`](crate::Accel::intersect) rather than as a tile with a common origin.
+/// parallel with distinct origins, so the renderer traces them as 4-ray packets through
+/// [`Accel::intersect4`](crate::Accel::intersect4) rather than as a tile with a common origin.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
     /// Eye position (the centre of the image plane for an orthographic camera).
