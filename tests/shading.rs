@@ -321,3 +321,67 @@ fn occluder_shadow(scene: &Scene, frame: &Frame, g: &dynray::Grid, cam: &Camera,
         "{lit_far} lit, {shadowed_under} shadowed"
     );
 }
+
+/// Embree's shadow rays go through its occlusion query: `rtcOccluded16` over the 4×4 blocks of
+/// a shadow tile gives, ray by ray, the answer of `rtcOccluded1` and of a closest-hit query on
+/// the same range, on every light-facing camera hit of CesiumMilkTruck and of a procedural scene
+/// (both with lit and shadowed points); the one-ray rows answer by `rtcOccluded1`.
+#[cfg(feature = "embree")]
+#[test]
+fn embree_occlusion_tiles_agree_with_its_single_rays() {
+    use dynray::{EmbreeAccel, EmbreeBuild, EmbreePacket, TileRays};
+    let truck = dynray::io::load_scene(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../shared/assets/khronos_CesiumMilkTruck/CesiumMilkTruck.glb"),
+        &Default::default(),
+    )
+    .unwrap();
+    let twister = Procedural::Twister.build(4_000, 2).unwrap();
+    for scene in [&truck, &twister] {
+        let frame = scene.frame();
+        let mut bvh = dynray::BvhAccel::new(dynray::BvhMode::Refit);
+        bvh.update(&frame).unwrap();
+        let cam = scene.camera().at(frame.time());
+        let mut r = Renderer::new();
+        r.trace(&bvh, &frame, &cam, &settings(48)).unwrap();
+        let Light::Point { position, .. } = Light::key_light(&cam) else {
+            unreachable!()
+        };
+        let b = cam.basis(48, 48);
+        let dirs: Vec<Vec3A> = (0..48 * 48)
+            .filter_map(|i| {
+                let (x, y) = (i % 48, i / 48);
+                let h = r.hit_at(x, y)?;
+                let p = b.eye + b.dir(x, y) * h.t;
+                Some(p - position)
+            })
+            .collect();
+        let dirs = &dirs[..dirs.len() / 16 * 16];
+        let tile = TileRays {
+            origin: position,
+            dirs,
+            width: 16,
+            t_max: 1.0 - SHADOW_SLACK,
+        };
+        for packet in [EmbreePacket::Packet16, EmbreePacket::Single] {
+            let mut e = EmbreeAccel::new(EmbreeBuild::Refit, packet);
+            e.update(&frame).unwrap();
+            assert!(e.occlusion_shadows());
+            let mut s = Default::default();
+            let mut got = vec![false; dirs.len()];
+            e.occluded_tile(&frame, &tile, &mut got, &mut s);
+            let mut shadowed = 0;
+            for (i, &g) in got.iter().enumerate() {
+                let ray = tile.ray(i);
+                assert_eq!(g, e.occluded(&frame, &ray, &mut s), "{packet:?} ray {i}");
+                assert_eq!(g, e.intersect(&frame, &ray, &mut s).is_some(), "{packet:?} ray {i}");
+                shadowed += usize::from(g);
+            }
+            assert!(
+                shadowed > 10 && got.len() - shadowed > 10,
+                "{shadowed} of {} shadowed",
+                got.len()
+            );
+        }
+    }
+}

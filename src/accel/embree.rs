@@ -6,7 +6,9 @@
 //! triangle geometry whose vertex buffer is rewritten each frame and the scene
 //! recommitted, either rebuilt (`RTC_BUILD_QUALITY_LOW`) or refitted (`RTC_BUILD_QUALITY_REFIT`).
 //! Rays go through `rtcIntersect1`, or through `rtcIntersect16` in coherent 4×4 blocks of a tile
-//! with a coherent intersect context.
+//! with a coherent intersect context. Shadow rays (the full shading mode) go through Embree's
+//! occlusion queries, `rtcOccluded16` on the same 4×4 blocks (`rtcOccluded1` for the
+//! one-ray rows): any hit short of the point shadows it, as an Embree user would trace them.
 //!
 //! Embree's ray–triangle test is f32 Möller–Trumbore-like and not watertight in our sense, and it
 //! breaks ties at equal `t` its own way: its disagreements with the f64 reference are counted by
@@ -20,6 +22,9 @@ use embree3::{
     BufferUsage, BuildQuality, Device, Format, GeometryKind, Hit16, IntersectContext, Ray16,
     RayHit, RayHit16, Scene, SceneFlags, ValidMask, ValidMaskN, INVALID_ID,
 };
+
+/// Rays of one 16-lane packet: the lanes' ray indices in the tile (`usize::MAX`: inactive).
+type Lanes = [usize; 16];
 
 /// How the Embree scene follows the animation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -241,62 +246,119 @@ impl Accel for EmbreeAccel {
             out.fill(None);
             return;
         };
-        let w = tile.width as usize;
-        let h = tile.height() as usize;
+        out.fill(None);
         let mut ctx = IntersectContext::coherent();
-        let mut idx = [usize::MAX; 16];
-        for by in (0..h).step_by(4) {
-            for bx in (0..w).step_by(4) {
-                let mut valid = [ValidMask::Invalid; 16];
-                let mut rays = Ray16::empty();
-                for (lane, i) in idx.iter_mut().enumerate() {
-                    let (x, y) = (bx + lane % 4, by + lane / 4);
-                    *i = usize::MAX;
-                    if x >= w || y >= h {
-                        continue;
-                    }
-                    let p = y * w + x;
-                    let r = tile.ray(p);
-                    if !r.is_valid() {
-                        out[p] = None;
-                        continue;
-                    }
-                    *i = p;
-                    valid[lane] = ValidMask::Valid;
-                    rays.org_x[lane] = r.origin.x;
-                    rays.org_y[lane] = r.origin.y;
-                    rays.org_z[lane] = r.origin.z;
-                    rays.dir_x[lane] = r.dir.x;
-                    rays.dir_y[lane] = r.dir.y;
-                    rays.dir_z[lane] = r.dir.z;
-                    rays.tnear[lane] = r.t_min;
-                    rays.tfar[lane] = r.t_max;
-                }
-                crate::count!(s, rays += idx.iter().filter(|&&i| i != usize::MAX).count());
-                let mut rh = RayHit16 {
-                    ray: rays,
-                    hit: Hit16::new(),
-                };
-                scene.intersect16(&mut ctx, &mut rh, &ValidMaskN::new(valid));
-                for (lane, &p) in idx.iter().enumerate() {
-                    if p != usize::MAX {
-                        out[p] = Self::hit_of(
-                            frame,
-                            rh.ray.tfar[lane],
-                            rh.hit.primID[lane],
-                            rh.hit.geomID[lane],
-                            rh.hit.u[lane],
-                            rh.hit.v[lane],
-                        );
-                    }
+        let full = for_blocks(tile, |rays, valid, idx| {
+            crate::count!(s, rays += idx.iter().filter(|&&i| i != usize::MAX).count());
+            let mut rh = RayHit16 {
+                ray: rays,
+                hit: Hit16::new(),
+            };
+            scene.intersect16(&mut ctx, &mut rh, valid);
+            for (lane, &p) in idx.iter().enumerate() {
+                if p != usize::MAX {
+                    out[p] = Self::hit_of(
+                        frame,
+                        rh.ray.tfar[lane],
+                        rh.hit.primID[lane],
+                        rh.hit.geomID[lane],
+                        rh.hit.u[lane],
+                        rh.hit.v[lane],
+                    );
                 }
             }
-        }
-        // Rays past the last full row go one by one.
-        for p in (w * h).min(out.len())..out.len() {
+        });
+        // Rays past the last full row, and invalid ones, go one by one.
+        for p in full..out.len() {
             out[p] = self.intersect(frame, &tile.ray(p), s);
         }
     }
+
+    fn occlusion_shadows(&self) -> bool {
+        true
+    }
+
+    fn occluded(&self, _: &Frame, ray: &Ray, s: &mut Counters) -> bool {
+        let Some(scene) = self.scene.as_ref() else {
+            return false;
+        };
+        if !ray.is_valid() || ray.t_min > ray.t_max {
+            return false;
+        }
+        crate::count!(s, rays += 1);
+        let mut ctx = IntersectContext::coherent();
+        let mut r = embree3::Ray::segment(
+            ray.origin.to_array(),
+            ray.dir.to_array(),
+            ray.t_min,
+            ray.t_max,
+        );
+        scene.occluded(&mut ctx, &mut r)
+    }
+
+    fn occluded_tile(&self, frame: &Frame, tile: &TileRays, out: &mut [bool], s: &mut Counters) {
+        let Some(scene) = self.scene.as_ref().filter(|_| self.packet == EmbreePacket::Packet16)
+        else {
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = self.occluded(frame, &tile.ray(i), s);
+            }
+            return;
+        };
+        out.fill(false);
+        let mut ctx = IntersectContext::coherent();
+        let full = for_blocks(tile, |mut rays, valid, idx| {
+            crate::count!(s, rays += idx.iter().filter(|&&i| i != usize::MAX).count());
+            scene.occluded16(&mut ctx, &mut rays, valid);
+            for (lane, &p) in idx.iter().enumerate() {
+                if p != usize::MAX {
+                    out[p] = rays.tfar[lane] == f32::NEG_INFINITY;
+                }
+            }
+        });
+        for p in full..out.len() {
+            out[p] = self.occluded(frame, &tile.ray(p), s);
+        }
+    }
+}
+
+/// Calls `f` with every 4×4 block of the tile's full rows as an Embree 16-ray packet, its
+/// valid mask and its lanes' ray indices; returns the number of rays in full rows (the caller
+/// traces the rest one by one). Invalid rays (`Ray::is_valid`) are left out of the packets: the
+/// caller's per-ray query answers them.
+fn for_blocks(tile: &TileRays, mut f: impl FnMut(Ray16, &ValidMaskN<16>, &Lanes)) -> usize {
+    let w = tile.width as usize;
+    let h = tile.height() as usize;
+    let mut idx: Lanes = [usize::MAX; 16];
+    for by in (0..h).step_by(4) {
+        for bx in (0..w).step_by(4) {
+            let mut valid = [ValidMask::Invalid; 16];
+            let mut rays = Ray16::empty();
+            for (lane, i) in idx.iter_mut().enumerate() {
+                let (x, y) = (bx + lane % 4, by + lane / 4);
+                *i = usize::MAX;
+                if x >= w || y >= h {
+                    continue;
+                }
+                let p = y * w + x;
+                let r = tile.ray(p);
+                if !r.is_valid() {
+                    continue;
+                }
+                *i = p;
+                valid[lane] = ValidMask::Valid;
+                rays.org_x[lane] = r.origin.x;
+                rays.org_y[lane] = r.origin.y;
+                rays.org_z[lane] = r.origin.z;
+                rays.dir_x[lane] = r.dir.x;
+                rays.dir_y[lane] = r.dir.y;
+                rays.dir_z[lane] = r.dir.z;
+                rays.tnear[lane] = r.t_min;
+                rays.tfar[lane] = r.t_max;
+            }
+            f(rays, &ValidMaskN::new(valid), &idx);
+        }
+    }
+    w * h
 }
 
 /// Embree's ray-hit record for `ray` over its range (single-ray queries of every Embree row).

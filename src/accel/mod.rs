@@ -173,4 +173,21 @@ pub trait Accel: Send + Sync {
             *o = self.intersect(frame, &tile.ray(i), s);
         }
     }
+
+    /// True when the full shading mode should decide shadows by [`Accel::occluded_tile`] (any
+    /// hit short of the point, over `t ∈ [0, 1 − SHADOW_SLACK]`, [`crate::SHADOW_SLACK`]) instead of by closest hits and
+    /// the exact rule of the renderer's shadow rays: the baselines whose own occlusion query is
+    /// what a user of them would call (Embree's `rtcOccluded16`). False for every exact
+    /// structure, whose shadows then agree with the reference's ray by ray.
+    fn occlusion_shadows(&self) -> bool {
+        false
+    }
+
+    /// For each ray of a tile with a common origin, whether anything lies on it within
+    /// `[0, tile.t_max]`; `out.len() == tile.dirs.len()`.
+    fn occluded_tile(&self, frame: &Frame, tile: &TileRays, out: &mut [bool], s: &mut Self::Scratch) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.occluded(frame, &tile.ray(i), s);
+        }
+    }
 }

@@ -136,6 +136,27 @@ fn keep<T: Clone>(slot: &mut Option<Vec<T>>, on: bool, n: usize, fill: T) {
     }
 }
 
+/// Sets the pixels of the row-major channel `v` (`layout.width` per row), in parallel over rows,
+/// to `f(x, y, i)` (`i`: the pixel's index in the tile-major buffers), keeping those where it
+/// gives `None`. Rows are walked by the tile spans of [`TileLayout::row_spans`].
+fn fill_rows<T: Send>(
+    v: &mut [T],
+    layout: &TileLayout,
+    f: impl Fn(u32, u32, usize) -> Option<T> + Sync,
+) {
+    let w = layout.width as usize;
+    v.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        let y = y as u32;
+        for (x0, start, len) in layout.row_spans(y) {
+            for (k, o) in row[x0..x0 + len].iter_mut().enumerate() {
+                if let Some(val) = f((x0 + k) as u32, y, start + k) {
+                    *o = val;
+                }
+            }
+        }
+    });
+}
+
 const BACKGROUND: [f32; 4] = [0.05, 0.05, 0.08, 0.0];
 
 impl Film {
@@ -169,7 +190,7 @@ impl Film {
         keep(&mut self.uv, aovs.uv, n, [0.0; 2]);
     }
 
-    /// Fills the full mode's channels (colour, albedo, shading normal, visibility) from
+    /// Fills the full mode's channels (colour, albedo, shading normal, visibility, uv) from
     /// tile-major shaded pixels; misses keep the background.
     pub(crate) fn shade_full(
         &mut self,
@@ -177,34 +198,24 @@ impl Film {
         hits: &[Option<Hit>],
         shaded: &[super::shaded::Shaded],
     ) {
-        let w = self.width as usize;
-        let at = |x: usize, y: usize| {
-            let i = layout.index_of(x as u32, y as u32);
-            hits[i].map(|_| &shaded[i])
-        };
-        fn fill<'s, T: Send>(
-            v: Option<&mut Vec<T>>,
-            w: usize,
-            at: &(impl Fn(usize, usize) -> Option<&'s super::shaded::Shaded> + Sync),
-            f: impl Fn(&super::shaded::Shaded) -> T + Sync,
-        ) {
-            if let Some(v) = v {
-                v.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-                    for (x, o) in row.iter_mut().enumerate() {
-                        if let Some(s) = at(x, y) {
-                            *o = f(s);
-                        }
-                    }
-                });
-            }
+        let at = |i: usize| hits[i].map(|_| &shaded[i]);
+        if let Some(v) = self.color.as_mut() {
+            fill_rows(v, layout, |_, _, i| {
+                at(i).map(|s| [s.color[0], s.color[1], s.color[2], 1.0])
+            });
         }
-        fill(self.color.as_mut(), w, &at, |s| {
-            [s.color[0], s.color[1], s.color[2], 1.0]
-        });
-        fill(self.albedo.as_mut(), w, &at, |s| s.albedo);
-        fill(self.shading_normal.as_mut(), w, &at, |s| s.normal);
-        fill(self.visibility.as_mut(), w, &at, |s| s.visible);
-        fill(self.uv.as_mut(), w, &at, |s| s.uv);
+        if let Some(v) = self.albedo.as_mut() {
+            fill_rows(v, layout, |_, _, i| at(i).map(|s| s.albedo));
+        }
+        if let Some(v) = self.shading_normal.as_mut() {
+            fill_rows(v, layout, |_, _, i| at(i).map(|s| s.normal));
+        }
+        if let Some(v) = self.visibility.as_mut() {
+            fill_rows(v, layout, |_, _, i| at(i).map(|s| s.visible));
+        }
+        if let Some(v) = self.uv.as_mut() {
+            fill_rows(v, layout, |_, _, i| at(i).map(|s| s.uv));
+        }
     }
 
     /// Fills the channels from tile-major hits (parallel over rows); the colour channel with
@@ -218,61 +229,37 @@ impl Film {
         frame: &Frame,
         eye_color: bool,
     ) {
-        let w = self.width as usize;
-        let pixel = |x: u32, y: u32| hits[layout.index_of(x, y)];
         if let (Some(c), true) = (self.color.as_mut(), eye_color) {
-            c.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-                for (x, o) in row.iter_mut().enumerate() {
-                    if let Some(h) = pixel(x as u32, y as u32) {
-                        let [a, b, cc] = frame.tri(h.tri);
-                        let n = geometric_normal(a, b, cc);
-                        let d = basis.dir(x as u32, y as u32).normalize_or_zero();
-                        let k = 0.2 + 0.8 * n.dot(d).abs();
-                        let base = scene
-                            .meshes()
-                            .get(h.mesh as usize)
-                            .map_or([0.8; 3], |m| m.color);
-                        *o = [base[0] * k, base[1] * k, base[2] * k, 1.0];
-                    }
-                }
+            fill_rows(c, layout, |x, y, i| {
+                let h = hits[i]?;
+                let [a, b, cc] = frame.tri(h.tri);
+                let n = geometric_normal(a, b, cc);
+                let d = basis.dir(x, y).normalize_or_zero();
+                let k = 0.2 + 0.8 * n.dot(d).abs();
+                let base = scene
+                    .meshes()
+                    .get(h.mesh as usize)
+                    .map_or([0.8; 3], |m| m.color);
+                Some([base[0] * k, base[1] * k, base[2] * k, 1.0])
             });
         }
         if let Some(z) = self.depth.as_mut() {
-            z.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-                for (x, o) in row.iter_mut().enumerate() {
-                    if let Some(h) = pixel(x as u32, y as u32) {
-                        *o = h.t * basis.dir(x as u32, y as u32).length();
-                    }
-                }
+            fill_rows(z, layout, |x, y, i| {
+                hits[i].map(|h| h.t * basis.dir(x, y).length())
             });
         }
         if let Some(nn) = self.normal.as_mut() {
-            nn.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-                for (x, o) in row.iter_mut().enumerate() {
-                    if let Some(h) = pixel(x as u32, y as u32) {
-                        let [a, b, c] = frame.tri(h.tri);
-                        *o = geometric_normal(a, b, c).to_array();
-                    }
-                }
+            fill_rows(nn, layout, |_, _, i| {
+                let h = hits[i]?;
+                let [a, b, c] = frame.tri(h.tri);
+                Some(geometric_normal(a, b, c).to_array())
             });
         }
         if let Some(ids) = self.tri_id.as_mut() {
-            ids.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-                for (x, o) in row.iter_mut().enumerate() {
-                    if let Some(h) = pixel(x as u32, y as u32) {
-                        *o = h.tri;
-                    }
-                }
-            });
+            fill_rows(ids, layout, |_, _, i| hits[i].map(|h| h.tri));
         }
         if let Some(ids) = self.mesh_id.as_mut() {
-            ids.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-                for (x, o) in row.iter_mut().enumerate() {
-                    if let Some(h) = pixel(x as u32, y as u32) {
-                        *o = h.mesh;
-                    }
-                }
-            });
+            fill_rows(ids, layout, |_, _, i| hits[i].map(|h| h.mesh));
         }
     }
 

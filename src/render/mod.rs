@@ -4,6 +4,7 @@
 
 mod film;
 mod light;
+mod normals;
 mod shaded;
 mod tiles;
 
@@ -21,7 +22,9 @@ use crate::math::Hit;
 use crate::scene::{Camera, CameraBasis, Frame, Scene};
 use glam::Vec3A;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 use std::sync::Mutex;
+use std::time::Instant;
 
 /// What to render.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -69,7 +72,11 @@ struct Slot<S> {
     /// that cast them (full shading mode).
     sdirs: Vec<Vec3A>,
     shits: Vec<Option<Hit>>,
+    /// Whether the light reaches the point of each shadow ray.
+    slit: Vec<bool>,
     active: Vec<u32>,
+    /// The surface at each camera hit of the tile (full shading mode).
+    surf: Vec<shaded::Surface>,
 }
 
 impl<S: Default> Slot<S> {
@@ -79,7 +86,9 @@ impl<S: Default> Slot<S> {
             dirs: Vec::new(),
             sdirs: Vec::new(),
             shits: Vec::new(),
+            slit: Vec::new(),
             active: Vec::new(),
+            surf: Vec::new(),
         }
     }
 }
@@ -94,11 +103,12 @@ pub struct Renderer<A: Accel> {
     hits: Vec<Option<Hit>>,
     layout: Option<TileLayout>,
     /// Full mode: vertex normals of the frame, shaded pixels and light bits (tile-major).
-    normals: Vec<Vec3A>,
+    normals: normals::VertexNormals,
     shaded: Vec<shaded::Shaded>,
     vis: Vec<u32>,
-    /// Shadow rays traced by the last full-mode frame.
+    /// Shadow rays traced by the last full-mode frame, and the thread-seconds spent on them.
     shadow_rays: u64,
+    shadow_secs: f64,
 }
 
 impl<A: Accel> Default for Renderer<A> {
@@ -107,10 +117,11 @@ impl<A: Accel> Default for Renderer<A> {
             slots: Vec::new(),
             hits: Vec::new(),
             layout: None,
-            normals: Vec::new(),
+            normals: Default::default(),
             shaded: Vec::new(),
             vis: Vec::new(),
             shadow_rays: 0,
+            shadow_secs: 0.0,
         }
     }
 }
@@ -204,7 +215,7 @@ impl<A: Accel> Renderer<A> {
             .sum();
         self.hits.capacity() * std::mem::size_of::<Option<Hit>>()
             + self.slots.capacity() * std::mem::size_of::<Mutex<Slot<A::Scratch>>>()
-            + self.normals.capacity() * std::mem::size_of::<Vec3A>()
+            + self.normals.memory_bytes()
             + self.shaded.capacity() * std::mem::size_of::<shaded::Shaded>()
             + self.vis.capacity() * 4
             + dirs
@@ -288,11 +299,11 @@ impl<A: Accel> Renderer<A> {
         self.hits.resize(n, None);
         self.shaded.resize(n, shaded::Shaded::default());
         self.vis.resize(n, 0);
-        shaded::smooth_normals(frame, &mut self.normals);
+        self.normals.update(frame, scene.meshes());
         let basis = camera.basis(settings.width, settings.height);
-        let fs = shaded::frame_shading(scene, frame, basis, shading, &self.normals);
+        let fs = shaded::frame_shading(scene, frame, basis, shading, self.normals.get());
         let slots = &self.slots;
-        let shadow_rays = std::sync::atomic::AtomicU64::new(0);
+        let (shadow_rays, shadow_ns) = (AtomicU64::new(0), AtomicU64::new(0));
         self.hits
             .par_chunks_mut(per)
             .zip(self.shaded.par_chunks_mut(per))
@@ -304,17 +315,22 @@ impl<A: Accel> Renderer<A> {
                 let mut slot = slots[slot_i].lock().unwrap_or_else(|e| e.into_inner());
                 let slot = &mut *slot;
                 let (w, n) = Self::camera_tile(accel, frame, &basis, &layout, ti, slot, out);
+                Self::surfaces(&fs, slot, &out[..n]);
                 vis[..n].fill(0);
                 let mut cast = 0;
+                let t0 = Instant::now();
                 for (l, light) in fs.lights.iter().enumerate() {
                     Self::shadow_tile(accel, &fs, slot, (l, light), &out[..n], w, &mut vis[..n]);
                     cast += slot.active.len() as u64;
                 }
-                shadow_rays.fetch_add(cast, std::sync::atomic::Ordering::Relaxed);
-                Self::shade_tile(&fs, &slot.dirs, &out[..n], &vis[..n], &mut shaded[..n]);
+                let dt = t0.elapsed().as_nanos() as u64;
+                shadow_rays.fetch_add(cast, Relaxed);
+                shadow_ns.fetch_add(dt, Relaxed);
+                Self::shade_tile(&fs, &slot.surf, &out[..n], &vis[..n], &mut shaded[..n]);
             });
         self.layout = Some(layout);
         self.shadow_rays = shadow_rays.into_inner();
+        self.shadow_secs = shadow_ns.into_inner() as f64 * 1e-9;
         film.reset(settings.width, settings.height, settings.aovs);
         film.shade(&layout, &self.hits, &basis, scene, frame, false);
         film.shade_full(&layout, &self.hits, &self.shaded);
@@ -325,6 +341,13 @@ impl<A: Accel> Renderer<A> {
     /// on the lit side of its surface).
     pub fn shadow_rays(&self) -> u64 {
         self.shadow_rays
+    }
+
+    /// Seconds the threads spent gathering and tracing the shadow rays of the last
+    /// [`Renderer::render_full`], summed over threads (divide by the thread count for the wall
+    /// time they took).
+    pub fn shadow_seconds(&self) -> f64 {
+        self.shadow_secs
     }
 
     /// Shadow visibility bits of the last [`Renderer::render_full`] at pixel `(x, y)` (bit `l`

@@ -19,7 +19,7 @@ use super::{Renderer, Slot};
 use crate::accel::{Accel, TileRays};
 use crate::geom::geometric_normal;
 use crate::math::{Hit, Ray};
-use crate::scene::{CameraBasis, Frame, Scene};
+use crate::scene::{CameraBasis, Frame, Material, Scene, Texture};
 use glam::Vec3A;
 
 /// Relative range past the hit point that a shadow ray reaches, and within which a surface hit
@@ -47,8 +47,11 @@ pub(crate) struct FrameShading<'a> {
     pub(crate) ambient: f32,
     /// Area-weighted vertex normals of the frame.
     pub(crate) normals: &'a [Vec3A],
-    /// Distance a directional light's shadow rays start behind their point.
+    /// Distance a directional light's shadow rays start behind their point (1 without
+    /// directional lights).
     pub(crate) far: f32,
+    /// Per mesh: material, texture and colour.
+    pub(crate) meshes: Vec<MeshShade<'a>>,
 }
 
 /// True when the closest hit `h` of a shadow ray towards a point on triangle `src` leaves the
@@ -70,12 +73,22 @@ fn towards(light: &Light, p: Vec3A) -> Vec3A {
     }
 }
 
-/// Geometry of one camera hit needed by the shadow and shading passes.
-#[derive(Clone, Copy)]
-struct Surface {
+/// Geometry of one camera hit needed by the shadow and shading passes (computed once per pixel
+/// into the thread's slot; zero on misses).
+#[derive(Clone, Copy, Default)]
+pub(super) struct Surface {
     p: Vec3A,
     /// Unit geometric normal, on the viewer's side.
     ng: Vec3A,
+}
+
+/// What the shading pass reads per mesh, looked up once per frame: the material, its base
+/// colour texture, and the mesh's own colour for meshes without a material.
+#[derive(Clone, Copy)]
+pub(crate) struct MeshShade<'a> {
+    material: Option<&'a Material>,
+    texture: Option<&'a Texture>,
+    color: [f32; 3],
 }
 
 impl FrameShading<'_> {
@@ -127,8 +140,10 @@ impl<A: Accel> Renderer<A> {
         slot.sdirs.clear();
         slot.active.clear();
         for (i, h) in hits.iter().enumerate() {
-            let Some(h) = h else { continue };
-            let s = fs.surface(h, slot.dirs[i]);
+            if h.is_none() {
+                continue;
+            }
+            let s = slot.surf[i];
             if !fs.faces(&s, light) {
                 continue;
             }
@@ -138,65 +153,126 @@ impl<A: Accel> Renderer<A> {
                 None => s.p,
             });
         }
-        let m = slot.active.len();
-        if m == 0 {
+        if slot.active.is_empty() {
             return;
         }
-        slot.shits.clear();
-        slot.shits.resize(m, None);
-        match light.origin() {
-            Some(position) => {
+        // Full rows only: the last row is padded with copies of the last ray (their answers are
+        // not read), so no ray falls to a structure's one-ray path.
+        let width = width.min(slot.active.len() as u32).max(1);
+        let full = slot.sdirs.len().div_ceil(width as usize) * width as usize;
+        if let Some(&last) = slot.sdirs.last() {
+            slot.sdirs.resize(full, last);
+        }
+        Self::trace_shadows(accel, fs, slot, light, hits, width);
+        for (&i, &lit) in slot.active.iter().zip(&slot.slit) {
+            if lit {
+                vis[i as usize] |= 1 << l;
+            }
+        }
+    }
+
+    /// Traces the shadow rays gathered in the slot (`sdirs`, for the pixels `active`) and sets
+    /// `slot.slit[k]` where the light reaches the point of ray `k`: by closest hits and the exact
+    /// rule (see the module docs), or, for structures that answer by occlusion
+    /// ([`Accel::occlusion_shadows`]: Embree), by "nothing over `t ∈ [0, 1 − SHADOW_SLACK]`".
+    fn trace_shadows(
+        accel: &A,
+        fs: &FrameShading,
+        slot: &mut Slot<A::Scratch>,
+        light: &Light,
+        hits: &[Option<Hit>],
+        width: u32,
+    ) {
+        let (m, padded) = (slot.active.len(), slot.sdirs.len());
+        let any = accel.occlusion_shadows();
+        let t_max = if any {
+            1.0 - SHADOW_SLACK
+        } else {
+            1.0 + SHADOW_SLACK
+        };
+        let src = |k: usize| hits[slot.active[k] as usize].map_or(u32::MAX, |h| h.tri);
+        slot.slit.clear();
+        slot.slit.resize(padded, false);
+        match (light.origin(), any) {
+            (Some(position), true) => {
                 let tile = TileRays {
                     origin: position,
                     dirs: &slot.sdirs,
-                    width: width.min(m as u32),
-                    t_max: 1.0 + SHADOW_SLACK,
+                    width,
+                    t_max,
                 };
-                accel.trace_tile(fs.frame, &tile, &mut slot.shits, &mut slot.scratch);
+                accel.occluded_tile(fs.frame, &tile, &mut slot.slit, &mut slot.scratch);
+                slot.slit.iter_mut().for_each(|b| *b = !*b);
             }
-            None => {
-                let d = light.direction().normalize_or_zero() * fs.far;
-                for (o, &p) in slot.shits.iter_mut().zip(&slot.sdirs) {
-                    let ray = Ray::new(p - d, d).with_range(0.0, 1.0 + SHADOW_SLACK);
-                    *o = accel.intersect(fs.frame, &ray, &mut slot.scratch);
+            (Some(position), false) => {
+                let tile = TileRays {
+                    origin: position,
+                    dirs: &slot.sdirs,
+                    width,
+                    t_max,
+                };
+                slot.shits.clear();
+                slot.shits.resize(padded, None);
+                accel.trace_tile(fs.frame, &tile, &mut slot.shits, &mut slot.scratch);
+                for k in 0..m {
+                    slot.slit[k] = lit_by(slot.shits[k], src(k));
                 }
             }
-        }
-        for (&i, &sh) in slot.active.iter().zip(&slot.shits) {
-            if let Some(h) = hits[i as usize] {
-                if lit_by(sh, h.tri) {
-                    vis[i as usize] |= 1 << l;
+            (None, _) => {
+                let d = light.direction().normalize_or_zero() * fs.far;
+                for k in 0..m {
+                    let ray = Ray::new(slot.sdirs[k] - d, d).with_range(0.0, t_max);
+                    slot.slit[k] = if any {
+                        !accel.occluded(fs.frame, &ray, &mut slot.scratch)
+                    } else {
+                        lit_by(accel.intersect(fs.frame, &ray, &mut slot.scratch), src(k))
+                    };
                 }
             }
         }
     }
 
-    /// Shades the tile's pixels from their camera hits and light visibility bits.
+    /// The surface of every camera hit of the tile into the slot (`slot.dirs` hold the rays).
+    pub(super) fn surfaces(fs: &FrameShading, slot: &mut Slot<A::Scratch>, hits: &[Option<Hit>]) {
+        slot.surf.clear();
+        slot.surf.extend(
+            hits.iter()
+                .zip(&slot.dirs)
+                .map(|(h, &d)| h.map_or(Surface::default(), |h| fs.surface(&h, d))),
+        );
+    }
+
+    /// Shades the tile's pixels from their camera hits, surfaces and light visibility bits.
     pub(super) fn shade_tile(
         fs: &FrameShading,
-        dirs: &[Vec3A],
+        surf: &[Surface],
         hits: &[Option<Hit>],
         vis: &[u32],
         out: &mut [Shaded],
     ) {
+        let app = fs.scene.appearance();
+        let fallback = MeshShade {
+            material: None,
+            texture: None,
+            color: [0.8; 3],
+        };
         for (i, o) in out.iter_mut().enumerate().take(hits.len()) {
             let Some(h) = hits[i] else {
                 *o = Shaded::default();
                 continue;
             };
-            let s = fs.surface(&h, dirs[i]);
+            let s = surf[i];
             let ns = fs.shading_normal(&h, s.ng);
-            let app = fs.scene.appearance();
+            let ms = fs.meshes.get(h.mesh as usize).unwrap_or(&fallback);
             let tri = fs.frame.triangles()[h.tri as usize];
-            let albedo = match app.base_color(h.mesh, tri, h.u, h.v) {
-                Some(c) => [c[0], c[1], c[2]],
-                None => fs
-                    .scene
-                    .meshes()
-                    .get(h.mesh as usize)
-                    .map_or([0.8; 3], |m| m.color),
+            let uv = app.uv_at(tri, h.u, h.v);
+            let (albedo, emissive) = match ms.material {
+                Some(m) => {
+                    let c = app.base_color_with(m, ms.texture, tri, h.u, h.v, uv);
+                    ([c[0], c[1], c[2]], m.emissive)
+                }
+                None => (ms.color, [0.0; 3]),
             };
-            let emissive = app.material_of(h.mesh).map_or([0.0; 3], |m| m.emissive);
             let mut k = [fs.ambient; 3];
             let mut visible = 0.0;
             for (l, light) in fs.lights.iter().enumerate() {
@@ -214,31 +290,9 @@ impl<A: Accel> Renderer<A> {
                 albedo,
                 normal: ns.to_array(),
                 visible,
-                uv: app.uv_at(tri, h.u, h.v),
+                uv,
             };
         }
-    }
-}
-
-/// Area-weighted vertex normals of `frame` into `out` (reused): each triangle adds its
-/// unnormalised normal `(v1 − v0) × (v2 − v0)` (twice its area) to its three vertices. Vertices
-/// shared by the triangles of a smooth surface get a smooth normal; a mesh whose data split its
-/// vertices at creases (flat shading) keeps its face normals. Triangles with a non-finite vertex
-/// are left out.
-pub(crate) fn smooth_normals(frame: &Frame, out: &mut Vec<Vec3A>) {
-    out.clear();
-    out.resize(frame.positions().len(), Vec3A::ZERO);
-    for t in frame.triangles().iter() {
-        let [a, b, c] = t.map(|i| frame.positions()[i as usize]);
-        let n = (b - a).cross(c - a);
-        if n.is_finite() {
-            for &i in t {
-                out[i as usize] += n;
-            }
-        }
-    }
-    for n in out.iter_mut() {
-        *n = n.normalize_or_zero();
     }
 }
 
@@ -251,19 +305,39 @@ pub(crate) fn frame_shading<'a>(
     normals: &'a [Vec3A],
 ) -> FrameShading<'a> {
     let camera = scene.camera().at(frame.time());
-    let b = frame.bounds();
-    let far = if b.is_valid() {
-        4.0 * b.extent().length().max(f32::MIN_POSITIVE) + b.center().length()
+    let lights = shading.lights_for(scene, frame.time(), &camera);
+    // The frame's bounds cost a pass over every triangle: only directional lights need them.
+    let far = if lights.iter().any(|l| l.origin().is_none()) {
+        let b = frame.bounds();
+        if b.is_valid() {
+            4.0 * b.extent().length().max(f32::MIN_POSITIVE) + b.center().length()
+        } else {
+            1.0
+        }
     } else {
         1.0
     };
+    let app = scene.appearance();
+    let meshes = (0..scene.meshes().len())
+        .map(|m| {
+            let material = app.material_of(m as u32);
+            MeshShade {
+                material,
+                texture: material
+                    .and_then(|m| m.base_texture)
+                    .and_then(|r| app.textures.get(r.texture as usize)),
+                color: scene.meshes()[m].color,
+            }
+        })
+        .collect();
     FrameShading {
         scene,
         frame,
         basis,
-        lights: shading.lights_for(scene, frame.time(), &camera),
+        lights,
         ambient: shading.ambient,
         normals,
         far,
+        meshes,
     }
 }

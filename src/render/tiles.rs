@@ -65,4 +65,44 @@ impl TileLayout {
         let w = self.edge.min(self.width - x0);
         ti * self.tile_pixels() + ((y - ty * self.edge) * w + (x - x0)) as usize
     }
+
+    /// The runs of row `y` in the tile-major buffer, one per tile column: `(x0, start, len)`
+    /// says that pixels `x0..x0 + len` of the row sit at `start..start + len` (a tile's rows are
+    /// contiguous), so a row-major copy needs no per-pixel index arithmetic.
+    pub fn row_spans(&self, y: u32) -> impl Iterator<Item = (usize, usize, usize)> {
+        let l = *self;
+        let ty = y / l.edge;
+        (0..l.cols).map(move |tx| {
+            let x0 = tx * l.edge;
+            let w = l.edge.min(l.width - x0);
+            let ti = (ty * l.cols + tx) as usize;
+            let start = ti * l.tile_pixels() + ((y - ty * l.edge) * w) as usize;
+            (x0 as usize, start, w as usize)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The row spans cover every pixel of every row once, at the index `index_of` gives it, on
+    /// layouts with partial last tiles.
+    #[test]
+    fn row_spans_agree_with_index_of() {
+        for (w, h, edge) in [(37, 29, 8), (64, 64, 16), (100, 7, 24), (8, 8, 8)] {
+            let l = TileLayout::with_edge(w, h, edge);
+            for y in 0..h {
+                let mut next = 0;
+                for (x0, start, len) in l.row_spans(y) {
+                    assert_eq!(x0, next, "{w}x{h}/{edge} row {y}");
+                    for k in 0..len {
+                        assert_eq!(start + k, l.index_of((x0 + k) as u32, y));
+                    }
+                    next = x0 + len;
+                }
+                assert_eq!(next, w as usize);
+            }
+        }
+    }
 }

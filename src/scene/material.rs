@@ -174,12 +174,34 @@ fn wrap_index(i: i64, n: u32, wrap: Wrap) -> u32 {
     }
 }
 
+/// The two texels a bilinear lookup blends along an axis of `n` texels at coordinate `c`
+/// (texel units after scaling, before the half-texel shift), wrapped by `wrap`, and the weight
+/// of the second. One wrap per axis and texel: inside the image (the common case) no division.
+#[inline]
+fn bilinear_axis(c: f64, n: u32, wrap: Wrap) -> (usize, usize, f32) {
+    let x = c * f64::from(n) - 0.5;
+    // `floor` without the libm call (no SSE4.1 rounding in the x86_64 baseline): `|x|` is below
+    // 2⁵³ (coordinates are clamped to ±10⁶, sides to 16384), so the truncation is exact.
+    let t = x as i64;
+    let i = t - i64::from((t as f64) > x);
+    let f = (x - i as f64) as f32;
+    if i >= 0 && i + 1 < i64::from(n) {
+        (i as usize, i as usize + 1, f)
+    } else {
+        (
+            wrap_index(i, n, wrap) as usize,
+            wrap_index(i + 1, n, wrap) as usize,
+            f,
+        )
+    }
+}
+
 impl Image {
-    /// The linear-light RGBA texel at `(x, y)` (in range).
+    /// The linear-light RGBA texel at index `i` through the sRGB table `lut` (white past the
+    /// end of an image whose texels are fewer than its size says).
     #[inline]
-    fn texel(&self, x: u32, y: u32) -> [f32; 4] {
-        let lut = srgb_lut();
-        let t = self.texels[(y as usize) * self.width as usize + x as usize];
+    fn texel(&self, lut: &[f32; 256], i: usize) -> [f32; 4] {
+        let t = self.texels.get(i).copied().unwrap_or([255; 4]);
         [
             lut[t[0] as usize],
             lut[t[1] as usize],
@@ -224,21 +246,23 @@ impl Texture {
                 0.0
             }
         };
-        let x = fin(uv[0]) as f64 * f64::from(img.width) - 0.5;
-        let y = fin(uv[1]) as f64 * f64::from(img.height) - 0.5;
-        let at = |i: i64, j: i64| {
-            img.texel(
-                wrap_index(i, img.width, self.wrap_s),
-                wrap_index(j, img.height, self.wrap_t),
-            )
-        };
+        let (u, v) = (fin(uv[0]) as f64, fin(uv[1]) as f64);
+        let lut = srgb_lut();
+        let w = img.width as usize;
         match self.filter {
-            Filter::Nearest => at(x.round() as i64, y.round() as i64),
+            Filter::Nearest => {
+                let at = |c: f64, n: u32, wrap| {
+                    wrap_index((c * f64::from(n) - 0.5).round() as i64, n, wrap) as usize
+                };
+                let (x, y) = (at(u, img.width, self.wrap_s), at(v, img.height, self.wrap_t));
+                img.texel(lut, y * w + x)
+            }
             Filter::Bilinear => {
-                let (x0, y0) = (x.floor(), y.floor());
-                let (fx, fy) = ((x - x0) as f32, (y - y0) as f32);
-                let (i, j) = (x0 as i64, y0 as i64);
-                let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i, j + 1), at(i + 1, j + 1));
+                let (x0, x1, fx) = bilinear_axis(u, img.width, self.wrap_s);
+                let (y0, y1, fy) = bilinear_axis(v, img.height, self.wrap_t);
+                let (r0, r1) = (y0 * w, y1 * w);
+                let (a, b) = (img.texel(lut, r0 + x0), img.texel(lut, r0 + x1));
+                let (c, d) = (img.texel(lut, r1 + x0), img.texel(lut, r1 + x1));
                 std::array::from_fn(|k| {
                     let top = a[k] + (b[k] - a[k]) * fx;
                     let bot = c[k] + (d[k] - c[k]) * fx;
@@ -283,15 +307,27 @@ impl Appearance {
     /// `None` when the mesh has no material.
     pub fn base_color(&self, mesh: u32, t: [u32; 3], u: f32, v: f32) -> Option<[f32; 4]> {
         let m = self.material_of(mesh)?;
+        let tex = m
+            .base_texture
+            .and_then(|r| self.textures.get(r.texture as usize));
+        Some(self.base_color_with(m, tex, t, u, v, self.uv_at(t, u, v)))
+    }
+
+    /// [`Appearance::base_color`] with the material `m`, its texture `tex` and the texture
+    /// coordinate `uv` at the hit already looked up (the shading pass reads them once).
+    #[inline]
+    pub(crate) fn base_color_with(
+        &self,
+        m: &Material,
+        tex: Option<&Texture>,
+        t: [u32; 3],
+        u: f32,
+        v: f32,
+        uv: [f32; 2],
+    ) -> [f32; 4] {
         let vc = self.color_at(t, u, v);
-        let tex = match m.base_texture {
-            Some(r) => self
-                .textures
-                .get(r.texture as usize)
-                .map_or([1.0; 4], |tx| tx.sample(&self.images, self.uv_at(t, u, v))),
-            None => [1.0; 4],
-        };
-        Some(std::array::from_fn(|k| m.base_color[k] * vc[k] * tex[k]))
+        let tex = tex.map_or([1.0; 4], |tx| tx.sample(&self.images, uv));
+        std::array::from_fn(|k| m.base_color[k] * vc[k] * tex[k])
     }
 }
 
@@ -348,5 +384,66 @@ mod tests {
         assert_eq!(Texture::default().sample(&ims, [0.3, 0.3]), [1.0; 4]);
         let _ = t.sample(&ims, [f32::NAN, f32::INFINITY]);
         assert!((srgb_to_linear(linear_to_srgb(0.2)) - 0.2).abs() < 1e-5);
+    }
+
+    /// The lookup with every texel wrapped on its own (8 wraps per bilinear sample), as the
+    /// glTF sampler defines it: the twin the one-wrap-per-axis lookup must equal bit for bit.
+    fn sample_per_texel(t: &Texture, img: &Image, uv: [f32; 2]) -> [f32; 4] {
+        let x = uv[0].clamp(-1e6, 1e6) as f64 * f64::from(img.width) - 0.5;
+        let y = uv[1].clamp(-1e6, 1e6) as f64 * f64::from(img.height) - 0.5;
+        let lut = srgb_lut();
+        let at = |i: i64, j: i64| {
+            let (x, y) = (
+                wrap_index(i, img.width, t.wrap_s),
+                wrap_index(j, img.height, t.wrap_t),
+            );
+            img.texel(lut, y as usize * img.width as usize + x as usize)
+        };
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = ((x - x0) as f32, (y - y0) as f32);
+        let (i, j) = (x0 as i64, y0 as i64);
+        let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i, j + 1), at(i + 1, j + 1));
+        std::array::from_fn(|k| {
+            let top = a[k] + (b[k] - a[k]) * fx;
+            let bot = c[k] + (d[k] - c[k]) * fx;
+            top + (bot - top) * fy
+        })
+    }
+
+    /// Bilinear lookups equal the per-texel twin bit for bit, for every wrap mode on both axes,
+    /// inside and outside `[0, 1]`, on odd and one-texel-wide images.
+    #[test]
+    fn one_wrap_per_axis_equals_per_texel_wraps() {
+        let modes = [Wrap::Repeat, Wrap::Clamp, Wrap::Mirror];
+        for (w, h) in [(5u32, 3u32), (1, 4), (2, 2)] {
+            let img = Image {
+                width: w,
+                height: h,
+                texels: (0..w * h)
+                    .map(|i| [(i * 37) as u8, (i * 91 + 5) as u8, (i * 13) as u8, 200])
+                    .collect(),
+            };
+            let images = [img.clone()];
+            let mut seed = 0x2545_f491_u32;
+            for &wrap_s in &modes {
+                for &wrap_t in &modes {
+                    let t = Texture {
+                        image: Some(0),
+                        wrap_s,
+                        wrap_t,
+                        filter: Filter::Bilinear,
+                    };
+                    for _ in 0..500 {
+                        seed ^= seed << 13;
+                        seed ^= seed >> 17;
+                        seed ^= seed << 5;
+                        let u = (seed % 4000) as f32 / 1000.0 - 2.0;
+                        let v = (seed / 4000 % 4000) as f32 / 1000.0 - 2.0;
+                        let (got, want) = (t.sample(&images, [u, v]), sample_per_texel(&t, &img, [u, v]));
+                        assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{w}x{h} {wrap_s:?}/{wrap_t:?} at ({u}, {v})");
+                    }
+                }
+            }
+        }
     }
 }

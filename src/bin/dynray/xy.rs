@@ -2,8 +2,11 @@
 //! only: update + camera rays) and "Y" (update + camera rays + shading + one shadow ray per hit
 //! and light, [`Renderer::render_full`]), measured in one loop over the same frames after one
 //! untimed warm-up frame, with the shadow rays' throughput
-//! `shadow Mrays/s = shadow rays / (Y trace − X trace)` (the difference also holds the shading,
-//! a few % of it).
+//! `shadow Mrays/s = shadow rays / (shadow seconds / threads)`, the shadow seconds being the time
+//! the threads spent gathering and tracing them ([`Renderer::shadow_seconds`], summed over
+//! threads). Our structures trace shadow rays as closest-hit tiles from the light under the exact
+//! rule; Embree's rows call its occlusion query (`rtcOccluded16` on 4×4 blocks, `rtcOccluded1`
+//! for the one-ray rows).
 
 use crate::bench::Prepared;
 use anyhow::{Context, Result};
@@ -22,6 +25,10 @@ pub struct XyRow {
     /// Camera rays, shadow rays and shading.
     pub trace_y_ms: f64,
     pub shadow_rays: u64,
+    /// Thread-seconds per frame spent on the shadow rays.
+    pub shadow_s: f64,
+    /// Threads of the pool.
+    pub threads: usize,
 }
 
 impl XyRow {
@@ -32,8 +39,8 @@ impl XyRow {
         1e3 / (self.update_ms + self.trace_y_ms)
     }
     pub fn shadow_mrays(&self) -> Option<f64> {
-        let dt = self.trace_y_ms - self.trace_x_ms;
-        (dt > 0.0 && self.shadow_rays > 0).then(|| self.shadow_rays as f64 / (dt * 1e3))
+        let wall = self.shadow_s / self.threads.max(1) as f64;
+        (wall > 0.0 && self.shadow_rays > 0).then(|| self.shadow_rays as f64 / wall * 1e-6)
     }
 }
 
@@ -52,7 +59,7 @@ impl AccelVisitor for RunXy<'_> {
         let mut film = Film::default();
         let shading = Shading::default();
         let frames = &self.p.config.frames;
-        let (mut update, mut x, mut y, mut rays) = (0.0, 0.0, 0.0, 0u64);
+        let (mut update, mut x, mut y, mut rays, mut shadow_s) = (0.0, 0.0, 0.0, 0u64, 0.0);
         for (i, &f) in std::iter::once(&frames[0]).chain(frames).enumerate() {
             scene.evaluate(scene.frame_time(f), &mut frame);
             let t0 = Instant::now();
@@ -68,6 +75,7 @@ impl AccelVisitor for RunXy<'_> {
                 x += (t2 - t1).as_secs_f64() * 1e3;
                 y += (t3 - t2).as_secs_f64() * 1e3;
                 rays += r.shadow_rays();
+                shadow_s += r.shadow_seconds();
             }
         }
         let n = frames.len().max(1) as f64;
@@ -77,6 +85,8 @@ impl AccelVisitor for RunXy<'_> {
             trace_x_ms: x / n,
             trace_y_ms: y / n,
             shadow_rays: rays / n as u64,
+            shadow_s: shadow_s / n,
+            threads: rayon::current_num_threads(),
         })
     }
 }
