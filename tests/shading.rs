@@ -374,7 +374,11 @@ fn embree_occlusion_tiles_agree_with_its_single_rays() {
             for (i, &g) in got.iter().enumerate() {
                 let ray = tile.ray(i);
                 assert_eq!(g, e.occluded(&frame, &ray, &mut s), "{packet:?} ray {i}");
-                assert_eq!(g, e.intersect(&frame, &ray, &mut s).is_some(), "{packet:?} ray {i}");
+                assert_eq!(
+                    g,
+                    e.intersect(&frame, &ray, &mut s).is_some(),
+                    "{packet:?} ray {i}"
+                );
                 shadowed += usize::from(g);
             }
             assert!(

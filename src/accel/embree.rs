@@ -297,7 +297,10 @@ impl Accel for EmbreeAccel {
     }
 
     fn occluded_tile(&self, frame: &Frame, tile: &TileRays, out: &mut [bool], s: &mut Counters) {
-        let Some(scene) = self.scene.as_ref().filter(|_| self.packet == EmbreePacket::Packet16)
+        let Some(scene) = self
+            .scene
+            .as_ref()
+            .filter(|_| self.packet == EmbreePacket::Packet16)
         else {
             for (i, o) in out.iter_mut().enumerate() {
                 *o = self.occluded(frame, &tile.ray(i), s);

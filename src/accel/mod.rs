@@ -185,7 +185,13 @@ pub trait Accel: Send + Sync {
 
     /// For each ray of a tile with a common origin, whether anything lies on it within
     /// `[0, tile.t_max]`; `out.len() == tile.dirs.len()`.
-    fn occluded_tile(&self, frame: &Frame, tile: &TileRays, out: &mut [bool], s: &mut Self::Scratch) {
+    fn occluded_tile(
+        &self,
+        frame: &Frame,
+        tile: &TileRays,
+        out: &mut [bool],
+        s: &mut Self::Scratch,
+    ) {
         for (i, o) in out.iter_mut().enumerate() {
             *o = self.occluded(frame, &tile.ray(i), s);
         }

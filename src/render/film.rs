@@ -157,7 +157,19 @@ fn fill_rows<T: Send>(
     });
 }
 
-const BACKGROUND: [f32; 4] = [0.05, 0.05, 0.08, 0.0];
+/// Copies the tile-major `src` into the row-major channel `v` (`layout.width` per row), in
+/// parallel over rows, one slice copy per tile span of a row.
+fn copy_rows<T: Copy + Send + Sync>(v: &mut [T], layout: &TileLayout, src: &[T]) {
+    let w = layout.width as usize;
+    v.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x0, start, len) in layout.row_spans(y as u32) {
+            row[x0..x0 + len].copy_from_slice(&src[start..start + len]);
+        }
+    });
+}
+
+/// The colour of pixels that hit nothing.
+pub(super) const BACKGROUND: [f32; 4] = [0.05, 0.05, 0.08, 0.0];
 
 impl Film {
     /// Bytes of one film of `width × height` with the channels of `aovs`.
@@ -190,20 +202,25 @@ impl Film {
         keep(&mut self.uv, aovs.uv, n, [0.0; 2]);
     }
 
-    /// Fills the full mode's channels (colour, albedo, shading normal, visibility, uv) from
-    /// tile-major shaded pixels; misses keep the background.
+    /// Copies the full mode's tile-major channels into the film's rows: colour (the background
+    /// on misses), depth when `depth` is not empty, and albedo, shading normal, visibility and
+    /// uv from `extra` when it is not empty (misses keep their zeros).
     pub(crate) fn shade_full(
         &mut self,
         layout: &TileLayout,
         hits: &[Option<Hit>],
-        shaded: &[super::shaded::Shaded],
+        (color, depth, extra): (&[[f32; 4]], &[f32], &[super::shaded::Extra]),
     ) {
-        let at = |i: usize| hits[i].map(|_| &shaded[i]);
         if let Some(v) = self.color.as_mut() {
-            fill_rows(v, layout, |_, _, i| {
-                at(i).map(|s| [s.color[0], s.color[1], s.color[2], 1.0])
-            });
+            copy_rows(v, layout, color);
         }
+        if let (Some(v), false) = (self.depth.as_mut(), depth.is_empty()) {
+            copy_rows(v, layout, depth);
+        }
+        if extra.is_empty() {
+            return;
+        }
+        let at = |i: usize| hits[i].map(|_| &extra[i]);
         if let Some(v) = self.albedo.as_mut() {
             fill_rows(v, layout, |_, _, i| at(i).map(|s| s.albedo));
         }
@@ -218,8 +235,8 @@ impl Film {
         }
     }
 
-    /// Fills the channels from tile-major hits (parallel over rows); the colour channel with
-    /// eye-light shading only when `eye_color` (the full mode writes its own).
+    /// Fills the channels from tile-major hits (parallel over rows); the colour and depth
+    /// channels only when `eye` (the full mode writes its own).
     pub(crate) fn shade(
         &mut self,
         layout: &TileLayout,
@@ -227,9 +244,9 @@ impl Film {
         basis: &CameraBasis,
         scene: &Scene,
         frame: &Frame,
-        eye_color: bool,
+        eye: bool,
     ) {
-        if let (Some(c), true) = (self.color.as_mut(), eye_color) {
+        if let (Some(c), true) = (self.color.as_mut(), eye) {
             fill_rows(c, layout, |x, y, i| {
                 let h = hits[i]?;
                 let [a, b, cc] = frame.tri(h.tri);
@@ -243,7 +260,7 @@ impl Film {
                 Some([base[0] * k, base[1] * k, base[2] * k, 1.0])
             });
         }
-        if let Some(z) = self.depth.as_mut() {
+        if let (Some(z), true) = (self.depth.as_mut(), eye) {
             fill_rows(z, layout, |x, y, i| {
                 hits[i].map(|h| h.t * basis.dir(x, y).length())
             });

@@ -102,9 +102,12 @@ pub struct Renderer<A: Accel> {
     slots: Vec<Mutex<Slot<A::Scratch>>>,
     hits: Vec<Option<Hit>>,
     layout: Option<TileLayout>,
-    /// Full mode: vertex normals of the frame, shaded pixels and light bits (tile-major).
+    /// Full mode: vertex normals of the frame; the shaded colour, depth (when asked for), the
+    /// other channels (when asked for) and the light bits of every pixel (tile-major).
     normals: normals::VertexNormals,
-    shaded: Vec<shaded::Shaded>,
+    color: Vec<[f32; 4]>,
+    depth: Vec<f32>,
+    extra: Vec<shaded::Extra>,
     vis: Vec<u32>,
     /// Shadow rays traced by the last full-mode frame, and the thread-seconds spent on them.
     shadow_rays: u64,
@@ -118,7 +121,9 @@ impl<A: Accel> Default for Renderer<A> {
             hits: Vec::new(),
             layout: None,
             normals: Default::default(),
-            shaded: Vec::new(),
+            color: Vec::new(),
+            depth: Vec::new(),
+            extra: Vec::new(),
             vis: Vec::new(),
             shadow_rays: 0,
             shadow_secs: 0.0,
@@ -216,7 +221,9 @@ impl<A: Accel> Renderer<A> {
         self.hits.capacity() * std::mem::size_of::<Option<Hit>>()
             + self.slots.capacity() * std::mem::size_of::<Mutex<Slot<A::Scratch>>>()
             + self.normals.memory_bytes()
-            + self.shaded.capacity() * std::mem::size_of::<shaded::Shaded>()
+            + self.color.capacity() * 16
+            + self.depth.capacity() * 4
+            + self.extra.capacity() * std::mem::size_of::<shaded::Extra>()
             + self.vis.capacity() * 4
             + dirs
     }
@@ -297,20 +304,31 @@ impl<A: Accel> Renderer<A> {
         let per = layout.tile_pixels();
         let n = layout.tiles() * per;
         self.hits.resize(n, None);
-        self.shaded.resize(n, shaded::Shaded::default());
+        let a = settings.aovs;
+        let extra = a.albedo || a.shading_normal || a.visibility || a.uv;
+        self.color.resize(n, [0.0; 4]);
+        self.depth.resize(if a.depth { n } else { 0 }, 0.0);
+        self.extra
+            .resize(if extra { n } else { 0 }, shaded::Extra::default());
         self.vis.resize(n, 0);
         self.normals.update(frame, scene.meshes());
         let basis = camera.basis(settings.width, settings.height);
         let fs = shaded::frame_shading(scene, frame, basis, shading, self.normals.get());
         let slots = &self.slots;
         let (shadow_rays, shadow_ns) = (AtomicU64::new(0), AtomicU64::new(0));
+        // The optional channels' chunks, empty where the channel is not asked for.
+        let (mut dc, mut ec) = (self.depth.chunks_mut(per), self.extra.chunks_mut(per));
+        let optional: Vec<(&mut [f32], &mut [shaded::Extra])> = (0..layout.tiles())
+            .map(|_| (dc.next().unwrap_or_default(), ec.next().unwrap_or_default()))
+            .collect();
         self.hits
             .par_chunks_mut(per)
-            .zip(self.shaded.par_chunks_mut(per))
+            .zip(self.color.par_chunks_mut(per))
             .zip(self.vis.par_chunks_mut(per))
+            .zip(optional)
             .with_max_len(1)
             .enumerate()
-            .for_each(|(ti, ((out, shaded), vis))| {
+            .for_each(|(ti, (((out, color), vis), (depth, extra)))| {
                 let slot_i = rayon::current_thread_index().unwrap_or(0) % slots.len();
                 let mut slot = slots[slot_i].lock().unwrap_or_else(|e| e.into_inner());
                 let slot = &mut *slot;
@@ -326,14 +344,27 @@ impl<A: Accel> Renderer<A> {
                 let dt = t0.elapsed().as_nanos() as u64;
                 shadow_rays.fetch_add(cast, Relaxed);
                 shadow_ns.fetch_add(dt, Relaxed);
-                Self::shade_tile(&fs, &slot.surf, &out[..n], &vis[..n], &mut shaded[..n]);
+                let m = |len: usize| if len == 0 { 0 } else { n };
+                let (dn, en) = (m(depth.len()), m(extra.len()));
+                let tile_out = shaded::TileOut {
+                    color: &mut color[..n],
+                    depth: &mut depth[..dn],
+                    extra: &mut extra[..en],
+                };
+                Self::shade_tile(
+                    &fs,
+                    (&slot.dirs, &slot.surf),
+                    &out[..n],
+                    &vis[..n],
+                    tile_out,
+                );
             });
         self.layout = Some(layout);
         self.shadow_rays = shadow_rays.into_inner();
         self.shadow_secs = shadow_ns.into_inner() as f64 * 1e-9;
         film.reset(settings.width, settings.height, settings.aovs);
         film.shade(&layout, &self.hits, &basis, scene, frame, false);
-        film.shade_full(&layout, &self.hits, &self.shaded);
+        film.shade_full(&layout, &self.hits, (&self.color, &self.depth, &self.extra));
         Ok(())
     }
 

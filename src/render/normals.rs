@@ -56,8 +56,15 @@ impl VertexNormals {
         };
         let mut done = 0;
         for (verts, tris) in parts {
-            let same = |a: &Vec3A, b: &Vec3A| a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits);
-            if !fresh && pos[verts.clone()].iter().zip(&self.seen[verts.clone()]).all(|(a, b)| same(a, b)) {
+            let same = |a: &Vec3A, b: &Vec3A| {
+                a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits)
+            };
+            if !fresh
+                && pos[verts.clone()]
+                    .iter()
+                    .zip(&self.seen[verts.clone()])
+                    .all(|(a, b)| same(a, b))
+            {
                 continue;
             }
             accumulate(frame, tris.clone(), verts.clone(), &mut self.normals);
@@ -147,12 +154,24 @@ mod tests {
     #[test]
     fn kept_normals_equal_a_whole_pass_and_skip_static_meshes() {
         let quad = |o: f32| {
-            [[0.0, 0.0, o], [1.0, 0.0, o], [1.0, 1.0, o + 0.3], [0.0, 1.0, o]].map(Vec3A::from)
+            [
+                [0.0, 0.0, o],
+                [1.0, 0.0, o],
+                [1.0, 1.0, o + 0.3],
+                [0.0, 1.0, o],
+            ]
+            .map(Vec3A::from)
         };
         let tris: Arc<[[u32; 3]]> = vec![[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]].into();
         let ranges: Arc<[MeshRange]> = vec![
-            MeshRange { first_tri: 0, mesh: 0 },
-            MeshRange { first_tri: 2, mesh: 1 },
+            MeshRange {
+                first_tri: 0,
+                mesh: 0,
+            },
+            MeshRange {
+                first_tri: 2,
+                mesh: 1,
+            },
         ]
         .into();
         let meshes = [mesh(0..2, 0..4), mesh(2..4, 4..8)];
@@ -165,7 +184,11 @@ mod tests {
             assert_eq!(done, if f == 0 { 2 } else { 1 }, "frame {f}");
             let mut whole = vec![Vec3A::ZERO; frame.positions().len()];
             accumulate(&frame, 0..frame.len(), 0..whole.len(), &mut whole);
-            let bits = |v: &[Vec3A]| v.iter().map(|n| n.to_array().map(f32::to_bits)).collect::<Vec<_>>();
+            let bits = |v: &[Vec3A]| {
+                v.iter()
+                    .map(|n| n.to_array().map(f32::to_bits))
+                    .collect::<Vec<_>>()
+            };
             assert_eq!(bits(kept.get()), bits(&whole), "frame {f}");
         }
         // Mesh 1's second triangle uses vertex 0 of mesh 0: not independent.

@@ -12,7 +12,14 @@
 //! triangle `pᵢ` lies on, or a surface within `SHADOW_SLACK` of `pᵢ` (a neighbour at a shared
 //! edge, a coincident copy) leave `pᵢ` lit; any other triangle before it shadows `pᵢ`. The rule
 //! reads only closest hits, which every structure returns exactly like the reference, so the
-//! shadows of every structure agree with the reference's ray by ray.
+//! shadows of every structure agree with the reference's ray by ray. A tile's shadow rays are
+//! packed row-major into rows of the tile's width, the last row padded with copies of its last
+//! ray (whose answers are not read), so every ray goes through the structure's packet path.
+//! Structures that answer by occlusion ([`Accel::occlusion_shadows`]: the Embree baselines)
+//! shadow the point when anything lies on `t ∈ [0, 1 − SHADOW_SLACK]`.
+//!
+//! **Per pixel**, the surface (hit point, geometric normal) is computed once and read by every
+//! light and the shading; materials and textures are looked up once per mesh and frame.
 
 use super::light::{Light, Shading};
 use super::{Renderer, Slot};
@@ -26,16 +33,26 @@ use glam::Vec3A;
 /// near the point does not shadow it.
 pub const SHADOW_SLACK: f32 = 1e-4;
 
-/// What the full mode computes per pixel (tile-major in the renderer).
+/// The full mode's channels beyond colour and depth, per pixel (tile-major in the renderer;
+/// computed only when one of them is asked for).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub(crate) struct Shaded {
-    pub(crate) color: [f32; 3],
+pub(crate) struct Extra {
     pub(crate) albedo: [f32; 3],
     pub(crate) normal: [f32; 3],
     /// Number of lights that reach the point.
     pub(crate) visible: f32,
     /// Texture coordinates.
     pub(crate) uv: [f32; 2],
+}
+
+/// A tile's outputs of the shading pass: its slices of the renderer's tile-major buffers.
+pub(super) struct TileOut<'a> {
+    /// Linear RGBA (the background on misses).
+    pub(super) color: &'a mut [[f32; 4]],
+    /// Distance along the ray (`t·|d|`), when the depth channel is asked for (else empty).
+    pub(super) depth: &'a mut [f32],
+    /// The other channels, when asked for (else empty).
+    pub(super) extra: &'a mut [Extra],
 }
 
 /// Per-frame inputs of the tile task.
@@ -242,13 +259,14 @@ impl<A: Accel> Renderer<A> {
         );
     }
 
-    /// Shades the tile's pixels from their camera hits, surfaces and light visibility bits.
+    /// Shades the tile's pixels from their camera hits, surfaces and light visibility bits
+    /// (`dirs`: the camera rays) into `out`.
     pub(super) fn shade_tile(
         fs: &FrameShading,
-        surf: &[Surface],
+        (dirs, surf): (&[Vec3A], &[Surface]),
         hits: &[Option<Hit>],
         vis: &[u32],
-        out: &mut [Shaded],
+        out: TileOut,
     ) {
         let app = fs.scene.appearance();
         let fallback = MeshShade {
@@ -256,9 +274,15 @@ impl<A: Accel> Renderer<A> {
             texture: None,
             color: [0.8; 3],
         };
-        for (i, o) in out.iter_mut().enumerate().take(hits.len()) {
-            let Some(h) = hits[i] else {
-                *o = Shaded::default();
+        for (i, h) in hits.iter().enumerate() {
+            let Some(h) = *h else {
+                out.color[i] = super::film::BACKGROUND;
+                if let Some(d) = out.depth.get_mut(i) {
+                    *d = f32::INFINITY;
+                }
+                if let Some(e) = out.extra.get_mut(i) {
+                    *e = Extra::default();
+                }
                 continue;
             };
             let s = surf[i];
@@ -285,13 +309,19 @@ impl<A: Accel> Renderer<A> {
                     }
                 }
             }
-            *o = Shaded {
-                color: [0, 1, 2].map(|c| albedo[c] * k[c] + emissive[c]),
-                albedo,
-                normal: ns.to_array(),
-                visible,
-                uv,
-            };
+            let c = [0, 1, 2].map(|c| albedo[c] * k[c] + emissive[c]);
+            out.color[i] = [c[0], c[1], c[2], 1.0];
+            if let Some(d) = out.depth.get_mut(i) {
+                *d = h.t * dirs[i].length();
+            }
+            if let Some(e) = out.extra.get_mut(i) {
+                *e = Extra {
+                    albedo,
+                    normal: ns.to_array(),
+                    visible,
+                    uv,
+                };
+            }
         }
     }
 }

@@ -254,7 +254,10 @@ impl Texture {
                 let at = |c: f64, n: u32, wrap| {
                     wrap_index((c * f64::from(n) - 0.5).round() as i64, n, wrap) as usize
                 };
-                let (x, y) = (at(u, img.width, self.wrap_s), at(v, img.height, self.wrap_t));
+                let (x, y) = (
+                    at(u, img.width, self.wrap_s),
+                    at(v, img.height, self.wrap_t),
+                );
                 img.texel(lut, y * w + x)
             }
             Filter::Bilinear => {
@@ -439,8 +442,15 @@ mod tests {
                         seed ^= seed << 5;
                         let u = (seed % 4000) as f32 / 1000.0 - 2.0;
                         let v = (seed / 4000 % 4000) as f32 / 1000.0 - 2.0;
-                        let (got, want) = (t.sample(&images, [u, v]), sample_per_texel(&t, &img, [u, v]));
-                        assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{w}x{h} {wrap_s:?}/{wrap_t:?} at ({u}, {v})");
+                        let (got, want) = (
+                            t.sample(&images, [u, v]),
+                            sample_per_texel(&t, &img, [u, v]),
+                        );
+                        assert_eq!(
+                            got.map(f32::to_bits),
+                            want.map(f32::to_bits),
+                            "{w}x{h} {wrap_s:?}/{wrap_t:?} at ({u}, {v})"
+                        );
                     }
                 }
             }
