@@ -269,8 +269,8 @@ impl Accel for EmbreeAccel {
             }
         });
         // Rays past the last full row, and invalid ones, go one by one.
-        for p in full..out.len() {
-            out[p] = self.intersect(frame, &tile.ray(p), s);
+        for (p, o) in out.iter_mut().enumerate().skip(full) {
+            *o = self.intersect(frame, &tile.ray(p), s);
         }
     }
 
@@ -318,8 +318,8 @@ impl Accel for EmbreeAccel {
                 }
             }
         });
-        for p in full..out.len() {
-            out[p] = self.occluded(frame, &tile.ray(p), s);
+        for (p, o) in out.iter_mut().enumerate().skip(full) {
+            *o = self.occluded(frame, &tile.ray(p), s);
         }
     }
 }
