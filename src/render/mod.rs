@@ -4,6 +4,7 @@
 
 mod film;
 mod light;
+mod normals;
 mod shaded;
 mod tiles;
 
@@ -22,7 +23,9 @@ use crate::scene::{Camera, CameraBasis, Frame, Scene};
 use crate::simd::Ray4;
 use glam::Vec3A;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 use std::sync::Mutex;
+use std::time::Instant;
 
 /// What to render.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -73,7 +76,11 @@ struct Slot<S> {
     /// that cast them (full shading mode).
     sdirs: Vec<Vec3A>,
     shits: Vec<Option<Hit>>,
+    /// Whether the light reaches the point of each shadow ray.
+    slit: Vec<bool>,
     active: Vec<u32>,
+    /// The surface at each camera hit of the tile (full shading mode).
+    surf: Vec<shaded::Surface>,
 }
 
 impl<S: Default> Slot<S> {
@@ -84,7 +91,9 @@ impl<S: Default> Slot<S> {
             origins: Vec::new(),
             sdirs: Vec::new(),
             shits: Vec::new(),
+            slit: Vec::new(),
             active: Vec::new(),
+            surf: Vec::new(),
         }
     }
 }
@@ -98,12 +107,16 @@ pub struct Renderer<A: Accel> {
     slots: Vec<Mutex<Slot<A::Scratch>>>,
     hits: Vec<Option<Hit>>,
     layout: Option<TileLayout>,
-    /// Full mode: vertex normals of the frame, shaded pixels and light bits (tile-major).
-    normals: Vec<Vec3A>,
-    shaded: Vec<shaded::Shaded>,
+    /// Full mode: vertex normals of the frame; the shaded colour, depth (when asked for), the
+    /// other channels (when asked for) and the light bits of every pixel (tile-major).
+    normals: normals::VertexNormals,
+    color: Vec<[f32; 4]>,
+    depth: Vec<f32>,
+    extra: Vec<shaded::Extra>,
     vis: Vec<u32>,
-    /// Shadow rays traced by the last full-mode frame.
+    /// Shadow rays traced by the last full-mode frame, and the thread-seconds spent on them.
     shadow_rays: u64,
+    shadow_secs: f64,
 }
 
 impl<A: Accel> Default for Renderer<A> {
@@ -112,10 +125,13 @@ impl<A: Accel> Default for Renderer<A> {
             slots: Vec::new(),
             hits: Vec::new(),
             layout: None,
-            normals: Vec::new(),
-            shaded: Vec::new(),
+            normals: Default::default(),
+            color: Vec::new(),
+            depth: Vec::new(),
+            extra: Vec::new(),
             vis: Vec::new(),
             shadow_rays: 0,
+            shadow_secs: 0.0,
         }
     }
 }
@@ -230,8 +246,10 @@ impl<A: Accel> Renderer<A> {
             .sum();
         self.hits.capacity() * std::mem::size_of::<Option<Hit>>()
             + self.slots.capacity() * std::mem::size_of::<Mutex<Slot<A::Scratch>>>()
-            + self.normals.capacity() * std::mem::size_of::<Vec3A>()
-            + self.shaded.capacity() * std::mem::size_of::<shaded::Shaded>()
+            + self.normals.memory_bytes()
+            + self.color.capacity() * 16
+            + self.depth.capacity() * 4
+            + self.extra.capacity() * std::mem::size_of::<shaded::Extra>()
             + self.vis.capacity() * 4
             + dirs
     }
@@ -313,39 +331,67 @@ impl<A: Accel> Renderer<A> {
         let per = layout.tile_pixels();
         let n = layout.tiles() * per;
         self.hits.resize(n, None);
-        self.shaded.resize(n, shaded::Shaded::default());
+        let a = settings.aovs;
+        let extra = a.albedo || a.shading_normal || a.visibility || a.uv;
+        self.color.resize(n, [0.0; 4]);
+        self.depth.resize(if a.depth { n } else { 0 }, 0.0);
+        self.extra
+            .resize(if extra { n } else { 0 }, shaded::Extra::default());
         self.vis.resize(n, 0);
-        crate::scene::normals::shading_normals(scene, frame, &mut self.normals);
+        self.normals.update(scene, frame);
         let basis = camera.basis(settings.width, settings.height);
-        let fs = shaded::frame_shading(scene, frame, basis, shading, &self.normals);
+        let fs = shaded::frame_shading(scene, frame, basis, shading, self.normals.get());
         let slots = &self.slots;
-        let shadow_rays = std::sync::atomic::AtomicU64::new(0);
+        let (shadow_rays, shadow_ns) = (AtomicU64::new(0), AtomicU64::new(0));
+        // The optional channels' chunks, empty where the channel is not asked for.
+        let (mut dc, mut ec) = (self.depth.chunks_mut(per), self.extra.chunks_mut(per));
+        let optional: Vec<(&mut [f32], &mut [shaded::Extra])> = (0..layout.tiles())
+            .map(|_| (dc.next().unwrap_or_default(), ec.next().unwrap_or_default()))
+            .collect();
         self.hits
             .par_chunks_mut(per)
-            .zip(self.shaded.par_chunks_mut(per))
+            .zip(self.color.par_chunks_mut(per))
             .zip(self.vis.par_chunks_mut(per))
+            .zip(optional)
             .with_max_len(1)
             .enumerate()
-            .for_each(|(ti, ((out, shaded), vis))| {
+            .for_each(|(ti, (((out, color), vis), (depth, extra)))| {
                 let slot_i = rayon::current_thread_index().unwrap_or(0) % slots.len();
                 let mut slot = slots[slot_i].lock().unwrap_or_else(|e| e.into_inner());
                 let slot = &mut *slot;
                 let (w, n) = Self::camera_tile(accel, frame, &basis, &layout, ti, slot, out);
+                Self::surfaces(&fs, slot, &out[..n]);
                 vis[..n].fill(0);
                 let mut cast = 0;
+                let t0 = Instant::now();
                 for (l, light) in fs.lights.iter().enumerate() {
                     Self::shadow_tile(accel, &fs, slot, (l, light), &out[..n], w, &mut vis[..n]);
                     cast += slot.active.len() as u64;
                 }
-                shadow_rays.fetch_add(cast, std::sync::atomic::Ordering::Relaxed);
-                let rays = (&slot.origins[..], &slot.dirs[..]);
-                Self::shade_tile(&fs, rays, &out[..n], &vis[..n], &mut shaded[..n]);
+                let dt = t0.elapsed().as_nanos() as u64;
+                shadow_rays.fetch_add(cast, Relaxed);
+                shadow_ns.fetch_add(dt, Relaxed);
+                let m = |len: usize| if len == 0 { 0 } else { n };
+                let (dn, en) = (m(depth.len()), m(extra.len()));
+                let tile_out = shaded::TileOut {
+                    color: &mut color[..n],
+                    depth: &mut depth[..dn],
+                    extra: &mut extra[..en],
+                };
+                Self::shade_tile(
+                    &fs,
+                    (&slot.dirs, &slot.surf),
+                    &out[..n],
+                    &vis[..n],
+                    tile_out,
+                );
             });
         self.layout = Some(layout);
         self.shadow_rays = shadow_rays.into_inner();
+        self.shadow_secs = shadow_ns.into_inner() as f64 * 1e-9;
         film.reset(settings.width, settings.height, settings.aovs);
         film.shade(&layout, &self.hits, &basis, scene, frame, false);
-        film.shade_full(&layout, &self.hits, &self.shaded);
+        film.shade_full(&layout, &self.hits, (&self.color, &self.depth, &self.extra));
         Ok(())
     }
 
@@ -353,6 +399,13 @@ impl<A: Accel> Renderer<A> {
     /// on the lit side of its surface).
     pub fn shadow_rays(&self) -> u64 {
         self.shadow_rays
+    }
+
+    /// Seconds the threads spent gathering and tracing the shadow rays of the last
+    /// [`Renderer::render_full`], summed over threads (divide by the thread count for the wall
+    /// time they took).
+    pub fn shadow_seconds(&self) -> f64 {
+        self.shadow_secs
     }
 
     /// Shadow visibility bits of the last [`Renderer::render_full`] at pixel `(x, y)` (bit `l`
