@@ -236,10 +236,15 @@ fn tiles<A: Accel>(
 
 /// The two-level scene's hits (single rays and tiles) equal the flat f32 brute force bit for
 /// bit and the f64 reference, at three times of the clip, with parts forced by
-/// [`Plan::split`] and with the plan `auto` picks.
+/// [`Plan::split`], with the plan `auto` picks, and with the split that goes flat after its
+/// first traced frame (`flat_above_rays`).
 fn check_scene(scene: &Scene, res: u32, what: &str) -> usize {
     let mut checked = 0;
-    for plan in [Plan::split(scene), Plan::for_scene(scene)] {
+    let leaves = Plan {
+        flat_above_rays: Some(0),
+        ..Plan::split(scene)
+    };
+    for plan in [Plan::split(scene), Plan::for_scene(scene), leaves] {
         let mut two = TwoLevel::build(scene, &plan).unwrap();
         let mut brute = BruteF32::default();
         let mut frame = scene.frame();
@@ -524,6 +529,7 @@ fn auto_plan_splits_only_where_it_pays() {
         stage,
         Plan {
             reason: stage.reason.clone(),
+            flat_above_rays: Some(79883 + 8673),
             ..Plan::split(&stage_scene)
         }
     );
@@ -539,6 +545,9 @@ fn auto_plan_splits_only_where_it_pays() {
         assert!(p.is_flat(), "{file}: {}", p.describe());
         assert_eq!(p.parts[0].bottom, dynray::BottomKind::Bvh, "{file}");
     }
+    // Nothing moves: the flat tree skips its refit, the split would only add trace.
+    let bunny = Plan::for_scene(&load("static_stanford_bunny/stanford-bunny.obj", None));
+    assert!(bunny.is_flat(), "{}", bunny.describe());
     let fox = Plan::for_scene(&load("khronos_Fox/Fox.glb", None));
     assert!(fox.is_flat());
     assert_eq!(fox.parts[0].bottom, dynray::BottomKind::Bvh);
@@ -548,6 +557,48 @@ fn auto_plan_splits_only_where_it_pays() {
     let p = Plan::for_scene(&twister);
     assert!(p.is_flat());
     assert_eq!(p.parts[0].bottom, dynray::BottomKind::Bvh);
+}
+
+/// `auto`'s split leaves for the flat tree after a first traced frame of more rays than
+/// `flat_above_rays`, and keeps the split otherwise; hits equal the brute force either way.
+#[test]
+fn auto_goes_flat_above_its_ray_count() {
+    let scene = placed_scene();
+    let res = 24;
+    for (limit, flat) in [
+        (Some(res as u64 * res as u64 - 1), true),
+        (Some(u64::MAX), false),
+    ] {
+        let plan = Plan {
+            flat_above_rays: limit,
+            ..Plan::split(&scene)
+        };
+        let mut two = TwoLevel::build(&scene, &plan).unwrap();
+        let mut brute = BruteF32::default();
+        let mut frame = scene.frame();
+        for (k, t) in times(&scene).into_iter().enumerate() {
+            scene.evaluate(t, &mut frame);
+            two.update(&frame).unwrap();
+            brute.update(&frame).unwrap();
+            let want_flat = flat && k > 0;
+            assert_eq!(
+                two.picked().is_some(),
+                want_flat,
+                "limit {limit:?} frame {k}"
+            );
+            let (rays, basis) = camera_rays(&scene, t, res);
+            let mut sb = Default::default();
+            let want: Vec<_> = rays
+                .iter()
+                .map(|r| brute.intersect(&frame, r, &mut sb))
+                .collect();
+            assert_eq!(
+                tiles(&two, &frame, &basis, res, 8),
+                want,
+                "limit {limit:?} t={t}"
+            );
+        }
+    }
 }
 
 /// Embree's instanced row on the shared scenes with rigid instances and on the placed scene:

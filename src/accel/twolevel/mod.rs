@@ -45,6 +45,7 @@ use crate::simd::Frustum;
 use bottom::Bottom;
 use instance::Instances;
 use part::Part;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 /// Per-frame update time of a two-level structure, split by level (milliseconds).
@@ -113,6 +114,11 @@ pub struct TwoLevel {
     triangle_count: usize,
     split: UpdateSplit,
     plan: Option<Plan>,
+    /// `auto`'s flat tree, built with the split and kept until the first traced frame decides
+    /// ([`Plan::flat_above_rays`]): refitted and used from then on, or dropped.
+    standby: Option<Bottom>,
+    /// Rays traced since the last update while a decision is pending.
+    rays: AtomicU64,
 }
 
 impl TwoLevel {
@@ -151,6 +157,16 @@ impl TwoLevel {
             }
             parts.push(part);
         }
+        // Built here, untimed like the parts built once: leaving the split then costs one
+        // refit, the flat tree's usual update.
+        let standby = match plan.flat_above_rays {
+            Some(_) => {
+                let mut b = Bottom::new(BottomKind::Bvh);
+                b.update(&flat)?;
+                Some(b)
+            }
+            None => None,
+        };
         Ok(TwoLevel {
             flat: None,
             parts,
@@ -159,7 +175,29 @@ impl TwoLevel {
             triangle_count: scene.triangle_count(),
             split,
             plan: Some(plan.clone()),
+            standby,
+            rays: AtomicU64::new(0),
         })
+    }
+
+    /// `auto`'s decision after its first traced frame: the flat tree when that frame traced
+    /// more rays than [`Plan::flat_above_rays`] (the parts and instances are dropped), else
+    /// the split for good.
+    fn decide(&mut self) {
+        let traced = *self.rays.get_mut();
+        let limit = self.plan.as_ref().and_then(|p| p.flat_above_rays);
+        let (Some(limit), true) = (limit, traced > 0) else {
+            return;
+        };
+        let standby = self.standby.take();
+        if traced > limit {
+            self.flat = standby;
+            self.parts.clear();
+            self.instances = None;
+            self.per_frame.clear();
+            self.split.moving_triangles = self.triangle_count;
+            self.split.rigid_triangles = 0;
+        }
     }
 
     /// The plan this structure was built from.
@@ -212,6 +250,9 @@ impl Accel for TwoLevel {
                     self.triangle_count
                 ),
             ));
+        }
+        if self.standby.is_some() {
+            self.decide();
         }
         if let Some(b) = self.flat.as_mut() {
             let t0 = Instant::now();
@@ -289,6 +330,9 @@ impl Accel for TwoLevel {
             return;
         }
         let n = tile.dirs.len().min(out.len());
+        if self.standby.is_some() {
+            self.rays.fetch_add(n as u64, Ordering::Relaxed);
+        }
         out[..n].fill(None);
         let w = tile.width.max(1);
         let h = (n as u32) / w;

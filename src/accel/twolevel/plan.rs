@@ -33,6 +33,13 @@ pub(crate) const MIN_KEPT_SHARE: f64 = 0.25;
 /// Fewest static or instanced rigid triangles for which the split's smaller update pays for
 /// its dearer trace.
 pub(crate) const MIN_KEPT_TRIANGLES: usize = 16_384;
+/// Rays per frame, per static or instanced rigid triangle, above which the split's dearer
+/// trace costs more than its update saves, so `auto` goes flat after its first traced frame
+/// ([`Plan::flat_above_rays`]). Measured on composite_stage (88.6K such triangles of 135K; the
+/// README's suite, 2 threads): the split saves 0.9 ms of update at 256² and 1.4 ms at 1024²
+/// and costs 11.4 and 8.1 ns of trace per ray, a break-even of 79K and 173K rays, 0.9 and 2.0
+/// per kept triangle; the lower end is taken.
+pub(crate) const FLAT_RAYS_PER_KEPT_TRIANGLE: f64 = 1.0;
 
 /// One part of a plan.
 #[derive(Clone, Debug, PartialEq)]
@@ -58,6 +65,10 @@ pub struct Plan {
     pub counts: Vec<(MotionKind, usize, usize)>,
     /// Why the plan is what it is.
     pub reason: String,
+    /// `auto`'s split only: when a frame traces more rays than this, the structure leaves the
+    /// split for the flat `bvh` (refitted per frame) from the next update on, as the split's
+    /// trace then costs more than its update saves ([`FLAT_RAYS_PER_KEPT_TRIANGLE`]).
+    pub flat_above_rays: Option<u64>,
 }
 
 impl Plan {
@@ -67,24 +78,34 @@ impl Plan {
         let n = scene.triangle_count();
         let kept = n - split.moving_triangles();
         let share = kept as f64 / n.max(1) as f64;
-        if kept >= MIN_KEPT_TRIANGLES && share >= MIN_KEPT_SHARE {
+        // Nothing moves: the flat tree skips the refit of an unchanged frame, so the split
+        // would only add its trace.
+        let still = split.moving_triangles() == 0 && split.instanced_triangles() == 0;
+        if !still && kept >= MIN_KEPT_TRIANGLES && share >= MIN_KEPT_SHARE {
+            let rays = (kept as f64 * FLAT_RAYS_PER_KEPT_TRIANGLE) as u64;
             return Plan {
                 reason: format!(
                     "{} ({kept} triangles, {:.0} %, not deformed: at least {MIN_KEPT_TRIANGLES} \
-                     and {:.0} %)",
+                     and {:.0} %); flat bvh from the second frame if a frame traces more than \
+                     {rays} rays",
                     split.reason,
                     share * 100.0,
                     MIN_KEPT_SHARE * 100.0
                 ),
+                flat_above_rays: Some(rays),
                 ..split
             };
         }
-        let reason = format!(
-            "flat bvh (refitted per frame): {kept} triangles ({:.0} %) not deformed, below \
-             {MIN_KEPT_TRIANGLES} or {:.0} %",
-            share * 100.0,
-            MIN_KEPT_SHARE * 100.0
-        );
+        let reason = if still {
+            "flat bvh (refitted per frame, skipped while nothing moves): no mesh moves".to_string()
+        } else {
+            format!(
+                "flat bvh (refitted per frame): {kept} triangles ({:.0} %) not deformed, below \
+                 {MIN_KEPT_TRIANGLES} or {:.0} %",
+                share * 100.0,
+                MIN_KEPT_SHARE * 100.0
+            )
+        };
         let bottom = BottomKind::Bvh;
         Plan {
             parts: vec![PlanPart {
@@ -96,6 +117,7 @@ impl Plan {
             }],
             counts: split.counts,
             reason,
+            flat_above_rays: None,
         }
     }
 
@@ -162,6 +184,7 @@ impl Plan {
                 share * 100.0,
                 nm - nr
             ),
+            flat_above_rays: None,
         }
     }
 
