@@ -77,8 +77,9 @@ pub enum AccelKind {
     SpaceTime,
     /// Chosen by motion class and size ([`Plan`]): the two-level split (static meshes in a
     /// `bvh` built once, rigid ones as placed instances, deforming clusters refitted) when at
-    /// least 16384 triangles and 25 % of the scene are static or rigid, else the flat `bvh`
-    /// refitted per frame. Needs [`AccelKind::visit`].
+    /// least 16384 triangles and 25 % of the scene are static or rigid and something moves
+    /// (flat from the second frame when a frame traces more rays than those triangles), else
+    /// the flat `bvh` refitted per frame. Needs [`AccelKind::visit`].
     Auto,
     /// The two-level scene whatever the sizes ([`Plan::split`]): static meshes in a `bvh`
     /// built once, rigid ones as instances of object-space trees, deforming ones in per-frame

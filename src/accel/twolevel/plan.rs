@@ -12,6 +12,13 @@
 //!   closest hit through every tree (`bvh/placed_packet.rs`) its trace is within a few tens of
 //!   per cent of the flat `bvh`'s (composite_stage 256², callgrind: 116.5M against 97.9M
 //!   instructions; it was 447.4M with instances traced ray by ray);
+//! * the split saves update time per frame and costs trace time per ray, so `auto`'s plan
+//!   carries a ray count ([`Plan::flat_above_rays`], [`FLAT_RAYS_PER_KEPT_TRIANGLE`] per static
+//!   or rigid triangle): a first traced frame with more rays makes the structure refit a flat
+//!   `bvh` (built beside the split, before frame 0) from the next frame on (composite_stage
+//!   512², callgrind, 1 thread, trace instructions per frame: 106.6M flat against 126.8M split);
+//!   a scene where nothing moves gets the flat `bvh` (its refit is skipped on an unchanged
+//!   frame, so the split would only add trace);
 //! * every other scene gets the flat `bvh`, refitted per frame. On the smaller mixed scenes
 //!   (CesiumMilkTruck, BoxAnimated, MoveThemAll) the split saves a refit of a few thousand
 //!   triangles (under 0.1 ms) and its trace costs 14–35 % more instructions than the flat tree's
@@ -67,7 +74,8 @@ pub struct Plan {
     pub reason: String,
     /// `auto`'s split only: when a frame traces more rays than this, the structure leaves the
     /// split for the flat `bvh` (refitted per frame) from the next update on, as the split's
-    /// trace then costs more than its update saves ([`FLAT_RAYS_PER_KEPT_TRIANGLE`]).
+    /// trace then costs more than its update saves (one ray per static or rigid triangle,
+    /// measured on composite_stage: the module docs of `twolevel/plan.rs`).
     pub flat_above_rays: Option<u64>,
 }
 
