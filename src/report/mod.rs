@@ -362,7 +362,9 @@ pub fn run_structure<A: Accel>(
     Ok((row, kept))
 }
 
-/// Times the oracle floor over the fixture's frames with the per-pixel triangles `tris`.
+/// Times the oracle floor over the fixture's frames with the per-pixel triangles `tris`
+/// (perspective cameras: its packets share the eye as origin; [`Report`] leaves it out for
+/// orthographic ones).
 pub fn run_oracle(fixture: &Fixture, config: &BenchConfig, tris: &PixelTris) -> Oracle {
     let threads = rayon::current_num_threads().max(1) as u32;
     let layout = TileLayout::new(
@@ -524,8 +526,10 @@ impl Report {
             )??;
             row.preprocess_ms = row.preprocess_ms.filter(|_| kind.preprocesses());
             // The oracle's triangles come from the first structure that agrees on every sampled
-            // ray (its per-pixel hits are then exact up to edge ambiguity).
-            if let (Some(h), false) = (hits, row.flagged()) {
+            // ray (its per-pixel hits are then exact up to edge ambiguity). The floor's packets
+            // share the eye as origin, so an orthographic camera (an origin per pixel) has none.
+            let perspective = fixture.cameras.iter().all(|c| c.ortho.is_none());
+            if let (Some(h), false, true) = (hits, row.flagged(), perspective) {
                 report.oracle = Some(run_oracle(fixture, config, &h));
                 report.oracle_source = row.structure.clone();
             }
