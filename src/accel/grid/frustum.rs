@@ -22,60 +22,58 @@
 //! projection, and only the groups whose (widened) slope rectangle meets that bound are tested
 //! (the same test as the side planes, as a quotient; four groups per SIMD comparison). Others
 //! are culled against the side planes of each *sub-packet* (four consecutive 4-ray groups).
-//! Survivors are tested against the group's live rays four at a time ([`intersect_tri4`],
-//! lane by lane equal to the scalar kernel; with the vertex permutation of the watertight test
-//! done once per triangle when the whole packet shares it, [`intersect_tri4_permuted`], and for
+//! Survivors are tested against the group's live rays four at a time
+//! ([`intersect_tri4`](crate::simd::intersect_tri4), lane by lane equal to the scalar kernel;
+//! with the vertex permutation of the watertight test done once per triangle when the whole
+//! packet shares it, [`intersect_tri4_permuted`](crate::simd::intersect_tri4_permuted), and for
 //! a common origin the vertices taken relative to it once per triangle too,
-//! [`intersect_tri4_shared`]). Live groups and culled sub-packets are bitmasks (a packet has at
-//! most 64 groups), so a triangle's tests visit only the surviving groups.
-//! **Mailboxing**: one stamp per
-//! packet. **Retirement**: a ray that found a hit at `t` needs no slice beyond the one holding
-//! `ζ(t) + m` (`m` = [`CELL_EPS`] plus `10⁻⁵` of the distance, far above the kernel's rounding):
-//! a closer triangle is hit at a point inside a cell of an earlier or the same slice, and every
-//! triangle is listed in every cell its (widened) box touches. A packet ends when all its rays
-//! have retired. Packets whose rays have no common sign on any axis fall back to per-ray DDA.
+//! [`intersect_tri4_shared`](crate::simd::intersect_tri4_shared)). Live groups and culled
+//! sub-packets are bitmasks (a packet has at most 64 groups), so a triangle's tests visit only
+//! the surviving groups. **Mailboxing**: one stamp per packet. Packets whose rays have no common
+//! sign on any axis fall back to per-ray DDA.
+//!
+//! This file holds the packet's rays ([`Group`], [`PacketBuf`]), how tiles and ray quadruples
+//! become packets, and the culling tests; `packet_walk.rs` walks one packet, phase by phase, and
+//! retires its rays.
 
+use super::packet_walk::run_packet;
 use super::traverse::intersect_dda;
-use super::{cell_floor, Grid, GridScratch, Layout, CELL_EPS};
+use super::{Grid, GridScratch};
 use crate::accel::TileRays;
 use crate::math::{Hit, Ray};
-use crate::scene::hit_filter::keep_lanes;
 use crate::scene::Frame;
-use crate::simd::{
-    dirs_soa, intersect_tri4, intersect_tri4_permuted, intersect_tri4_shared, F32x4, M32x4,
-    PermutedTri, RayPre4, SharedTri,
-};
+use crate::simd::{dirs_soa, F32x4, M32x4, RayPre4};
 use glam::Vec3A;
 use std::ops::Range;
 
 /// Four rays of a packet in SoA form, with their closest hits so far.
 #[derive(Clone, Copy, Debug)]
-struct Group {
-    pre: RayPre4,
+pub(super) struct Group {
+    pub(super) pre: RayPre4,
     /// Per-lane upper bound: the ray's `t_max`, then its best hit's `t`; `-inf` once retired
     /// (and in inactive lanes).
-    t_max: F32x4,
-    o: [[f32; 4]; 3],
-    d: [[f32; 4]; 3],
-    t_min: [f32; 4],
-    t_end: [f32; 4],
+    pub(super) t_max: F32x4,
+    pub(super) o: [[f32; 4]; 3],
+    pub(super) d: [[f32; 4]; 3],
+    pub(super) t_min: [f32; 4],
+    pub(super) t_end: [f32; 4],
     /// The last slice (walk order, 0 = first) each lane may still need.
-    last: [i32; 4],
+    pub(super) last: [i32; 4],
     /// `min(last)` over the live lanes (`i32::MAX` when none is live).
-    retire_at: i32,
+    pub(super) retire_at: i32,
     /// Lanes still walking.
-    live: u32,
+    pub(super) live: u32,
     /// Lanes holding a valid ray.
-    active: u32,
+    pub(super) active: u32,
     /// Lanes with a hit, and the hit.
-    hit: u32,
-    t: [f32; 4],
-    tri: [u32; 4],
-    u: [f32; 4],
-    v: [f32; 4],
+    pub(super) hit: u32,
+    pub(super) t: [f32; 4],
+    pub(super) tri: [u32; 4],
+    pub(super) u: [f32; 4],
+    pub(super) v: [f32; 4],
     /// Output slot of each filled lane; `len` lanes are filled (valid or not).
-    slot: [u32; 4],
-    len: u8,
+    pub(super) slot: [u32; 4],
+    pub(super) len: u8,
 }
 
 impl Group {
@@ -151,7 +149,7 @@ impl Group {
     /// The watertight set-up of the four lanes (deferred until the packet meets a triangle:
     /// packets that only cross empty cells, or miss the grid, never pay for it).
     #[inline]
-    fn prepare(&mut self) {
+    pub(super) fn prepare(&mut self) {
         let f = F32x4::from_array;
         self.pre = RayPre4::from_soa(
             [f(self.o[0]), f(self.o[1]), f(self.o[2])],
@@ -162,7 +160,7 @@ impl Group {
     }
 
     #[inline]
-    fn ray(&self, i: usize) -> Ray {
+    pub(super) fn ray(&self, i: usize) -> Ray {
         Ray {
             origin: Vec3A::new(self.o[0][i], self.o[1][i], self.o[2][i]),
             dir: Vec3A::new(self.d[0][i], self.d[1][i], self.d[2][i]),
@@ -186,25 +184,25 @@ impl Group {
 /// Reused packet buffers (in the thread's scratch).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct PacketBuf {
-    groups: Vec<Group>,
+    pub(super) groups: Vec<Group>,
     /// Widened world slopes `[σu_min, σu_max, σv_min, σv_max]` of each four groups.
-    sub: Vec<[f32; 4]>,
+    pub(super) sub: Vec<[f32; 4]>,
     /// Side planes of each four groups (culling packets of more than four groups).
-    sub_planes: Vec<Planes>,
+    pub(super) sub_planes: Vec<Planes>,
     /// Widened world slopes of each group, four groups a [`SlopeRects`].
-    rects: Vec<SlopeRects>,
+    pub(super) rects: Vec<SlopeRects>,
     /// The same of each four groups (the union of theirs), sixteen groups a [`SlopeRects`].
-    sub_rects: Vec<SlopeRects>,
+    pub(super) sub_rects: Vec<SlopeRects>,
 }
 
 /// The widened world-slope rectangles `σu ∈ [lo_u, hi_u]`, `σv ∈ [lo_v, hi_v]` of four groups,
 /// one lane per group (an empty group: an empty rectangle).
 #[derive(Clone, Copy, Debug)]
-struct SlopeRects {
-    lo_u: F32x4,
-    hi_u: F32x4,
-    lo_v: F32x4,
-    hi_v: F32x4,
+pub(super) struct SlopeRects {
+    pub(super) lo_u: F32x4,
+    pub(super) hi_u: F32x4,
+    pub(super) lo_v: F32x4,
+    pub(super) hi_v: F32x4,
 }
 
 impl SlopeRects {
@@ -220,7 +218,7 @@ impl SlopeRects {
     }
 
     /// Lane `j` holds `r[j]` (missing lanes: empty rectangles).
-    fn from_rects(r: &[[f32; 4]]) -> Self {
+    pub(super) fn from_rects(r: &[[f32; 4]]) -> Self {
         let e = [
             f32::INFINITY,
             f32::NEG_INFINITY,
@@ -239,7 +237,7 @@ impl SlopeRects {
 
 /// The smallest slope rectangle `[lo_u, hi_u, lo_v, hi_v]` holding every one of `rs` (empty,
 /// `[+∞, −∞, +∞, −∞]`, for none).
-fn rect_union(rs: &[[f32; 4]]) -> [f32; 4] {
+pub(super) fn rect_union(rs: &[[f32; 4]]) -> [f32; 4] {
     let empty = [
         f32::INFINITY,
         f32::NEG_INFINITY,
@@ -264,7 +262,7 @@ fn rect_union(rs: &[[f32; 4]]) -> [f32; 4] {
 /// σ_min`, so the rectangle test is the plane test of [`Planes`] computed as a quotient (a few
 /// ulps either way, far inside the slopes' `1e-5` widening; `τ` is `a·fl(1/b)`).
 #[inline(always)]
-fn tri_slopes(
+pub(super) fn tri_slopes(
     t: &[Vec3A; 3],
     o: Vec3A,
     (k, u, v): (usize, usize, usize),
@@ -285,7 +283,7 @@ fn tri_slopes(
 /// The groups (bit `gi`) whose slope rectangle meets the triangle's `ts` ([`tri_slopes`]):
 /// first the rectangles of each four groups (`sub_rects`), then the groups of those that meet.
 #[inline(always)]
-fn groups_meeting(sub_rects: &[SlopeRects], rects: &[SlopeRects], ts: &[f32; 4]) -> u64 {
+pub(super) fn groups_meeting(sub_rects: &[SlopeRects], rects: &[SlopeRects], ts: &[f32; 4]) -> u64 {
     let ts = ts.map(F32x4::splat);
     let mut m = 0u64;
     for (q, sr) in sub_rects.iter().enumerate() {
@@ -320,7 +318,9 @@ impl PacketBuf {
         }
     }
 
-    /// Writes every filled lane's result to `out`.
+    /// Writes every filled lane's result to `out` (out of line: inlined into the tile loop it
+    /// cost 1 % more instructions, callgrind).
+    #[inline(never)]
     fn write(&self, frame: &Frame, out: &mut [Option<Hit>]) {
         // Neighbouring hits are mostly on one mesh: the last mesh's span is kept.
         let (mut mesh, mut span) = (0, 0..0);
@@ -340,9 +340,9 @@ impl PacketBuf {
 /// Four frustum side planes through the common origin, one per lane: `n · (p − o) < 0` is
 /// outside.
 #[derive(Clone, Copy, Debug)]
-struct Planes {
-    o: Vec3A,
-    n: [F32x4; 3],
+pub(super) struct Planes {
+    pub(super) o: Vec3A,
+    pub(super) n: [F32x4; 3],
 }
 
 impl Planes {
@@ -350,7 +350,7 @@ impl Planes {
     /// `[σu_min, σu_max, σv_min, σv_max]`: `a_U − σ_min·b ≥ 0`, `σ_max·b − a_U ≥ 0`, … with
     /// `b = s_K·a_K`. Per vertex and plane the sign of `n·a` equals that of
     /// `a_U − fl(σ·b)`, because `n` has one unit, one zero and one `∓σ·s_K` component.
-    fn new(o: Vec3A, k: usize, sk: f32, s: [f32; 4]) -> Self {
+    pub(super) fn new(o: Vec3A, k: usize, sk: f32, s: [f32; 4]) -> Self {
         let (u, v) = ((k + 1) % 3, (k + 2) % 3);
         let mut n = [[0.0f32; 4]; 3];
         n[u][0] = 1.0;
@@ -379,18 +379,18 @@ impl Planes {
 
     /// True when all three vertices are outside one plane.
     #[inline(always)]
-    fn culls(&self, t: &[Vec3A; 3]) -> bool {
+    pub(super) fn culls(&self, t: &[Vec3A; 3]) -> bool {
         (self.outside(t[0]) & self.outside(t[1]) & self.outside(t[2])).any()
     }
 }
 
 #[inline]
-fn widen_lo(s: f32) -> f32 {
+pub(super) fn widen_lo(s: f32) -> f32 {
     s - 1e-5 * (1.0 + s.abs())
 }
 
 #[inline]
-fn widen_hi(s: f32) -> f32 {
+pub(super) fn widen_hi(s: f32) -> f32 {
     s + 1e-5 * (1.0 + s.abs())
 }
 
@@ -487,401 +487,9 @@ pub(super) fn trace_rays(
     s.packet = buf;
 }
 
-/// The dominant axis of the packet: an axis on which every valid ray has the same non-zero sign,
-/// preferring the largest `|d|` of the first valid ray; `None` when no axis qualifies.
-fn dominant_axis(groups: &[Group]) -> Option<(usize, f32)> {
-    let mut pos = [true; 3];
-    let mut neg = [true; 3];
-    let mut first: Option<[f32; 3]> = None;
-    for g in groups.iter().filter(|g| g.active != 0) {
-        for a in 0..3 {
-            let d = F32x4::from_array(g.d[a]);
-            pos[a] &= d.cmpgt(F32x4::splat(0.0)).bitmask() & g.active == g.active;
-            neg[a] &= d.cmplt(F32x4::splat(0.0)).bitmask() & g.active == g.active;
-        }
-        if first.is_none() {
-            let i = g.active.trailing_zeros() as usize;
-            first = Some([g.d[0][i], g.d[1][i], g.d[2][i]]);
-        }
-    }
-    let d0 = first?;
-    let mut best: Option<(usize, f32)> = None;
-    for a in 0..3 {
-        if (pos[a] || neg[a]) && best.is_none_or(|(b, _)| d0[a].abs() > d0[b].abs()) {
-            best = Some((a, if pos[a] { 1.0 } else { -1.0 }));
-        }
-    }
-    best
-}
-
-/// Clips `[lo, hi]` to the `δ` where `a + δ·s ≥ c` (`ge`) or `a + δ·s ≤ c`.
-#[inline]
-fn clip_linear(lo: f64, hi: f64, a: f64, s: f64, c: f64, ge: bool) -> (f64, f64) {
-    if s == 0.0 {
-        let ok = if ge { a >= c } else { a <= c };
-        return if ok {
-            (lo, hi)
-        } else {
-            (f64::INFINITY, f64::NEG_INFINITY)
-        };
-    }
-    let x = (c - a) / s;
-    // Solutions lie above `x` when the bound grows towards the feasible side.
-    if (s > 0.0) == ge {
-        (lo.max(x), hi)
-    } else {
-        (lo, hi.min(x))
-    }
-}
-
-/// The walk of one packet along `k`: its slices and how a `ζ` maps to one.
-#[derive(Clone, Copy, Debug)]
-struct Walk {
-    sk: f64,
-    k_first: i64,
-    step: i64,
-    top: f64,
-    n_end: i32,
-    /// Grid cells per world unit along `K` (`inv_cell[k]`).
-    ic_k: f64,
-}
-
-impl Walk {
-    /// The slice (walk order) holding `ζ`, clamped to `0..=n_end`.
-    #[inline]
-    fn slice_of(&self, zeta: f64) -> i32 {
-        let slab = cell_floor(self.sk * zeta, self.top) as i64;
-        (((slab - self.k_first) * self.step).clamp(0, self.n_end as i64)) as i32
-    }
-
-    /// The last slice a ray from `ζ_o` with `|d_K| = dk` needs once it has a hit at `t`.
-    #[inline]
-    fn last_for_hit(&self, zeta_o: f64, dk: f32, t: f32) -> i32 {
-        let dist = t as f64 * (dk.abs() as f64 * self.ic_k);
-        self.slice_of(zeta_o + dist + CELL_EPS + 1e-5 * dist.abs())
-    }
-}
-
-/// Grid-space `ζ` of a world point.
-#[inline]
-fn zeta_of(l: &Layout, k: usize, sk: f64, p: Vec3A) -> f64 {
-    sk * (p[k] as f64 - l.origin[k]) * l.inv_cell[k]
-}
-
-/// Traces the rays of `buf` as one packet; results land in the groups' hit fields.
-/// `origin`: the rays' common origin, when they share one.
-fn run_packet(
-    grid: &Grid,
-    frame: &Frame,
-    origin: Option<Vec3A>,
-    buf: &mut PacketBuf,
-    s: &mut GridScratch,
-) {
-    if grid.is_empty() || buf.groups.iter().all(|g| g.active == 0) {
-        return;
-    }
-    let Some((k, skf)) = dominant_axis(&buf.groups) else {
-        crate::count!(s, fallbacks += 1);
-        for g in buf.groups.iter_mut() {
-            for i in 0..4 {
-                if g.active >> i & 1 == 0 {
-                    continue;
-                }
-                if let Some(h) = intersect_dda(grid, frame, &g.ray(i), s) {
-                    g.hit |= 1 << i;
-                    (g.t[i], g.tri[i], g.u[i], g.v[i]) = (h.t, h.tri, h.u, h.v);
-                }
-            }
-        }
-        return;
-    };
-    let l = &grid.layout;
-    let (u, v) = ((k + 1) % 3, (k + 2) % 3);
-    let sk = skf as f64;
-
-    // World slopes d_U/|d_K|, d_V/|d_K| bounded over the valid lanes, lane-parallel, per
-    // sub-packet of four groups (its own frustum, see below) and over the packet.
-    buf.sub.clear();
-    buf.rects.clear();
-    for four in buf.groups.chunks(4) {
-        let mut r = [[
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-        ]; 4];
-        for (g, r) in four.iter().zip(r.iter_mut()).filter(|(g, _)| g.active != 0) {
-            crate::count!(s, rays += g.active.count_ones());
-            let act = M32x4::from_bits(g.active);
-            let inv = F32x4::splat(1.0) / F32x4::from_array(g.d[k]).abs();
-            let wu = F32x4::from_array(g.d[u]) * inv;
-            let wv = F32x4::from_array(g.d[v]) * inv;
-            let (pinf, ninf) = (F32x4::splat(f32::INFINITY), F32x4::splat(f32::NEG_INFINITY));
-            *r = [
-                widen_lo(F32x4::select(act, wu, pinf).hmin()),
-                widen_hi(F32x4::select(act, wu, ninf).hmax()),
-                widen_lo(F32x4::select(act, wv, pinf).hmin()),
-                widen_hi(F32x4::select(act, wv, ninf).hmax()),
-            ];
-        }
-        let rects = SlopeRects::from_rects(&r);
-        buf.sub.push([
-            rects.lo_u.hmin(),
-            rects.hi_u.hmax(),
-            rects.lo_v.hmin(),
-            rects.hi_v.hmax(),
-        ]);
-        buf.rects.push(rects);
-    }
-    buf.sub_rects.clear();
-    for sixteen in buf.sub.chunks(4) {
-        buf.sub_rects.push(SlopeRects::from_rects(sixteen));
-    }
-    let ws = rect_union(&buf.sub);
-    // Grid-space slopes: σ^g = σ · inv_cell_U / inv_cell_K.
-    let (ru_k, rv_k) = (l.inv_cell[u] / l.inv_cell[k], l.inv_cell[v] / l.inv_cell[k]);
-    let su = (ws[0] as f64 * ru_k, ws[1] as f64 * ru_k);
-    let sv = (ws[2] as f64 * rv_k, ws[3] as f64 * rv_k);
-
-    // Offsets a_r at ζ_ref (the rearmost origin).
-    let (zeta_ref, au, av) = match origin {
-        Some(o) => {
-            let g = l.grid_point(o.as_dvec3());
-            (sk * g[k], (g[u], g[u]), (g[v], g[v]))
-        }
-        None => {
-            let mut zr = f64::INFINITY;
-            for g in buf.groups.iter() {
-                for i in (0..4).filter(|&i| g.active >> i & 1 != 0) {
-                    zr = zr.min(zeta_of(l, k, sk, g.ray(i).origin));
-                }
-            }
-            let (mut au, mut av) = (
-                (f64::INFINITY, f64::NEG_INFINITY),
-                (f64::INFINITY, f64::NEG_INFINITY),
-            );
-            for g in buf.groups.iter() {
-                for i in (0..4).filter(|&i| g.active >> i & 1 != 0) {
-                    let r = g.ray(i);
-                    let og = l.grid_point(r.origin.as_dvec3());
-                    let d = r.dir.as_dvec3() * l.inv_cell;
-                    let back = zr - sk * og[k];
-                    let (a_u, a_v) = (
-                        og[u] + back * d[u] / d[k].abs(),
-                        og[v] + back * d[v] / d[k].abs(),
-                    );
-                    au = (au.0.min(a_u), au.1.max(a_u));
-                    av = (av.0.min(a_v), av.1.max(a_v));
-                }
-            }
-            (zr, au, av)
-        }
-    };
-
-    // The δ range where the packet's rectangle overlaps the grid.
-    let (ru, rv, rk) = (l.res[u] as f64, l.res[v] as f64, l.res[k] as f64);
-    let (zl, zh) = if sk > 0.0 { (0.0, rk) } else { (-rk, 0.0) };
-    let (mut d_lo, mut d_hi) = ((zl - zeta_ref).max(0.0), zh - zeta_ref);
-    (d_lo, d_hi) = clip_linear(d_lo, d_hi, au.1, su.1, -CELL_EPS, true);
-    (d_lo, d_hi) = clip_linear(d_lo, d_hi, au.0, su.0, ru + CELL_EPS, false);
-    (d_lo, d_hi) = clip_linear(d_lo, d_hi, av.1, sv.1, -CELL_EPS, true);
-    (d_lo, d_hi) = clip_linear(d_lo, d_hi, av.0, sv.0, rv + CELL_EPS, false);
-    let (d_lo, d_hi) = ((d_lo - CELL_EPS).max(0.0), d_hi + CELL_EPS);
-    // NaN-safe: a NaN bound also ends the packet.
-    if d_lo.partial_cmp(&d_hi).is_none_or(|o| o.is_gt()) {
-        return;
-    }
-    let top = rk - 1.0;
-    let k_first = cell_floor(sk * (zeta_ref + d_lo), top) as i64;
-    let k_last = cell_floor(sk * (zeta_ref + d_hi), top) as i64;
-    let step: i64 = if sk > 0.0 { 1 } else { -1 };
-    let walk = Walk {
-        sk,
-        k_first,
-        step,
-        top,
-        n_end: ((k_last - k_first) * step) as i32,
-        ic_k: l.inv_cell[k],
-    };
-
-    // Per-lane set-up: live lanes, and the last slice a finite `t_max` allows.
-    for g in buf.groups.iter_mut() {
-        g.live = g.active;
-        g.last = [walk.n_end; 4];
-        for i in 0..4 {
-            if g.active >> i & 1 != 0 && g.t_end[i].is_finite() {
-                let zo = match origin {
-                    Some(_) => zeta_ref,
-                    None => zeta_of(l, k, sk, g.ray(i).origin),
-                };
-                g.last[i] = walk.last_for_hit(zo, g.d[k][i], g.t_end[i].max(0.0));
-            }
-        }
-        g.retire_at = min_live(&g.last, g.live);
-    }
-
-    let planes = origin
-        .filter(|_| grid.config.frustum_cull)
-        .map(|o| Planes::new(o, k, skf, ws));
-    // Packets of more than four groups cull each triangle that passes the packet's frustum
-    // against each sub-packet's frustum too (the same plane test on fewer rays).
-    buf.sub_planes.clear();
-    if let (Some(p), true) = (&planes, buf.groups.len() > 4) {
-        for &sw in &buf.sub {
-            buf.sub_planes.push(Planes::new(p.o, k, skf, sw));
-        }
-    }
-
-    let stamp = s.next_stamp(frame.len());
-    let (stride_k, stride_u, stride_v) = (l.stride[k], l.stride[u], l.stride[v]);
-    let occ_k = &grid.occ[k][..];
-    let PacketBuf {
-        groups,
-        sub_planes,
-        rects,
-        sub_rects,
-        ..
-    } = buf;
-    // Bit `gi`: group `gi` has live lanes (at most 64 groups: 16×16 rays).
-    debug_assert!(groups.len() <= 64);
-    let mut live = 0u64;
-    let mut retire_min = i32::MAX;
-    for (gi, g) in groups.iter().enumerate() {
-        if g.live != 0 {
-            live |= 1 << gi;
-            retire_min = retire_min.min(g.retire_at);
-        }
-    }
-    let zeta_common = origin.map(|_| zeta_ref);
-    let common = origin.is_some();
-    // Set at the first triangle that survives culling: the groups' watertight set-up, and the
-    // one axis permutation of the whole packet if it has one (the usual case for coherent rays:
-    // each triangle is then permuted once, not once per group).
-    let mut packet_perm: Option<Option<(usize, usize, usize)>> = None;
-    for n in 0..=walk.n_end {
-        // Retire lanes whose last slice has passed (only when some group's has).
-        if n > retire_min {
-            retire_min = i32::MAX;
-            for gi in bits(live) {
-                let g = &mut groups[gi];
-                if n > g.retire_at {
-                    let mut tm = g.t_max.to_array();
-                    for (i, t) in tm.iter_mut().enumerate() {
-                        if g.live >> i & 1 != 0 && n > g.last[i] {
-                            g.live &= !(1 << i);
-                            *t = f32::NEG_INFINITY;
-                        }
-                    }
-                    g.t_max = F32x4::from_array(tm);
-                    g.retire_at = min_live(&g.last, g.live);
-                }
-                retire_min = retire_min.min(g.retire_at);
-                if g.live == 0 {
-                    live &= !(1 << gi);
-                }
-            }
-            if live == 0 {
-                break;
-            }
-        }
-        crate::count!(s, steps += 1);
-        let slab = k_first + n as i64 * step;
-        // Planes of the slab in ζ, near then far, as δ from ζ_ref.
-        let (z_near, z_far) = if sk > 0.0 {
-            (slab as f64, slab as f64 + 1.0)
-        } else {
-            (slab as f64 + 1.0, slab as f64)
-        };
-        let da = (sk * z_near - zeta_ref).max(d_lo);
-        let db = (sk * z_far - zeta_ref).min(d_hi).max(da);
-        let ulo = au.0 + (da * su.0).min(db * su.0) - CELL_EPS;
-        let uhi = au.1 + (da * su.1).max(db * su.1) + CELL_EPS;
-        let vlo = av.0 + (da * sv.0).min(db * sv.0) - CELL_EPS;
-        let vhi = av.1 + (da * sv.1).max(db * sv.1) + CELL_EPS;
-        if !(uhi >= 0.0 && ulo < ru && vhi >= 0.0 && vlo < rv) {
-            continue;
-        }
-        // The packet's rectangle, cut to the slice's non-empty cells (none: skip the slice).
-        let occ = occ_k[slab as usize];
-        let i0 = (cell_floor(ulo, ru - 1.0) as usize).max(occ[0] as usize);
-        let i1 = (cell_floor(uhi, ru - 1.0) as usize).min(occ[1] as usize);
-        let j0 = (cell_floor(vlo, rv - 1.0) as usize).max(occ[2] as usize);
-        let j1 = (cell_floor(vhi, rv - 1.0) as usize).min(occ[3] as usize);
-        if i0 > i1 || j0 > j1 {
-            continue;
-        }
-        let base = slab as usize * stride_k;
-        for j in j0..=j1 {
-            for i in i0..=i1 {
-                crate::count!(s, cells += 1);
-                let idx = base + j * stride_v + i * stride_u;
-                for &tri in grid.cell_tris(idx) {
-                    let mb = &mut s.mailbox[tri as usize];
-                    if *mb == stamp && grid.config.mailbox {
-                        crate::count!(s, mailbox_hits += 1);
-                        continue;
-                    }
-                    *mb = stamp;
-                    let t = frame.tri(tri);
-                    if let Some(p) = &planes {
-                        if p.culls(&t) {
-                            crate::count!(s, culled += 1);
-                            continue;
-                        }
-                    }
-                    // The live groups whose frustum the triangle meets: per group by slope
-                    // rectangles when its vertices lie in front of the origin, else per
-                    // sub-packet by planes.
-                    let meet = match (
-                        &planes,
-                        planes.and_then(|p| tri_slopes(&t, p.o, (k, u, v), skf)),
-                    ) {
-                        (None, _) => u64::MAX,
-                        (Some(_), Some(ts)) => groups_meeting(sub_rects, rects, &ts),
-                        (Some(_), None) => !sub_culled_groups(sub_planes, &t),
-                    };
-                    if live & meet == 0 {
-                        crate::count!(s, culled += 1);
-                        continue;
-                    }
-                    // Variants of this loop that did not pay: docs/experiments.md#cgt-triangle-loop.
-                    let perm = *packet_perm.get_or_insert_with(|| prepare(groups));
-                    let pt = perm.map(|q| PermutedTri::new(&t, q));
-                    let mut shared: Option<SharedTri> = None;
-                    for gi in bits(live & meet) {
-                        let g = &mut groups[gi];
-                        crate::count!(s, tri_tests += g.live.count_ones());
-                        let (ok, th, tu, tv) = match (&pt, common) {
-                            // One origin and permutation for the packet: the triangle is taken
-                            // relative to the origin once, by the first group that tests it.
-                            (Some(pt), true) => {
-                                let st = shared.get_or_insert_with(|| SharedTri::new(&g.pre, pt));
-                                intersect_tri4_shared(&g.pre, st, g.t_max)
-                            }
-                            (Some(pt), false) => intersect_tri4_permuted(&g.pre, pt, g.t_max),
-                            (None, _) => intersect_tri4(&g.pre, t[0], t[1], t[2], g.t_max),
-                        };
-                        let mut m = ok.bitmask() & g.live;
-                        if m != 0 {
-                            m = keep_lanes(frame, tri, t, m, |i| {
-                                let r = g.ray(i);
-                                (r.origin, r.dir)
-                            });
-                        }
-                        if m != 0 {
-                            record_hits(g, m, tri, th, tu, tv, &walk, zeta_common, l, k);
-                            retire_min = retire_min.min(g.retire_at);
-                        }
-                    }
-                }
-            }
-        }
-    }
-}
-
 /// The indices of the set bits of `m`, ascending.
 #[inline(always)]
-fn bits(mut m: u64) -> impl Iterator<Item = usize> {
+pub(super) fn bits(mut m: u64) -> impl Iterator<Item = usize> {
     std::iter::from_fn(move || {
         (m != 0).then(|| {
             let i = m.trailing_zeros() as usize;
@@ -895,7 +503,7 @@ fn bits(mut m: u64) -> impl Iterator<Item = usize> {
 /// all through one origin) triangle `t` misses: `p − o` is broadcast once per vertex, not once
 /// per sub-packet.
 #[inline(always)]
-fn sub_culled_groups(planes: &[Planes], t: &[Vec3A; 3]) -> u64 {
+pub(super) fn sub_culled_groups(planes: &[Planes], t: &[Vec3A; 3]) -> u64 {
     let Some(first) = planes.first() else {
         return 0;
     };
@@ -914,65 +522,6 @@ fn sub_culled_groups(planes: &[Planes], t: &[Vec3A; 3]) -> u64 {
         }
     }
     culled
-}
-
-/// Sets up every group ([`Group::prepare`]) and returns the permutation all valid lanes share.
-#[cold]
-fn prepare(groups: &mut [Group]) -> Option<(usize, usize, usize)> {
-    for g in groups.iter_mut() {
-        g.prepare();
-    }
-    let mut perms = groups
-        .iter()
-        .filter(|g| g.active != 0)
-        .map(|g| g.pre.permutation());
-    let first = perms.next().flatten();
-    first.filter(|&q| perms.all(|p| p == Some(q)))
-}
-
-/// `min(last[i])` over the lanes of `live` (`i32::MAX` when none).
-#[inline]
-fn min_live(last: &[i32; 4], live: u32) -> i32 {
-    (0..4)
-        .filter(|&i| live >> i & 1 != 0)
-        .map(|i| last[i])
-        .min()
-        .unwrap_or(i32::MAX)
-}
-
-/// Keeps the lanes of `m` whose hit beats the lane's best (tie rule [`Hit::closer_than`]), and
-/// moves their retirement slice forward.
-#[cold]
-#[allow(clippy::too_many_arguments)]
-fn record_hits(
-    g: &mut Group,
-    mut m: u32,
-    tri: u32,
-    th: F32x4,
-    tu: F32x4,
-    tv: F32x4,
-    walk: &Walk,
-    zeta_common: Option<f64>,
-    l: &Layout,
-    k: usize,
-) {
-    let (th, tu, tv) = (th.to_array(), tu.to_array(), tv.to_array());
-    let mut tm = g.t_max.to_array();
-    while m != 0 {
-        let i = m.trailing_zeros() as usize;
-        m &= m - 1;
-        let had = g.hit >> i & 1 != 0;
-        if had && !(th[i] < g.t[i] || (th[i] == g.t[i] && tri < g.tri[i])) {
-            continue;
-        }
-        g.hit |= 1 << i;
-        (g.t[i], g.tri[i], g.u[i], g.v[i]) = (th[i], tri, tu[i], tv[i]);
-        tm[i] = th[i];
-        let zo = zeta_common.unwrap_or_else(|| zeta_of(l, k, walk.sk, g.ray(i).origin));
-        g.last[i] = g.last[i].min(walk.last_for_hit(zo, g.d[k][i], th[i]));
-    }
-    g.t_max = F32x4::from_array(tm);
-    g.retire_at = min_live(&g.last, g.live);
 }
 
 #[cfg(test)]

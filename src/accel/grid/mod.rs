@@ -20,10 +20,19 @@
 //! (or the packet's frustum) touches, widened by the same margin. Hits use the watertight f32
 //! kernel, and a hit ends traversal only when it lies before the exit of the current cell (DDA) or
 //! before the next slice (CGT); so results equal the f64 reference up to the kernel's rounding.
+//!
+//! * `build.rs`: the per-frame rebuild (resolution, cell ranges, the two parallel passes, the
+//!   slices' occupancy rectangles);
+//! * `traverse.rs`: the 3D-DDA, one ray at a time;
+//! * `frustum.rs`: CGT packets: their rays in groups of four, tiles and ray quadruples as
+//!   packets, and the frustum culling tests;
+//! * `packet_walk.rs`: the walk of one CGT packet, phase by phase;
+//! * `kernel.rs`: [`GridKernel`], the grid with another ray/triangle kernel (an inexact knob).
 
 mod build;
 mod frustum;
 mod kernel;
+mod packet_walk;
 mod traverse;
 
 pub use kernel::GridKernel;
