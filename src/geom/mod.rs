@@ -1,12 +1,20 @@
-//! Ray/triangle kernels and mesh validation.
+//! Geometry kernels: ray/triangle tests, triangle/box tests, mesh validation.
 //!
 //! * [`watertight`]: Woop, Benthin and Wald, "Watertight Ray/Triangle Intersection", JCGT 2(1)
 //!   2013, in f32 with the f64 fallback that recomputes all three edge functions, and in f64.
 //! * [`moller`]: Möller–Trumbore (1997), not watertight: offered as a measured knob.
 //! * [`kernel`]: the kernels as types ([`kernel::TriKernel`]), one instantiation per structure.
+//! * [`tri_box`]: triangle–box overlap by separating axes (Akenine-Möller 2001; the grid's
+//!   exact-overlap build).
+//! * [`clip`]: a triangle's bounds clipped to a box (Sutherland–Hodgman 1974; the kd-tree's
+//!   perfect splits).
+//! * [`round`]: outward rounding from f64 to f32.
 
+pub(crate) mod clip;
 pub(crate) mod kernel;
 pub(crate) mod moller;
+pub(crate) mod round;
+pub(crate) mod tri_box;
 pub(crate) mod watertight;
 
 use glam::Vec3A;

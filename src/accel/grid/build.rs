@@ -1,9 +1,9 @@
 //! Per-frame grid rebuild: bounds of the frame's vertices, resolution, each triangle's cell range
 //! (degenerate triangles left out, see [`crate::geom::is_degenerate`]), count pass, prefix sum,
 //! fill pass (Wald et al. 2006, §"grid rebuild"; resolution after Cleary & Wyvill 1988:
-//! `R_i = d_i · ∛(λN / V)`). Exact triangle–box overlap after Akenine-Möller, "Fast 3D
-//! triangle-box overlap testing" (JGT 6(1), 2001): separating axes = 3 box normals, the triangle
-//! normal and the 9 cross products of box and triangle edges.
+//! `R_i = d_i · ∛(λN / V)`). With [`GridConfig::exact_overlap`](super::GridConfig), a triangle
+//! goes only into the cells it overlaps (Akenine-Möller's separating-axis test,
+//! `crate::geom::tri_box`).
 //!
 //! Parallel without atomics, and the same cell lists (ascending triangle ids) for any thread
 //! count: pass 1 splits the triangles into chunks (a few per thread, so a thread that gets
@@ -21,6 +21,7 @@ use super::{cell_floor, Grid, Layout, OccRect, CELL_EPS, OCC_EMPTY};
 use crate::accel::UpdateStats;
 use crate::error::{Error, Result};
 use crate::geom::is_degenerate;
+use crate::geom::tri_box::tri_box_overlap;
 use crate::math::Aabb;
 use crate::scene::Frame;
 use crate::simd::F32x4;
@@ -79,44 +80,6 @@ pub(crate) fn resolution(extent: DVec3, n: usize, lambda: f64) -> [u32; 3] {
         s *= (cells / MAX_CELLS as f64).powf(1.0 / k as f64) * 1.0001;
     }
     res
-}
-
-/// True when the triangle `(a, b, c)` overlaps the closed box `center ± half` (separating axis
-/// test in f64; touching counts as overlap).
-pub(crate) fn tri_box_overlap(center: DVec3, half: DVec3, a: DVec3, b: DVec3, c: DVec3) -> bool {
-    let v = [a - center, b - center, c - center];
-    // Box normals.
-    for ax in 0..3 {
-        let lo = v[0][ax].min(v[1][ax]).min(v[2][ax]);
-        let hi = v[0][ax].max(v[1][ax]).max(v[2][ax]);
-        if lo > half[ax] || hi < -half[ax] {
-            return false;
-        }
-    }
-    let e = [v[1] - v[0], v[2] - v[1], v[0] - v[2]];
-    // Triangle normal.
-    let n = e[0].cross(e[1]);
-    let r = half.x * n.x.abs() + half.y * n.y.abs() + half.z * n.z.abs();
-    let d = n.dot(v[0]);
-    if d.abs() > r * (1.0 + 1e-12) + 1e-300 {
-        return false;
-    }
-    // Edge cross products.
-    let units = [DVec3::X, DVec3::Y, DVec3::Z];
-    for ei in e {
-        for u in units {
-            let axis = u.cross(ei);
-            let p = [axis.dot(v[0]), axis.dot(v[1]), axis.dot(v[2])];
-            let lo = p[0].min(p[1]).min(p[2]);
-            let hi = p[0].max(p[1]).max(p[2]);
-            let r = half.x * axis.x.abs() + half.y * axis.y.abs() + half.z * axis.z.abs();
-            let slack = r * 1e-12;
-            if lo > r + slack || hi < -r - slack {
-                return false;
-            }
-        }
-    }
-    true
 }
 
 /// Inclusive cell range of a box, widened by [`CELL_EPS`], clamped to the grid.

@@ -9,7 +9,7 @@
 //! a leaf is made when `min_p C(p) >= K_I · N` or at the depth limit `8 + 1.3·log2 N`.
 //!
 //! Candidates are the bounds of each primitive **clipped to the voxel** ("perfect splits":
-//! triangles are clipped by Sutherland–Hodgman in f64 and rounded outwards). One event list per
+//! triangles are clipped by Sutherland–Hodgman in f64 and rounded outwards, `crate::geom::clip`). One event list per
 //! axis is sorted once at the root with the order `end < planar < start` at equal positions;
 //! after a split the lists of one-sided primitives are filtered into the children (keeping the
 //! order), and only the straddling primitives are re-clipped, their events sorted and merged.
@@ -39,9 +39,9 @@
 
 use super::node::{split_voxel, KdNode, KdTree, MAX_NODE_FIELD};
 use crate::error::{Error, Result};
+use crate::geom::clip::clip_triangle;
 use crate::math::Aabb;
 use crate::scene::Frame;
-use glam::{DVec3, Vec3A};
 
 /// What a kd-tree stores: `len()` primitives with bounds, clippable to a voxel.
 pub trait KdPrimitives: Sync {
@@ -127,114 +127,6 @@ impl KdPrimitives for BoxPrims<'_> {
         let b = self.bounds(i)?.intersection(*voxel);
         b.is_valid().then_some(b)
     }
-}
-
-/// The largest f32 `<= x` (x finite).
-#[inline]
-fn round_down(x: f64) -> f32 {
-    let f = x as f32;
-    if (f as f64) > x {
-        next_toward_neg(f)
-    } else {
-        f
-    }
-}
-
-/// The smallest f32 `>= x` (x finite).
-#[inline]
-fn round_up(x: f64) -> f32 {
-    let f = x as f32;
-    if (f as f64) < x {
-        next_toward_pos(f)
-    } else {
-        f
-    }
-}
-
-/// The next f32 above finite `f` (`f32::next_up` is newer than the crate's MSRV).
-#[inline]
-fn next_toward_pos(f: f32) -> f32 {
-    if f == 0.0 {
-        return f32::from_bits(1);
-    }
-    let b = f.to_bits();
-    f32::from_bits(if f > 0.0 { b + 1 } else { b - 1 })
-}
-
-/// The next f32 below finite `f`.
-#[inline]
-fn next_toward_neg(f: f32) -> f32 {
-    -next_toward_pos(-f)
-}
-
-/// Sutherland–Hodgman clip of a triangle against the six planes of the closed `voxel`, in f64;
-/// the polygon's bounds are rounded outwards to f32 and intersected with the voxel.
-pub(crate) fn clip_triangle(tri: [Vec3A; 3], voxel: &Aabb) -> Option<Aabb> {
-    let mut poly: [DVec3; 9] = [DVec3::ZERO; 9];
-    let mut tmp: [DVec3; 9] = [DVec3::ZERO; 9];
-    let mut n = 3;
-    for (k, v) in tri.iter().enumerate() {
-        poly[k] = v.as_dvec3();
-    }
-    let lo = tri[0].min(tri[1]).min(tri[2]);
-    let hi = tri[0].max(tri[1]).max(tri[2]);
-    for axis in 0..3 {
-        for side in 0..2 {
-            // A plane the whole triangle lies on the inner side of leaves the polygon as it is
-            // (the same vertices in the same order): skip it.
-            if (side == 0 && lo[axis] >= voxel.min[axis])
-                || (side == 1 && hi[axis] <= voxel.max[axis])
-            {
-                continue;
-            }
-            let (plane, keep_above) = if side == 0 {
-                (voxel.min[axis] as f64, true)
-            } else {
-                (voxel.max[axis] as f64, false)
-            };
-            let inside = |p: &DVec3| {
-                if keep_above {
-                    p[axis] >= plane
-                } else {
-                    p[axis] <= plane
-                }
-            };
-            let mut m = 0;
-            for j in 0..n {
-                let a = poly[j];
-                let b = poly[(j + 1) % n];
-                let (ia, ib) = (inside(&a), inside(&b));
-                if ia {
-                    tmp[m] = a;
-                    m += 1;
-                }
-                if ia != ib && m < 9 {
-                    let t = (plane - a[axis]) / (b[axis] - a[axis]);
-                    let mut p = a + (b - a) * t;
-                    p[axis] = plane;
-                    tmp[m] = p;
-                    m += 1;
-                }
-            }
-            n = m;
-            if n == 0 {
-                return None;
-            }
-            std::mem::swap(&mut poly, &mut tmp);
-        }
-    }
-    let mut lo = DVec3::splat(f64::INFINITY);
-    let mut hi = DVec3::splat(f64::NEG_INFINITY);
-    for p in &poly[..n] {
-        lo = lo.min(*p);
-        hi = hi.max(*p);
-    }
-    let b = Aabb::new(
-        Vec3A::new(round_down(lo.x), round_down(lo.y), round_down(lo.z)),
-        Vec3A::new(round_up(hi.x), round_up(hi.y), round_up(hi.z)),
-    )
-    .intersection(*voxel);
-    b.is_valid().then_some(b)
 }
 
 /// SAH constants and limits of the builder.
