@@ -67,10 +67,11 @@ pub mod verify;
 
 pub use accel::{
     Accel, AccelKind, AccelVisitor, BottomKind, BoxPrims, BruteF32, Bvh, BvhAccel, BvhMode,
-    ClusterParams, Counters, Grid, GridConfig, GridKernel, GridScratch, Hit4, KdBuildStats, KdMode,
-    KdParams, KdPrimitives, KdTree, KdTreeAccel, Kernel, KeyLerp, PerFrameBoxKd, Plan, RefHit,
-    Reference, Scratch, SpaceTimeKd, SpaceTimeParams, TileRays, Traversal, TriangleBoxPrims,
-    TrianglePrims, TwoLevel, UpdateSplit, UpdateStats, LERP_KEY_STEP, SPACETIME_COARSE_SAMPLES,
+    ClusterParams, Counters, Grid, GridConfig, GridKernel, GridScratch, Hit4, KdBuildScratch,
+    KdBuildStats, KdMode, KdParams, KdPrimitives, KdTree, KdTreeAccel, Kernel, KeyLerp,
+    PerFrameBoxKd, Plan, RefHit, Reference, Scratch, SpaceTimeKd, SpaceTimeParams, TileRays,
+    Traversal, TriangleBoxPrims, TrianglePrims, TwoLevel, UpdateSplit, UpdateStats, LERP_KEY_STEP,
+    SPACETIME_COARSE_SAMPLES,
 };
 #[cfg(feature = "embree")]
 pub use accel::{EmbreeAccel, EmbreeBuild, EmbreeInstanced, EmbreePacket};

@@ -33,8 +33,8 @@ pub use embree::{EmbreeAccel, EmbreeBuild, EmbreePacket};
 pub use embree_inst::EmbreeInstanced;
 pub use grid::{Grid, GridConfig, GridKernel, GridScratch, Traversal};
 pub use kdtree::{
-    BoxPrims, KdBuildStats, KdMode, KdParams, KdPrimitives, KdTree, KdTreeAccel, TriangleBoxPrims,
-    TrianglePrims,
+    BoxPrims, KdBuildScratch, KdBuildStats, KdMode, KdParams, KdPrimitives, KdTree, KdTreeAccel,
+    TriangleBoxPrims, TrianglePrims,
 };
 pub use kind::{AccelKind, AccelVisitor, SPACETIME_COARSE_SAMPLES};
 pub use lerp::{KeyLerp, LERP_KEY_STEP};

@@ -275,14 +275,50 @@ fn sort_events(v: &mut [Event]) {
     v.sort_unstable();
 }
 
-/// Recycled vectors of the builder, kept across rebuilds.
-#[derive(Debug, Default)]
-pub(crate) struct BuildPool {
+/// The kd-tree builder's scratch: the event and id vectors of the nodes being split, recycled
+/// within a build and, when the same scratch is passed again ([`KdTree::rebuild_with`]), across
+/// builds. Whoever rebuilds a tree every frame keeps one ([`KdTreeAccel`](crate::KdTreeAccel)
+/// does); a tree built once lets it drop, so that the tree keeps only its nodes and references.
+#[derive(Clone, Debug, Default)]
+pub struct KdBuildScratch {
     events: Vec<Vec<Event>>,
     words: Vec<Vec<u32>>,
 }
 
-impl BuildPool {
+impl KdBuildScratch {
+    /// An empty scratch; it grows during the first build.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Drops pooled vectors (the later ones first) until at most `bytes` are held.
+    fn trim(&mut self, bytes: usize) {
+        let mut held = self.events.capacity() * std::mem::size_of::<Vec<Event>>()
+            + self.words.capacity() * std::mem::size_of::<Vec<u32>>();
+        let size = std::mem::size_of::<Event>();
+        self.events.retain(|v| {
+            held += v.capacity() * size;
+            held <= bytes
+        });
+        self.words.retain(|v| {
+            held += v.capacity() * 4;
+            held <= bytes
+        });
+    }
+
+    /// Bytes of heap capacity held.
+    pub fn memory_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.events.capacity() * size_of::<Vec<Event>>()
+            + self.words.capacity() * size_of::<Vec<u32>>()
+            + self
+                .events
+                .iter()
+                .map(|v| v.capacity() * size_of::<Event>())
+                .sum::<usize>()
+            + self.words.iter().map(|v| v.capacity() * 4).sum::<usize>()
+    }
+
     fn ev(&mut self) -> Vec<Event> {
         let mut v = self.events.pop().unwrap_or_default();
         v.clear();
@@ -311,7 +347,7 @@ struct Task {
 }
 
 impl Task {
-    fn recycle(self, pool: &mut BuildPool) {
+    fn recycle(self, pool: &mut KdBuildScratch) {
         pool.put_words(self.prims);
         for e in self.ev {
             pool.put_ev(e);
@@ -454,7 +490,7 @@ const BOTH: u8 = 0;
 const LEFT: u8 = 1;
 const RIGHT: u8 = 2;
 
-fn make_leaf(task: Task, out: &mut Out, pool: &mut BuildPool) -> Result<KdNode> {
+fn make_leaf(task: Task, out: &mut Out, pool: &mut KdBuildScratch) -> Result<KdNode> {
     let first = u32::try_from(out.refs.len())
         .map_err(|_| Error::Unsupported("kd-tree with more than 2^32 references".into()))?;
     let count = to_field(task.prims.len())?;
@@ -524,7 +560,7 @@ fn split_task<P: KdPrimitives>(
     task: Task,
     s: &Split,
     ctx: &Ctx<'_, P>,
-    pool: &mut BuildPool,
+    pool: &mut KdBuildScratch,
 ) -> Result<(Task, Task)> {
     let n = task.prims.len();
     let (k, p) = (s.axis, s.pos);
@@ -647,7 +683,7 @@ fn build_node<P: KdPrimitives>(
     task: Task,
     ctx: &Ctx<'_, P>,
     out: &mut Out,
-    pool: &mut BuildPool,
+    pool: &mut KdBuildScratch,
 ) -> Result<KdNode> {
     let n = task.prims.len();
     if n == 0 || task.depth >= ctx.max_depth {
@@ -667,7 +703,7 @@ fn build_node<P: KdPrimitives>(
         if n >= ctx.params.parallel_min {
             let sub = |t: Task| {
                 let mut o = Out::default();
-                let mut pl = BuildPool::default();
+                let mut pl = KdBuildScratch::default();
                 build_node(t, ctx, &mut o, &mut pl).map(|root| (root, o))
             };
             let (a, b) = rayon::join(|| sub(lt), || sub(rt));
@@ -691,14 +727,26 @@ fn build_node<P: KdPrimitives>(
 }
 
 impl KdTree {
-    /// Rebuilds the tree over `prims`, after checking its estimated size (`estimate_bytes`) against the memory
-    /// budget (`crate::budget`); reusing the node, reference and event buffers of the
-    /// previous build. Primitives whose [`KdPrimitives::bounds`] is `None` are left out.
-    /// The result does not depend on the number of threads.
+    /// Rebuilds the tree over `prims` with a builder scratch of its own, dropped on return (a
+    /// tree built once); [`KdTree::rebuild_with`] keeps the caller's scratch for the next build.
     pub fn rebuild<P: KdPrimitives>(
         &mut self,
         prims: &P,
         params: &KdParams,
+    ) -> Result<KdBuildStats> {
+        self.rebuild_with(prims, params, &mut KdBuildScratch::default())
+    }
+
+    /// Rebuilds the tree over `prims`, after checking its estimated size (`estimate_bytes`)
+    /// against the memory budget (`crate::budget`); reusing the node and reference buffers of
+    /// the previous build and the event buffers of `scratch`, which keeps them for the next.
+    /// Primitives whose [`KdPrimitives::bounds`] is `None` are left out. The result depends
+    /// neither on the number of threads nor on what `scratch` held.
+    pub fn rebuild_with<P: KdPrimitives>(
+        &mut self,
+        prims: &P,
+        params: &KdParams,
+        scratch: &mut KdBuildScratch,
     ) -> Result<KdBuildStats> {
         params.check()?;
         let n = prims.len();
@@ -707,7 +755,7 @@ impl KdTree {
             || format!("the kd-tree of {n} triangles"),
             estimate_bytes(n),
         )?;
-        let mut pool = std::mem::take(&mut self.scratch);
+        let pool = scratch;
         let mut task = Task {
             prims: pool.words(),
             ev: [pool.ev(), pool.ev(), pool.ev()],
@@ -749,13 +797,13 @@ impl KdTree {
         out.nodes.clear();
         out.refs.clear();
         out.nodes.push(KdNode::default());
-        let root = build_node(task, &ctx, &mut out, &mut pool);
-        self.scratch = pool;
-        let root = root?;
+        let root = build_node(task, &ctx, &mut out, pool)?;
         out.nodes[0] = root;
         self.nodes = out.nodes;
         self.refs = out.refs;
         self.depth = out.depth;
+        // The tree and the scratch kept for the next build stay within the estimate.
+        pool.trim((estimate_bytes(n) as usize).saturating_sub(self.memory_bytes()));
         Ok(KdBuildStats {
             nodes: self.nodes.len(),
             leaves: out.leaves,
@@ -772,8 +820,11 @@ impl KdTree {
 /// the splits and 8-byte nodes). `tests/budget.rs` checks the tree's measured
 /// [`KdTree::memory_bytes`] against it on real and procedural scenes.
 pub(crate) fn estimate_bytes(n: usize) -> u64 {
-    n as u64 * (2 * 52 + EST_TREE_BYTES_PER_PRIM)
+    n as u64 * (EST_SCRATCH_BYTES_PER_PRIM + EST_TREE_BYTES_PER_PRIM)
 }
+
+/// The build's scratch bytes per primitive in [`estimate_bytes`].
+pub(crate) const EST_SCRATCH_BYTES_PER_PRIM: u64 = 2 * 52;
 
 /// The tree's bytes per primitive in [`estimate_bytes`].
 pub(crate) const EST_TREE_BYTES_PER_PRIM: u64 = 40;

@@ -4,7 +4,8 @@
 //!
 //! * `node.rs`: 8-byte nodes and the [`KdTree`] arrays;
 //! * `build.rs`: the builder, generic over [`KdPrimitives`] (triangles or boxes) — see the
-//!   governing SAH formula there;
+//!   governing SAH formula there — and its scratch, [`KdBuildScratch`], kept by whoever
+//!   rebuilds;
 //! * `validate.rs`: [`KdTree::validate`];
 //! * `traverse.rs`: single-ray and 4-ray packet traversal;
 //! * `packet.rs`: 16-ray wide packet traversal (shared stack, per-packet decisions, wide leaf
@@ -22,7 +23,9 @@ mod traverse;
 mod validate;
 
 pub(crate) use build::estimate_bytes;
-pub use build::{BoxPrims, KdBuildStats, KdParams, KdPrimitives, TriangleBoxPrims, TrianglePrims};
+pub use build::{
+    BoxPrims, KdBuildScratch, KdBuildStats, KdParams, KdPrimitives, TriangleBoxPrims, TrianglePrims,
+};
 pub(crate) use frustum::Beam;
 pub use node::KdTree;
 pub(crate) use node::{split_voxel, KdNode};
@@ -61,6 +64,8 @@ pub struct KdTreeAccel {
     pub mode: KdMode,
     /// Clip triangles to voxels (perfect splits); `false` clips their boxes only.
     pub box_clipping: bool,
+    /// The builder's scratch, kept to reuse its allocations from frame to frame.
+    pub scratch: KdBuildScratch,
 }
 
 impl KdTreeAccel {
@@ -89,12 +94,16 @@ impl Accel for KdTreeAccel {
 
     fn update(&mut self, frame: &Frame) -> Result<UpdateStats> {
         let st = if self.box_clipping {
-            self.tree.rebuild(&TriangleBoxPrims(frame), &self.params)?
+            let prims = TriangleBoxPrims(frame);
+            self.tree
+                .rebuild_with(&prims, &self.params, &mut self.scratch)?
         } else {
-            self.tree.rebuild(&TrianglePrims(frame), &self.params)?
+            let prims = TrianglePrims(frame);
+            self.tree
+                .rebuild_with(&prims, &self.params, &mut self.scratch)?
         };
         Ok(UpdateStats {
-            memory_bytes: self.tree.memory_bytes(),
+            memory_bytes: self.tree.memory_bytes() + self.scratch.memory_bytes(),
             nodes: st.nodes,
             refs: st.refs,
         })

@@ -106,15 +106,15 @@ pub(crate) fn split_voxel(voxel: &Aabb, axis: usize, split: f32) -> (Aabb, Aabb)
 }
 
 /// A built kd-tree: nodes (root at 0), the leaf reference array (primitive indices) and the
-/// root box. Built by [`KdTree::rebuild`]; traversed by the methods in `traverse.rs` and
-/// `frustum.rs`. Buffers are kept and reused across rebuilds.
-#[derive(Debug, Default)]
+/// root box, nothing else (the builder's scratch is its own type,
+/// [`KdBuildScratch`](crate::KdBuildScratch)). Built by [`KdTree::rebuild`]; traversed by the
+/// methods in `traverse.rs` and `frustum.rs`. Its buffers are reused across rebuilds.
+#[derive(Clone, Debug, Default)]
 pub struct KdTree {
     pub(super) nodes: Vec<KdNode>,
     pub(super) refs: Vec<u32>,
     pub(super) bounds: Aabb,
     pub(super) depth: u32,
-    pub(super) scratch: super::build::BuildPool,
 }
 
 impl KdTree {
@@ -143,6 +143,18 @@ impl KdTree {
     /// Depth of the deepest leaf (root = 0).
     pub fn depth(&self) -> u32 {
         self.depth
+    }
+    /// An empty tree whose next build reuses the allocations of `nodes` and `refs`.
+    pub(crate) fn with_buffers(nodes: Vec<KdNode>, refs: Vec<u32>) -> Self {
+        Self {
+            nodes,
+            refs,
+            ..Self::default()
+        }
+    }
+    /// The nodes, the reference array and the root box, for a structure that keeps them.
+    pub(crate) fn into_parts(self) -> (Vec<KdNode>, Vec<u32>, Aabb) {
+        (self.nodes, self.refs, self.bounds)
     }
     /// Bytes held by nodes and references.
     pub fn memory_bytes(&self) -> usize {

@@ -6,32 +6,21 @@
 //! cluster's members and rewrites the leaf references to scene-wide triangle ids, so traversal
 //! reads nodes and ids without an indirection.
 
-use crate::accel::kdtree::{KdNode, KdParams, KdPrimitives, KdTree as SahKdTree};
+use crate::accel::kdtree::{KdBuildScratch, KdNode, KdParams, KdPrimitives, KdTree as SahKdTree};
 use crate::error::Result;
 use crate::math::Aabb;
 
 /// A node (the kd-tree's 8-byte node): children adjacent at `child`, `child + 1`.
 pub(crate) type Node = KdNode;
 
-/// A cluster's tree: nodes, scene-wide triangle ids of the leaves, and the root box.
-#[derive(Debug, Default)]
+/// A cluster's tree: nodes, scene-wide triangle ids of the leaves, and the root box; nothing
+/// else. The builder's scratch belongs to whoever rebuilds ([`KdTree::rebuild`]); a tree built
+/// once ([`KdTree::build`]) drops it.
+#[derive(Clone, Debug, Default)]
 pub struct KdTree {
     pub nodes: Vec<Node>,
     pub refs: Vec<u32>,
     pub bounds: Aabb,
-    builder: SahKdTree,
-}
-
-impl Clone for KdTree {
-    /// Clones the tree; the clone starts with fresh builder scratch.
-    fn clone(&self) -> Self {
-        Self {
-            nodes: self.nodes.clone(),
-            refs: self.refs.clone(),
-            bounds: self.bounds,
-            builder: SahKdTree::default(),
-        }
-    }
 }
 
 /// The boxes `boxes[i]` for `i` in `items`, as kd-tree primitives `0..items.len()`.
@@ -56,23 +45,37 @@ impl KdPrimitives for Members<'_> {
 }
 
 impl KdTree {
-    /// Builds the tree over `boxes[i]` for `i` in `items` (empty or invalid boxes are left out).
+    /// Builds the tree over `boxes[i]` for `i` in `items` (empty or invalid boxes are left out),
+    /// its buffers trimmed to their length: it is kept for the whole animation.
     pub fn build(boxes: &[Aabb], items: &[u32]) -> Result<Self> {
         let mut t = KdTree::default();
-        t.rebuild(boxes, items)?;
+        t.rebuild(boxes, items, &mut KdBuildScratch::default())?;
+        t.nodes.shrink_to_fit();
+        t.refs.shrink_to_fit();
         Ok(t)
     }
 
-    /// Rebuilds in place, reusing the builder's and the tree's buffers.
-    pub fn rebuild(&mut self, boxes: &[Aabb], items: &[u32]) -> Result<()> {
-        self.builder
-            .rebuild(&Members { boxes, items }, &KdParams::default())?;
-        self.nodes.clear();
-        self.nodes.extend_from_slice(self.builder.nodes());
-        self.refs.clear();
-        self.refs
-            .extend(self.builder.refs().iter().map(|&l| items[l as usize]));
-        self.bounds = self.builder.bounds();
+    /// Rebuilds in place, reusing the tree's buffers and the builder's `scratch` (left empty
+    /// on an error).
+    pub fn rebuild(
+        &mut self,
+        boxes: &[Aabb],
+        items: &[u32],
+        scratch: &mut KdBuildScratch,
+    ) -> Result<()> {
+        let (nodes, refs) = (
+            std::mem::take(&mut self.nodes),
+            std::mem::take(&mut self.refs),
+        );
+        self.bounds = Aabb::EMPTY;
+        let mut tree = SahKdTree::with_buffers(nodes, refs);
+        tree.rebuild_with(&Members { boxes, items }, &KdParams::default(), scratch)?;
+        let (nodes, mut refs, bounds) = tree.into_parts();
+        // The builder's references are member indices: make them scene-wide triangle ids.
+        for r in &mut refs {
+            *r = items[*r as usize];
+        }
+        (self.nodes, self.refs, self.bounds) = (nodes, refs, bounds);
         Ok(())
     }
 

@@ -75,6 +75,7 @@ pub use cluster::ClusterParams;
 pub(crate) use cluster::GrowthStep;
 pub(crate) use fit::Affine64;
 
+use super::kdtree::KdBuildScratch;
 use super::{Accel, Counters, Scratch, TileRays, UpdateStats};
 use crate::error::{Error, Result};
 use crate::math::{Aabb, Hit, Ray};
@@ -443,15 +444,27 @@ impl SpaceTimeKd {
         &self.prep
     }
 
-    /// Bytes held (trees, transforms, per-frame state; all time segments).
+    /// Bytes of heap held, every buffer counted: the cluster trees (nodes and triangle ids
+    /// only: no builder scratch is kept), the clusters' transforms and inverses, the sampled
+    /// times, the per-cluster and per-triangle arrays, this frame's cluster state and the
+    /// preprocessing history, of all time segments.
     pub fn memory_bytes(&self) -> usize {
-        self.segments.iter().map(Self::memory_bytes).sum::<usize>()
+        use std::mem::size_of;
+        let per_sample = |v: &Vec<Vec<Affine64>>| {
+            v.capacity() * size_of::<Vec<Affine64>>()
+                + v.iter().map(Vec::capacity).sum::<usize>() * size_of::<Affine64>()
+        };
+        self.segments.capacity() * size_of::<SpaceTimeKd>()
+            + self.segments.iter().map(Self::memory_bytes).sum::<usize>()
+            + self.trees.capacity() * size_of::<KdTree>()
             + self.trees.iter().map(KdTree::memory_bytes).sum::<usize>()
-            + self.transforms.iter().map(|v| v.capacity()).sum::<usize>()
-                * std::mem::size_of::<Affine64>()
-                * 2
-            + self.current.capacity() * std::mem::size_of::<ClusterFrame>()
-            + self.cluster_of.capacity() * 4
+            + per_sample(&self.transforms)
+            + per_sample(&self.inverses)
+            + self.times.capacity() * size_of::<f32>()
+            + self.extent.capacity() * size_of::<f64>()
+            + self.current.capacity() * size_of::<ClusterFrame>()
+            + self.cluster_of.capacity() * size_of::<u32>()
+            + self.prep.history.capacity() * size_of::<GrowthStep>()
     }
 
     /// True when the bounds hold at every time, not only at the sampled ones: built with
@@ -607,12 +620,14 @@ impl Accel for SpaceTimeKd {
 }
 
 /// The baseline the space-time kd-tree is measured against: the same box kd-tree and traversal,
-/// rebuilt from every frame's triangle boxes (one cluster, identity transform).
+/// rebuilt from every frame's triangle boxes (one cluster, identity transform), keeping the
+/// builder's scratch from frame to frame.
 #[derive(Clone, Debug, Default)]
 pub struct PerFrameBoxKd {
     inner: SpaceTimeKd,
     boxes: Vec<Aabb>,
     items: Vec<u32>,
+    scratch: KdBuildScratch,
 }
 
 impl Accel for PerFrameBoxKd {
@@ -632,14 +647,18 @@ impl Accel for PerFrameBoxKd {
         if inner.trees.len() != 1 {
             inner.trees = vec![KdTree::default()];
         }
-        inner.trees[0].rebuild(&self.boxes, &self.items)?;
+        inner.trees[0].rebuild(&self.boxes, &self.items, &mut self.scratch)?;
         inner.times = vec![frame.time()];
         inner.transforms = vec![vec![Affine64::IDENTITY]];
         inner.inverses = vec![vec![Affine64::IDENTITY]];
         inner.triangle_count = frame.len();
         inner.cluster_of.clear();
         inner.cluster_of.resize(frame.len(), 0);
-        inner.update(frame)
+        let mut stats = inner.update(frame)?;
+        stats.memory_bytes += self.boxes.capacity() * std::mem::size_of::<Aabb>()
+            + self.items.capacity() * 4
+            + self.scratch.memory_bytes();
+        Ok(stats)
     }
 
     fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut SpaceTimeScratch) -> Option<Hit> {
