@@ -726,7 +726,6 @@ impl Grid {
             }
             break (l, slabs, slab_bounds, cell_bounds, done);
         };
-        let cells = l.cells();
         if done.iter().map(|d| d.0).sum::<usize>() == 0 {
             return Ok(empty(self));
         }
@@ -742,7 +741,25 @@ impl Grid {
             )));
         }
 
-        // Pass 2: per slab, a counting sort of its references into its own part of `tri_ids`.
+        self.fill_pass(&l, (&slab_bounds, &cell_bounds), &totals, chunks);
+        self.layout = l;
+        self.tri_count = n;
+        Ok(self.stats())
+    }
+
+    /// Pass 2 of [`Grid::rebuild`]: per slab (`slab_bounds` in outer cells, `cell_bounds` in
+    /// cells), a counting sort of its `totals[s]` references, binned by `chunks` chunks, into
+    /// its own part of `tri_ids` and `cell_start`; then the slices' occupancy rectangles.
+    fn fill_pass(
+        &mut self,
+        l: &Layout,
+        (slab_bounds, cell_bounds): (&[u32], &[usize]),
+        totals: &[usize],
+        chunks: usize,
+    ) {
+        let (cells, slabs) = (l.cells(), totals.len());
+        let total: usize = totals.iter().sum();
+        let bins = &self.bins[..chunks * slabs];
         self.tri_ids.resize(total, 0);
         self.cell_start.resize(cells + 1, 0);
         self.cell_start[0] = 0;
@@ -771,7 +788,7 @@ impl Grid {
             (ends, ids, occ_outer) = (et, it, ot);
             base_ref += t as u32;
         }
-        let partial = run(parts, |p| fill_slab(&l, p));
+        let partial = run(parts, |p| fill_slab(l, p));
         // The mid- and inner-axis slices span every slab: the union of the slabs' parts.
         let (m, i) = l.mid_inner();
         for (pm, pi) in partial {
@@ -786,9 +803,6 @@ impl Grid {
                 }
             }
         }
-        self.layout = l;
-        self.tri_count = n;
-        Ok(self.stats())
     }
 
     fn stats(&self) -> UpdateStats {
