@@ -9,7 +9,7 @@
 //! a leaf is made when `min_p C(p) >= K_I · N` or at the depth limit `8 + 1.3·log2 N`.
 //!
 //! Candidates are the bounds of each primitive **clipped to the voxel** ("perfect splits":
-//! triangles are clipped by Sutherland–Hodgman in f64 and rounded outwards). One event list per
+//! triangles are clipped by Sutherland–Hodgman in f64 and rounded outwards, `crate::geom::clip`). One event list per
 //! axis is sorted once at the root with the order `end < planar < start` at equal positions;
 //! after a split the lists of one-sided primitives are filtered into the children (keeping the
 //! order), and only the straddling primitives are re-clipped, their events sorted and merged.
@@ -39,9 +39,9 @@
 
 use super::node::{split_voxel, KdNode, KdTree, MAX_NODE_FIELD};
 use crate::error::{Error, Result};
+use crate::geom::clip::clip_triangle;
 use crate::math::Aabb;
 use crate::scene::Frame;
-use glam::{DVec3, Vec3A};
 
 /// What a kd-tree stores: `len()` primitives with bounds, clippable to a voxel.
 pub trait KdPrimitives: Sync {
@@ -127,114 +127,6 @@ impl KdPrimitives for BoxPrims<'_> {
         let b = self.bounds(i)?.intersection(*voxel);
         b.is_valid().then_some(b)
     }
-}
-
-/// The largest f32 `<= x` (x finite).
-#[inline]
-fn round_down(x: f64) -> f32 {
-    let f = x as f32;
-    if (f as f64) > x {
-        next_toward_neg(f)
-    } else {
-        f
-    }
-}
-
-/// The smallest f32 `>= x` (x finite).
-#[inline]
-fn round_up(x: f64) -> f32 {
-    let f = x as f32;
-    if (f as f64) < x {
-        next_toward_pos(f)
-    } else {
-        f
-    }
-}
-
-/// The next f32 above finite `f` (`f32::next_up` is newer than the crate's MSRV).
-#[inline]
-fn next_toward_pos(f: f32) -> f32 {
-    if f == 0.0 {
-        return f32::from_bits(1);
-    }
-    let b = f.to_bits();
-    f32::from_bits(if f > 0.0 { b + 1 } else { b - 1 })
-}
-
-/// The next f32 below finite `f`.
-#[inline]
-fn next_toward_neg(f: f32) -> f32 {
-    -next_toward_pos(-f)
-}
-
-/// Sutherland–Hodgman clip of a triangle against the six planes of the closed `voxel`, in f64;
-/// the polygon's bounds are rounded outwards to f32 and intersected with the voxel.
-pub(crate) fn clip_triangle(tri: [Vec3A; 3], voxel: &Aabb) -> Option<Aabb> {
-    let mut poly: [DVec3; 9] = [DVec3::ZERO; 9];
-    let mut tmp: [DVec3; 9] = [DVec3::ZERO; 9];
-    let mut n = 3;
-    for (k, v) in tri.iter().enumerate() {
-        poly[k] = v.as_dvec3();
-    }
-    let lo = tri[0].min(tri[1]).min(tri[2]);
-    let hi = tri[0].max(tri[1]).max(tri[2]);
-    for axis in 0..3 {
-        for side in 0..2 {
-            // A plane the whole triangle lies on the inner side of leaves the polygon as it is
-            // (the same vertices in the same order): skip it.
-            if (side == 0 && lo[axis] >= voxel.min[axis])
-                || (side == 1 && hi[axis] <= voxel.max[axis])
-            {
-                continue;
-            }
-            let (plane, keep_above) = if side == 0 {
-                (voxel.min[axis] as f64, true)
-            } else {
-                (voxel.max[axis] as f64, false)
-            };
-            let inside = |p: &DVec3| {
-                if keep_above {
-                    p[axis] >= plane
-                } else {
-                    p[axis] <= plane
-                }
-            };
-            let mut m = 0;
-            for j in 0..n {
-                let a = poly[j];
-                let b = poly[(j + 1) % n];
-                let (ia, ib) = (inside(&a), inside(&b));
-                if ia {
-                    tmp[m] = a;
-                    m += 1;
-                }
-                if ia != ib && m < 9 {
-                    let t = (plane - a[axis]) / (b[axis] - a[axis]);
-                    let mut p = a + (b - a) * t;
-                    p[axis] = plane;
-                    tmp[m] = p;
-                    m += 1;
-                }
-            }
-            n = m;
-            if n == 0 {
-                return None;
-            }
-            std::mem::swap(&mut poly, &mut tmp);
-        }
-    }
-    let mut lo = DVec3::splat(f64::INFINITY);
-    let mut hi = DVec3::splat(f64::NEG_INFINITY);
-    for p in &poly[..n] {
-        lo = lo.min(*p);
-        hi = hi.max(*p);
-    }
-    let b = Aabb::new(
-        Vec3A::new(round_down(lo.x), round_down(lo.y), round_down(lo.z)),
-        Vec3A::new(round_up(hi.x), round_up(hi.y), round_up(hi.z)),
-    )
-    .intersection(*voxel);
-    b.is_valid().then_some(b)
 }
 
 /// SAH constants and limits of the builder.
@@ -383,14 +275,50 @@ fn sort_events(v: &mut [Event]) {
     v.sort_unstable();
 }
 
-/// Recycled vectors of the builder, kept across rebuilds.
-#[derive(Debug, Default)]
-pub(crate) struct BuildPool {
+/// The kd-tree builder's scratch: the event and id vectors of the nodes being split, recycled
+/// within a build and, when the same scratch is passed again ([`KdTree::rebuild_with`]), across
+/// builds. Whoever rebuilds a tree every frame keeps one ([`KdTreeAccel`](crate::KdTreeAccel)
+/// does); a tree built once lets it drop, so that the tree keeps only its nodes and references.
+#[derive(Clone, Debug, Default)]
+pub struct KdBuildScratch {
     events: Vec<Vec<Event>>,
     words: Vec<Vec<u32>>,
 }
 
-impl BuildPool {
+impl KdBuildScratch {
+    /// An empty scratch; it grows during the first build.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Drops pooled vectors (the later ones first) until at most `bytes` are held.
+    fn trim(&mut self, bytes: usize) {
+        let mut held = self.events.capacity() * std::mem::size_of::<Vec<Event>>()
+            + self.words.capacity() * std::mem::size_of::<Vec<u32>>();
+        let size = std::mem::size_of::<Event>();
+        self.events.retain(|v| {
+            held += v.capacity() * size;
+            held <= bytes
+        });
+        self.words.retain(|v| {
+            held += v.capacity() * 4;
+            held <= bytes
+        });
+    }
+
+    /// Bytes of heap capacity held.
+    pub fn memory_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.events.capacity() * size_of::<Vec<Event>>()
+            + self.words.capacity() * size_of::<Vec<u32>>()
+            + self
+                .events
+                .iter()
+                .map(|v| v.capacity() * size_of::<Event>())
+                .sum::<usize>()
+            + self.words.iter().map(|v| v.capacity() * 4).sum::<usize>()
+    }
+
     fn ev(&mut self) -> Vec<Event> {
         let mut v = self.events.pop().unwrap_or_default();
         v.clear();
@@ -419,7 +347,7 @@ struct Task {
 }
 
 impl Task {
-    fn recycle(self, pool: &mut BuildPool) {
+    fn recycle(self, pool: &mut KdBuildScratch) {
         pool.put_words(self.prims);
         for e in self.ev {
             pool.put_ev(e);
@@ -562,7 +490,7 @@ const BOTH: u8 = 0;
 const LEFT: u8 = 1;
 const RIGHT: u8 = 2;
 
-fn make_leaf(task: Task, out: &mut Out, pool: &mut BuildPool) -> Result<KdNode> {
+fn make_leaf(task: Task, out: &mut Out, pool: &mut KdBuildScratch) -> Result<KdNode> {
     let first = u32::try_from(out.refs.len())
         .map_err(|_| Error::Unsupported("kd-tree with more than 2^32 references".into()))?;
     let count = to_field(task.prims.len())?;
@@ -632,7 +560,7 @@ fn split_task<P: KdPrimitives>(
     task: Task,
     s: &Split,
     ctx: &Ctx<'_, P>,
-    pool: &mut BuildPool,
+    pool: &mut KdBuildScratch,
 ) -> Result<(Task, Task)> {
     let n = task.prims.len();
     let (k, p) = (s.axis, s.pos);
@@ -755,7 +683,7 @@ fn build_node<P: KdPrimitives>(
     task: Task,
     ctx: &Ctx<'_, P>,
     out: &mut Out,
-    pool: &mut BuildPool,
+    pool: &mut KdBuildScratch,
 ) -> Result<KdNode> {
     let n = task.prims.len();
     if n == 0 || task.depth >= ctx.max_depth {
@@ -775,7 +703,7 @@ fn build_node<P: KdPrimitives>(
         if n >= ctx.params.parallel_min {
             let sub = |t: Task| {
                 let mut o = Out::default();
-                let mut pl = BuildPool::default();
+                let mut pl = KdBuildScratch::default();
                 build_node(t, ctx, &mut o, &mut pl).map(|root| (root, o))
             };
             let (a, b) = rayon::join(|| sub(lt), || sub(rt));
@@ -799,14 +727,26 @@ fn build_node<P: KdPrimitives>(
 }
 
 impl KdTree {
-    /// Rebuilds the tree over `prims`, after checking its estimated size (`estimate_bytes`) against the memory
-    /// budget (`crate::budget`); reusing the node, reference and event buffers of the
-    /// previous build. Primitives whose [`KdPrimitives::bounds`] is `None` are left out.
-    /// The result does not depend on the number of threads.
+    /// Rebuilds the tree over `prims` with a builder scratch of its own, dropped on return (a
+    /// tree built once); [`KdTree::rebuild_with`] keeps the caller's scratch for the next build.
     pub fn rebuild<P: KdPrimitives>(
         &mut self,
         prims: &P,
         params: &KdParams,
+    ) -> Result<KdBuildStats> {
+        self.rebuild_with(prims, params, &mut KdBuildScratch::default())
+    }
+
+    /// Rebuilds the tree over `prims`, after checking its estimated size (`estimate_bytes`)
+    /// against the memory budget (`crate::budget`); reusing the node and reference buffers of
+    /// the previous build and the event buffers of `scratch`, which keeps them for the next.
+    /// Primitives whose [`KdPrimitives::bounds`] is `None` are left out. The result depends
+    /// neither on the number of threads nor on what `scratch` held.
+    pub fn rebuild_with<P: KdPrimitives>(
+        &mut self,
+        prims: &P,
+        params: &KdParams,
+        scratch: &mut KdBuildScratch,
     ) -> Result<KdBuildStats> {
         params.check()?;
         let n = prims.len();
@@ -815,7 +755,7 @@ impl KdTree {
             || format!("the kd-tree of {n} triangles"),
             estimate_bytes(n),
         )?;
-        let mut pool = std::mem::take(&mut self.scratch);
+        let pool = scratch;
         let mut task = Task {
             prims: pool.words(),
             ev: [pool.ev(), pool.ev(), pool.ev()],
@@ -857,13 +797,13 @@ impl KdTree {
         out.nodes.clear();
         out.refs.clear();
         out.nodes.push(KdNode::default());
-        let root = build_node(task, &ctx, &mut out, &mut pool);
-        self.scratch = pool;
-        let root = root?;
+        let root = build_node(task, &ctx, &mut out, pool)?;
         out.nodes[0] = root;
         self.nodes = out.nodes;
         self.refs = out.refs;
         self.depth = out.depth;
+        // The tree and the scratch kept for the next build stay within the estimate.
+        pool.trim((estimate_bytes(n) as usize).saturating_sub(self.memory_bytes()));
         Ok(KdBuildStats {
             nodes: self.nodes.len(),
             leaves: out.leaves,
@@ -880,8 +820,11 @@ impl KdTree {
 /// the splits and 8-byte nodes). `tests/budget.rs` checks the tree's measured
 /// [`KdTree::memory_bytes`] against it on real and procedural scenes.
 pub(crate) fn estimate_bytes(n: usize) -> u64 {
-    n as u64 * (2 * 52 + EST_TREE_BYTES_PER_PRIM)
+    n as u64 * (EST_SCRATCH_BYTES_PER_PRIM + EST_TREE_BYTES_PER_PRIM)
 }
+
+/// The build's scratch bytes per primitive in [`estimate_bytes`].
+pub(crate) const EST_SCRATCH_BYTES_PER_PRIM: u64 = 2 * 52;
 
 /// The tree's bytes per primitive in [`estimate_bytes`].
 pub(crate) const EST_TREE_BYTES_PER_PRIM: u64 = 40;
