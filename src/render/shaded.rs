@@ -256,9 +256,10 @@ impl<A: Accel> Renderer<A> {
     pub(super) fn surfaces(fs: &FrameShading, slot: &mut Slot<A::Scratch>, hits: &[Option<Hit>]) {
         slot.surf.clear();
         let (origins, dirs) = (&slot.origins, &slot.dirs);
-        slot.surf.extend(hits.iter().zip(dirs).enumerate().map(|(i, (h, &d))| {
-            h.map_or(Surface::default(), |h| fs.surface(&h, origins.get(i), d))
-        }));
+        slot.surf
+            .extend(hits.iter().zip(dirs).enumerate().map(|(i, (h, &d))| {
+                h.map_or(Surface::default(), |h| fs.surface(&h, origins.get(i), d))
+            }));
     }
 
     /// Shades the tile's pixels from their camera hits, surfaces and light visibility bits
