@@ -3,13 +3,12 @@
 //! computed normals for unusable accessors (said in a warning); OBJ `vn`, split vertices at uv
 //! seams, and `map_Kd` textures sampled through `vt`.
 
+mod common;
 #[path = "loaders_common/mod.rs"]
 mod loaders_common;
 
 use dynray::io::{load, LoadOptions, Loaded};
-use dynray::{
-    Accel, Aovs, Camera, CameraTrack, Film, Reference, RenderSettings, Renderer, Shading,
-};
+use dynray::{Aovs, Camera, CameraTrack, Film};
 use glam::Vec3A;
 use loaders_common::b64_encode;
 use std::path::Path;
@@ -92,34 +91,13 @@ fn normals_at(l: &Loaded) -> Vec<Vec3A> {
 /// Renders the scene's frame at time 0 in the full mode, 32×32, with the shading normal, uv
 /// and albedo channels.
 fn render(l: &Loaded) -> Film {
-    let scene = &l.scene;
-    let mut frame = scene.frame();
-    scene.evaluate(0.0, &mut frame);
-    let mut accel = Reference;
-    accel.update(&frame).unwrap();
-    let settings = RenderSettings {
-        width: 32,
-        height: 32,
-        tiles_per_thread: 2,
-        aovs: Aovs {
-            shading_normal: true,
-            albedo: true,
-            uv: true,
-            ..Aovs::default()
-        },
+    let aovs = Aovs {
+        shading_normal: true,
+        albedo: true,
+        uv: true,
+        ..Aovs::default()
     };
-    let mut film = Film::default();
-    Renderer::new()
-        .render_full(
-            &accel,
-            scene,
-            &frame,
-            &settings,
-            &Shading::default(),
-            &mut film,
-        )
-        .unwrap();
-    film
+    common::render_full_reference(&l.scene, 32, aovs)
 }
 
 fn close(a: Vec3A, b: Vec3A) -> bool {

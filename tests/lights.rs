@@ -2,10 +2,11 @@
 //! used instead of the key light: the bevy cube's three coloured spot lights colour the faces
 //! they aim at.
 
+mod common;
+
 use dynray::io::LoadOptions;
+use dynray::Aovs;
 use dynray::PunctualKind;
-use dynray::{Accel, Reference};
-use dynray::{Aovs, Film, RenderSettings, Renderer, Shading};
 use std::path::Path;
 
 #[test]
@@ -26,30 +27,11 @@ fn spot_lights_of_the_file_light_the_scene() {
         .lights()
         .iter()
         .all(|l| matches!(l.source.kind, PunctualKind::Spot { .. })));
-    let mut frame = scene.frame();
-    scene.evaluate(0.0, &mut frame);
-    let mut accel = Reference;
-    accel.update(&frame).unwrap();
-    let settings = RenderSettings {
-        width: 48,
-        height: 48,
-        tiles_per_thread: 2,
-        aovs: Aovs {
-            visibility: true,
-            ..Aovs::default()
-        },
+    let aovs = Aovs {
+        visibility: true,
+        ..Aovs::default()
     };
-    let mut film = Film::default();
-    Renderer::new()
-        .render_full(
-            &accel,
-            scene,
-            &frame,
-            &settings,
-            &Shading::default(),
-            &mut film,
-        )
-        .unwrap();
+    let film = common::render_full_reference(scene, 48, aovs);
     let c = film.color.as_ref().unwrap();
     for k in 0..3 {
         let dominant = c

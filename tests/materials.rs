@@ -3,11 +3,12 @@
 //! models' textures; and the documented fallbacks for images that cannot be used (missing,
 //! undecodable, a 40000×40000 declaration), none of which panics or allocates the declared size.
 
+mod common;
+
 use dynray::io::gltf;
 use dynray::io::LoadOptions;
-use dynray::{Accel, Reference};
 use dynray::{AlphaMode, Filter, Wrap};
-use dynray::{Aovs, Film, RenderSettings, Renderer, Shading};
+use dynray::{Aovs, Film};
 use std::path::Path;
 
 /// Base64 of `b` (standard alphabet, padded).
@@ -90,33 +91,12 @@ fn load(p: &Path) -> dynray::Result<dynray::io::Loaded> {
 
 /// Renders the triangle head on and returns the film (albedo and uv channels on).
 fn render(l: &dynray::io::Loaded) -> Film {
-    let scene = &l.scene;
-    let mut frame = scene.frame();
-    scene.evaluate(0.0, &mut frame);
-    let mut accel = Reference;
-    accel.update(&frame).unwrap();
-    let settings = RenderSettings {
-        width: 32,
-        height: 32,
-        tiles_per_thread: 2,
-        aovs: Aovs {
-            albedo: true,
-            uv: true,
-            ..Aovs::default()
-        },
+    let aovs = Aovs {
+        albedo: true,
+        uv: true,
+        ..Aovs::default()
     };
-    let mut film = Film::default();
-    Renderer::new()
-        .render_full(
-            &accel,
-            scene,
-            &frame,
-            &settings,
-            &Shading::default(),
-            &mut film,
-        )
-        .unwrap();
-    film
+    common::render_full_reference(&l.scene, 32, aovs)
 }
 
 /// The factor, the texture (sRGB 255/0/0 → linear 1/0/0), the vertex colour and the texCoord

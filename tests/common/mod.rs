@@ -231,3 +231,31 @@ pub fn trace_tiles<A: Accel>(acc: &A, frame: &Frame, rays: &[Ray]) -> Vec<Option
     let w = (rays.len() as f64).sqrt().max(1.0) as u32;
     tile(first.origin, &dirs, w, first.t_max)
 }
+
+/// The full shading mode's film of `scene` at time 0, `size × size` pixels with the `aovs`
+/// channels, traced by the f64 reference under the default shading (the set-up the material,
+/// light and file-normal tests share).
+pub fn render_full_reference(scene: &Scene, size: u32, aovs: Aovs) -> dynray::Film {
+    let mut frame = scene.frame();
+    scene.evaluate(0.0, &mut frame);
+    let mut accel = dynray::Reference;
+    accel.update(&frame).unwrap();
+    let settings = RenderSettings {
+        width: size,
+        height: size,
+        tiles_per_thread: 2,
+        aovs,
+    };
+    let mut film = dynray::Film::default();
+    Renderer::new()
+        .render_full(
+            &accel,
+            scene,
+            &frame,
+            &settings,
+            &dynray::Shading::default(),
+            &mut film,
+        )
+        .unwrap();
+    film
+}

@@ -333,14 +333,7 @@ impl GltfAnimation {
             let node = &self.nodes[inst.node as usize];
             if inst.targets > 0 {
                 let w = &s.weights[node.weights.start as usize..node.weights.end as usize];
-                for (k, &wk) in w.iter().enumerate().take(inst.targets) {
-                    if wk != 0.0 {
-                        let d = &inst.deltas[k * n..(k + 1) * n];
-                        for (p, &dp) in dst.iter_mut().zip(d) {
-                            *p += dp * wk;
-                        }
-                    }
-                }
+                add_morph_deltas(dst, &inst.deltas, w, inst.targets);
             }
             let node_world = s.world[inst.node as usize];
             match &inst.skin {
@@ -408,6 +401,28 @@ impl Animation for GltfAnimation {
             }
         });
         true
+    }
+}
+
+/// Adds the first `targets` morph targets' `deltas` (target `k`'s at `k·n..(k+1)·n`, `n` =
+/// `dst.len()`) times their `weights` to `dst`: `p = base + Σₖ wₖ·Δₖ` (glTF 2.0, "Morph
+/// Targets"); a target whose weight is 0 or whose deltas are missing is skipped.
+pub(super) fn add_morph_deltas(
+    dst: &mut [Vec3A],
+    deltas: &[Vec3A],
+    weights: &[f32],
+    targets: usize,
+) {
+    let n = dst.len();
+    for (k, &wk) in weights.iter().enumerate().take(targets) {
+        if wk == 0.0 {
+            continue;
+        }
+        if let Some(d) = deltas.get(k * n..(k + 1) * n) {
+            for (p, &dp) in dst.iter_mut().zip(d) {
+                *p += dp * wk;
+            }
+        }
     }
 }
 

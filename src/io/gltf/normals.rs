@@ -19,7 +19,7 @@
 //! count differs from `POSITION`'s is the documented fallback: a warning (`dynray info`) and the
 //! primitive's normals are computed from its triangles instead.
 
-use super::anim::{Instance, Node, Scratch};
+use super::anim::{add_morph_deltas, Instance, Node, Scratch};
 use super::data::{read_f32, Ctx};
 use super::meshes::vec3s;
 use crate::error::Result;
@@ -123,15 +123,7 @@ pub(super) fn write_normals(
         let node = &nodes[inst.node as usize];
         if !inst.normal_deltas.is_empty() {
             let w = &s.weights[node.weights.start as usize..node.weights.end as usize];
-            for (k, &wk) in w.iter().enumerate().take(inst.targets) {
-                if let Some(d) = inst.normal_deltas.get(k * n..(k + 1) * n) {
-                    if wk != 0.0 {
-                        for (p, &dp) in dst.iter_mut().zip(d) {
-                            *p += dp * wk;
-                        }
-                    }
-                }
-            }
+            add_morph_deltas(dst, &inst.normal_deltas, w, inst.targets);
         }
         let node_world = s.world[inst.node as usize];
         match &inst.skin {
