@@ -5,6 +5,7 @@ use dynray::procedural::Procedural;
 use dynray::{Accel, KdMode, KdTreeAccel, SpaceTimeKd, SpaceTimeParams};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicIsize, Ordering};
+use std::sync::Mutex;
 
 struct Counting;
 
@@ -43,6 +44,14 @@ fn live() -> isize {
     LIVE.load(Ordering::Relaxed)
 }
 
+/// Held by each test from its first allocation to its last: the counter sees the whole
+/// process, so two tests running at once would count each other's buffers.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn alone() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// Live bytes `build` leaves behind with what it returns, and what it returns. `build` runs
 /// once before, so lazily created state (rayon's pool, its queues) is not counted.
 fn held<T>(build: impl Fn() -> T) -> (usize, T) {
@@ -66,6 +75,7 @@ fn close(what: &str, held: usize, reported: usize) {
 /// only, not the builder's scratch, and `memory_bytes` counts every buffer it keeps.
 #[test]
 fn a_space_time_tree_holds_what_memory_bytes_counts() {
+    let _alone = alone();
     let scene = Procedural::Twister.build(6_000, 5).expect("scene");
     for segment_frames in [0, 8] {
         let params = SpaceTimeParams {
@@ -86,6 +96,7 @@ fn a_space_time_tree_holds_what_memory_bytes_counts() {
 /// The per-frame kd-tree keeps its builder's scratch to reuse it, and counts it.
 #[test]
 fn a_per_frame_kd_tree_counts_its_builder_scratch() {
+    let _alone = alone();
     let scene = Procedural::Twister.build(6_000, 5).expect("scene");
     let frame = scene.frame();
     let (bytes, (acc, st)) = held(|| {
