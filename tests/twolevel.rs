@@ -379,8 +379,9 @@ fn rigid_instances_share_object_space_trees() {
     assert!(shapes < instances, "{instances} instances, {shapes} trees");
 }
 
-/// Rays aimed at the posed vertices and edge midpoints of every rigid instance's triangles
-/// (the instance silhouettes and their shared edges), and one ulp to either side in each
+/// Rays aimed at the posed vertices and edge midpoints of every mesh's triangles (the instance
+/// silhouettes and their shared edges; the static meshes' shared vertices, ties at equal t in
+/// the flat BVH), and one ulp to either side in each
 /// direction component: the instances' hits equal the flat f32 brute force (the same kernel on
 /// the same world-space vertices) bit for bit, single rays and tiles, at three times.
 #[test]
@@ -395,11 +396,10 @@ fn rays_near_instance_boundaries_are_exact() {
         two.update(&frame).unwrap();
         brute.update(&frame).unwrap();
         let mut dirs = Vec::new();
-        // Rigid meshes only: rays at the static meshes' vertices meet the flat BVH's tie bug
-        // (a tie at a vertex on a box face is lost when the entry distance rounds above it).
-        let rigid =
-            (0..scene.meshes().len()).filter(|&m| scene.mesh_motion(m).kind == MotionKind::Rigid);
-        for m in rigid.map(|m| &scene.meshes()[m]) {
+        // Every mesh, the static ones (in the flat BVH) too: a ray at a vertex shared by
+        // several triangles is a tie at equal t, kept only because no box is pruned within the
+        // entry pad of the closest hit (`docs/bvh.md`).
+        for m in scene.meshes() {
             for tri in m.tris.clone() {
                 let [a, b, c] = frame.tri(tri);
                 for p in [a, b, c, (a + b) * 0.5, (b + c) * 0.5, (c + a) * 0.5] {
@@ -471,12 +471,12 @@ fn packet_tiles_with_invalid_lanes_and_a_range_are_exact() {
             scene.evaluate(t, &mut frame);
             two.update(&frame).unwrap();
             brute.update(&frame).unwrap();
-            // Even sizes: no ray runs exactly down the static mirrored mesh's grid lines (there
-            // the flat BVH's tie bug, a box pruned when its entry rounds above the tie's t, is
-            // met in the static part whatever the instances do).
-            let b = scene.camera().at(t).basis(36, 28);
-            for (width, t_max) in [(36u32, f32::INFINITY), (13, 4.5), (5, 1e30)] {
-                let mut dirs: Vec<Vec3A> = (0..36 * 28).map(|i| b.dir(i % 36, i / 36)).collect();
+            // Odd sizes: rays run exactly down the static mirrored mesh's grid lines, through
+            // vertices and edges shared by several triangles (ties at equal t, which the flat
+            // BVH keeps only because no box is pruned within the entry pad of the closest hit).
+            let b = scene.camera().at(t).basis(37, 29);
+            for (width, t_max) in [(37u32, f32::INFINITY), (13, 4.5), (5, 1e30)] {
+                let mut dirs: Vec<Vec3A> = (0..37 * 29).map(|i| b.dir(i % 37, i / 37)).collect();
                 for (i, d) in dirs.iter_mut().enumerate() {
                     match i % 53 {
                         0 => *d = Vec3A::ZERO,

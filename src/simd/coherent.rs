@@ -16,7 +16,7 @@
 use super::shear::ShearN;
 use super::wide::{Isa, TriN};
 use super::{intersect_tri4, F32x4, M32x4, RayPre4};
-use crate::math::{Aabb, SLAB_EXIT_SCALE};
+use crate::math::{Aabb, ENTRY_PAD, SLAB_EXIT_SCALE};
 use glam::Vec3A;
 
 /// Lanes of a chunk.
@@ -103,8 +103,9 @@ impl CoRays16 {
         self.active = if ok { valid & lanes } else { 0 };
     }
 
-    /// The lanes whose ray meets `b` within `[t_min, t_max[i]]`: per lane the hit bit of
-    /// [`Aabb::intersect_ray`] (and of [`super::slab_n`]).
+    /// The lanes whose ray meets `b` within `[t_min, t_max[i] · ENTRY_PAD]` (`t_max` holds the
+    /// lanes' closest hits so far, which prune a box only beyond the pad, `docs/bvh.md`): per
+    /// lane the hit bit of [`Aabb::intersect_ray`] over that range.
     #[inline]
     pub(crate) fn hits(&self, b: &Aabb, t_max: &[f32; 16]) -> u32 {
         let lo = (b.min - self.origin).to_array();
@@ -128,7 +129,7 @@ impl CoRays16 {
         let mut bits = 0;
         for c in 0..4 {
             let mut t0 = F32x4::splat(self.t_min);
-            let mut t1 = quad(t_max, c);
+            let mut t1 = quad(t_max, c) * F32x4::splat(ENTRY_PAD);
             for a in 0..3 {
                 let inv = quad(&self.inv_d[a], c);
                 let ta = F32x4::splat(lo[a]) * inv;
@@ -275,7 +276,7 @@ mod x86 {
     macro_rules! co_kernels {
         ($feat:literal) => {
             use super::super::{CoPre16, CoRays16};
-            use crate::math::SLAB_EXIT_SCALE;
+            use crate::math::{ENTRY_PAD, SLAB_EXIT_SCALE};
             use crate::simd::wide::TriN;
 
             /// The slab test of [`CoRays16::hits`] on `W` lanes at a time; `lo`, `hi` are the
@@ -295,7 +296,8 @@ mod x86 {
                         ld(&r.inv_d[1][c..c + W]),
                         ld(&r.inv_d[2][c..c + W]),
                     ];
-                    bits |= box_core(&inv, splat(r.t_min), ld(&t_max[c..c + W]), lo, hi) << c;
+                    let t1 = mul(ld(&t_max[c..c + W]), splat(ENTRY_PAD));
+                    bits |= box_core(&inv, splat(r.t_min), t1, lo, hi) << c;
                     c += W;
                 }
                 bits & r.active
@@ -335,7 +337,8 @@ mod x86 {
                         ld(&r.inv_d[1][c..c + W]),
                         ld(&r.inv_d[2][c..c + W]),
                     ];
-                    let (t0, t1) = (splat(r.t_min), ld(&t_max[c..c + W]));
+                    let t1 = mul(ld(&t_max[c..c + W]), splat(ENTRY_PAD));
+                    let t0 = splat(r.t_min);
                     let active = r.active >> c;
                     let mut m = children & 0xf & !out;
                     while m != 0 {
@@ -528,7 +531,8 @@ mod tests {
                 let m = r.hits(&b, &t_max);
                 for i in 0..16 {
                     let want = r.active >> i & 1 != 0
-                        && b.intersect_ray(&lane_ray(&r, &dirs, i, t_max[i])).is_some();
+                        && b.intersect_ray(&lane_ray(&r, &dirs, i, t_max[i] * ENTRY_PAD))
+                            .is_some();
                     assert_eq!(m >> i & 1 != 0, want, "{isa:?} lane {i} {b:?}");
                 }
                 // Four boxes at once: the boxes some lane meets.

@@ -17,6 +17,7 @@
 use super::node::{Node4, RelBoxes};
 #[cfg(test)]
 use crate::math::Aabb;
+use crate::math::ENTRY_PAD;
 use crate::simd::F32x4;
 use glam::Vec3A;
 
@@ -114,7 +115,9 @@ impl PacketFrustum {
         })
     }
 
-    /// The four children of `n` against the packet within `[0, t_max]`: bit `j` set when some
+    /// The four children of `n` against the packet within `[0, t_max · ENTRY_PAD]` (`t_max`: the
+    /// packet's farthest closest hit so far, padded as every slab test of the tree is,
+    /// `docs/bvh.md`): bit `j` set when some
     /// ray may meet child `j`'s box, and a lower bound of the rays' entry distances per child.
     /// Empty slots are not masked here (callers AND with [`Node4::occupied`]).
     #[inline(always)]
@@ -128,7 +131,7 @@ impl PacketFrustum {
     pub(crate) fn cull4_rel(&self, r: &RelBoxes, t_max: f32) -> (u32, F32x4) {
         let zero = F32x4::splat(0.0);
         let mut enter = zero;
-        let mut exit = F32x4::splat(t_max);
+        let mut exit = F32x4::splat(t_max * ENTRY_PAD);
         for k in 0..3 {
             if self.mixed[k] {
                 continue;
@@ -148,11 +151,11 @@ impl PacketFrustum {
     }
 
     /// Scalar twin of `PacketFrustum::cull4` for one box: `Some(entry bound)` when some ray
-    /// may meet `b` within `[0, t_max]`.
+    /// may meet `b` within `[0, t_max · ENTRY_PAD]`.
     #[cfg(test)]
     pub(crate) fn cull_scalar(&self, b: &Aabb, t_max: f32) -> Option<f32> {
         let mut enter = 0.0f32;
-        let mut exit = t_max;
+        let mut exit = t_max * ENTRY_PAD;
         for k in 0..3 {
             if self.mixed[k] {
                 continue;
@@ -260,7 +263,7 @@ mod tests {
                     assert_eq!(enter.lane(j).to_bits(), w.to_bits(), "child {j}");
                 }
                 for d in &dirs {
-                    let ray = Ray::new(origin, *d).with_range(0.0, t_max);
+                    let ray = Ray::new(origin, *d).with_range(0.0, t_max * ENTRY_PAD);
                     if let Some((t0, _)) = b.intersect_ray(&ray) {
                         let e = want.unwrap_or_else(|| panic!("culled a hit: {ray:?} {b:?}"));
                         assert!(e <= t0 * (1.0 + 1e-5) + 1e-30, "entry bound {e} > {t0}");

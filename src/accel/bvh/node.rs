@@ -10,7 +10,7 @@
 //! [`slab4_signs`](crate::simd::slab4_signs)): `t0 = max(t_near, t0)`, `t1 = min(t_far·g, t1)`
 //! with `g = 1 + 2γ(3)` (pbrt-v4, Ize 2013), NaN from `0·inf` swallowed by the running interval.
 
-use crate::math::{Aabb, Ray, SLAB_EXIT_SCALE};
+use crate::math::{Aabb, Ray, ENTRY_PAD, SLAB_EXIT_SCALE};
 use crate::simd::F32x4;
 
 /// A link of an empty slot.
@@ -129,13 +129,14 @@ impl SlabRay {
         }
     }
 
-    /// The ray against the four boxes of `n` with upper bound `t_max`: bit `j` of the mask set
-    /// when child `j`'s box is met, and each child's entry distance.
+    /// The ray against the four boxes of `n` with upper bound `t_max` (a closest hit so far,
+    /// padded by [`ENTRY_PAD`] so that no triangle hit at or before it is pruned): bit `j` of
+    /// the mask set when child `j`'s box is met, and each child's entry distance.
     #[inline(always)]
     pub(crate) fn test(&self, n: &Node4, t_max: f32) -> (u32, F32x4) {
         let g = F32x4::splat(SLAB_EXIT_SCALE);
         let mut t0 = self.t_min;
-        let mut t1 = F32x4::splat(t_max);
+        let mut t1 = F32x4::splat(t_max * ENTRY_PAD);
         for a in 0..3 {
             let (near, far) = if self.neg[a] {
                 (&n.bmax[a], &n.bmin[a])
@@ -152,14 +153,14 @@ impl SlabRay {
 }
 
 /// Scalar twin of [`SlabRay::test`] for one child: [`Aabb::intersect_ray`] of `ray` over
-/// `[t_min, t_max]` (equal on every valid box; an empty slot is missed).
+/// `[t_min, t_max · ENTRY_PAD]` (equal on every valid box; an empty slot is missed).
 #[cfg(test)]
 pub(crate) fn slab_scalar(n: &Node4, j: usize, ray: &Ray, t_max: f32) -> Option<f32> {
     if n.link[j] == EMPTY {
         return None;
     }
     n.child_box(j)
-        .intersect_ray(&ray.with_range(ray.t_min, t_max))
+        .intersect_ray(&ray.with_range(ray.t_min, t_max * ENTRY_PAD))
         .map(|(t0, _)| t0)
 }
 

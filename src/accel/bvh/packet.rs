@@ -24,7 +24,7 @@ use super::node::RelBoxes;
 use super::Bvh;
 use crate::accel::{Counters, TileRays};
 use crate::geom::is_degenerate;
-use crate::math::Hit;
+use crate::math::{Hit, ENTRY_PAD};
 use crate::scene::hit_filter::keep_lanes;
 use crate::scene::Frame;
 use crate::simd::{CoPre16, CoRays16, F32x4, TriN, CO_LANES as LANES};
@@ -368,7 +368,8 @@ impl Bvh {
         while sp > 0 {
             sp -= 1;
             let e = stack[sp];
-            if e.enter > max_t {
+            // Beyond every lane's closest hit by more than the entry pad (`docs/bvh.md`).
+            if e.enter > max_t * ENTRY_PAD {
                 continue;
             }
             if e.slot != NODE {

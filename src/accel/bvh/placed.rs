@@ -17,7 +17,7 @@ use super::Bvh;
 use crate::accel::Counters;
 use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f32, RayPre};
-use crate::math::{Hit, Ray, SLAB_EXIT_SCALE};
+use crate::math::{Hit, Ray, ENTRY_PAD, SLAB_EXIT_SCALE};
 use crate::scene::hit_filter::accept_hit;
 use crate::scene::Frame;
 use crate::simd::F32x4;
@@ -56,12 +56,13 @@ impl PlacedRay {
         }
     }
 
-    /// The ray against the four widened boxes of `n` up to `t_max`: hit mask and entry distances.
+    /// The ray against the four widened boxes of `n` up to `t_max · ENTRY_PAD` (the closest
+    /// hit so far, padded as in [`SlabRay::test`](super::node)): hit mask and entry distances.
     #[inline(always)]
     fn test(&self, n: &Node4, t_max: f32) -> (u32, F32x4) {
         let g = F32x4::splat(SLAB_EXIT_SCALE);
         let mut t0 = self.t_min;
-        let mut t1 = F32x4::splat(t_max);
+        let mut t1 = F32x4::splat(t_max * ENTRY_PAD);
         for a in 0..3 {
             let lo = F32x4::from_array(n.bmin[a]) - self.m;
             let hi = F32x4::from_array(n.bmax[a]) + self.m;
@@ -102,7 +103,7 @@ impl Bvh {
         while sp > 0 {
             sp -= 1;
             let (link, count, t) = stack[sp];
-            if t > best_t {
+            if t > best_t * ENTRY_PAD {
                 continue;
             }
             if count > 0 {

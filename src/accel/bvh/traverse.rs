@@ -1,7 +1,8 @@
 //! Single-ray traversal of the 4-wide BVH: one 4-lane robust slab test per node
 //! ([`SlabRay::test`]), children pushed far to near on a fixed stack, a popped entry skipped when
-//! its entry distance lies beyond the closest hit so far (`t0 > t_best`; equal is kept, for the
-//! tie rule), leaves tested with the watertight kernel (Woop, Benthin, Wald 2013,
+//! its entry distance lies beyond the closest hit so far by more than the slab test's and the
+//! kernel's rounding (`t0 > t_best · ENTRY_PAD`, `docs/bvh.md`, "The entry pad": a triangle at
+//! the same `t`, a tie at a shared vertex or edge, is still met, for the tie rule), leaves tested with the watertight kernel (Woop, Benthin, Wald 2013,
 //! [`intersect_f32`]) and hits kept by [`Hit::closer_than`]; a hit on a triangle that is
 //! degenerate in this frame ([`is_degenerate`]) is dropped, as the reference never hits one.
 
@@ -11,7 +12,7 @@ use super::Bvh;
 use crate::accel::Counters;
 use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f32, RayPre};
-use crate::math::{Hit, Ray};
+use crate::math::{Hit, Ray, ENTRY_PAD};
 use crate::scene::hit_filter::accept_hit;
 use crate::scene::Frame;
 
@@ -35,7 +36,7 @@ impl Bvh {
         while sp > 0 {
             sp -= 1;
             let (link, count, t) = stack[sp];
-            if t > best_t {
+            if t > best_t * ENTRY_PAD {
                 continue;
             }
             if count > 0 {

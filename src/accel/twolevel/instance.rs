@@ -26,7 +26,7 @@ use crate::accel::{Bvh, Counters, TileRays};
 use crate::error::{Error, Result};
 use crate::geom::is_degenerate;
 use crate::geom::watertight::{intersect_f32, RayPre};
-use crate::math::{Aabb, Hit, Ray};
+use crate::math::{Aabb, Hit, Ray, ENTRY_PAD};
 use crate::scene::hit_filter::accept_hit;
 use crate::scene::{Animation, Frame, MeshRange, Scene};
 use crate::simd::transform_dir;
@@ -315,7 +315,8 @@ impl Instances {
         stack: &mut PlacedStack,
         s: &mut Counters,
     ) {
-        let t_max = best.map_or(ray.t_max, |h| h.t.min(ray.t_max));
+        // The closest hit so far prunes the instance only beyond the entry pad (`docs/bvh.md`).
+        let t_max = best.map_or(ray.t_max, |h| h.t.min(ray.t_max)) * ENTRY_PAD;
         if o.world
             .intersect_ray(&ray.with_range(ray.t_min, t_max))
             .is_none()
