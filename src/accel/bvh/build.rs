@@ -30,6 +30,27 @@ const MEDIAN_DEPTH: u32 = 40;
 /// Entries a traversal stack needs: each level pushes at most three beyond the node popped.
 pub(crate) const STACK: usize = 3 * (MEDIAN_DEPTH as usize + 33) + 4;
 
+/// Entries a traversal stack needs for the tree `nodes` (pre-order, root first): with inner
+/// nodes at most `D` links below the root, a popped node at depth `d` leaves at most three
+/// siblings per level above it and pushes at most four, so `3·D + 4` (0 for an empty tree).
+pub(crate) fn stack_need(nodes: &[Node4]) -> usize {
+    if nodes.is_empty() {
+        return 0;
+    }
+    let mut depth = vec![0u32; nodes.len()];
+    let mut deepest = 0;
+    for (i, n) in nodes.iter().enumerate() {
+        let d = depth[i];
+        deepest = deepest.max(d);
+        for j in (0..4).filter(|&j| n.link[j] != super::node::EMPTY && !n.is_leaf(j)) {
+            if let Some(c) = depth.get_mut(n.link[j] as usize) {
+                *c = d + 1;
+            }
+        }
+    }
+    3 * deepest as usize + 4
+}
+
 /// A triangle being sorted into the tree: its box and id.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Prim {
@@ -295,6 +316,60 @@ fn build_parts(
             );
             a.extend(b);
             a
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::procedural::Rng;
+
+    /// The deepest stack of a traversal that pushes all of a node's children, leaves below
+    /// inner nodes so that every leaf waits while the inner siblings are descended (the worst
+    /// order; every traversal of the tree pushes a subset).
+    fn deepest_stack(nodes: &[Node4]) -> usize {
+        let (mut stack, mut deepest) = (vec![Some(0u32)], 1);
+        while let Some(top) = stack.pop() {
+            let Some(i) = top else { continue };
+            let n = &nodes[i as usize];
+            let slots = (0..4).filter(|&j| n.link[j] != super::super::node::EMPTY);
+            stack.extend(slots.clone().filter(|&j| n.is_leaf(j)).map(|_| None));
+            stack.extend(slots.filter(|&j| !n.is_leaf(j)).map(|j| Some(n.link[j])));
+            deepest = deepest.max(stack.len());
+        }
+        deepest
+    }
+
+    /// `stack_need` bounds the stack of every traversal, stays within `STACK`, and is 0 for an
+    /// empty tree, on random sets, clustered ones and ones whose centroids coincide (the
+    /// median split's deep trees).
+    #[test]
+    fn stack_need_bounds_every_traversal() {
+        assert_eq!(stack_need(&[]), 0);
+        let mut rng = Rng::new(3);
+        for (n, spread) in [
+            (1, 1.0),
+            (5, 1.0),
+            (300, 1.0),
+            (5000, 1.0),
+            (3000, 0.0),
+            (2000, 1e-6),
+        ] {
+            let mut prims: Vec<Prim> = (0..n)
+                .map(|id| {
+                    let c = Vec3A::new(rng.f32(), rng.f32(), rng.f32()) * spread;
+                    Prim {
+                        b: Aabb::new(c, c + Vec3A::splat(0.01)),
+                        id,
+                    }
+                })
+                .collect();
+            let nodes = build(&mut prims, 0);
+            let need = stack_need(&nodes);
+            let deepest = deepest_stack(&nodes);
+            assert!(deepest <= need, "{n}: deepest {deepest} > need {need}");
+            assert!(need <= STACK, "{n}: need {need} > {STACK}");
         }
     }
 }

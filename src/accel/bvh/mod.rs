@@ -62,6 +62,8 @@ pub struct Bvh {
     cost_built: f32,
     /// The frame last refitted to (whole-frame trees).
     stamp: refit::FrameStamp,
+    /// Entries the traversal stacks need for this tree ([`build::stack_need`]).
+    stack_need: usize,
 }
 
 impl Bvh {
@@ -95,6 +97,7 @@ impl Bvh {
             }
         }
         self.nodes = build::build(&mut prims, 0);
+        self.stack_need = build::stack_need(&self.nodes);
         self.ids.clear();
         self.ids.extend(prims.iter().map(|p| p.id));
         self.prims = prims;

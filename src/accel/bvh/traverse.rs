@@ -19,18 +19,50 @@ use crate::scene::Frame;
 /// A stack entry: link, leaf count (0: inner node), entry distance.
 type Entry = (u32, u32, f32);
 
+/// Stack sizes of the single-ray traversals below [`STACK`]: a tree whose
+/// [`stack_need`](super::build::stack_need) fits one runs on a stack of that size, so a ray
+/// initialises 32 or 64 entries instead of all 223 (a Fox ray: 3,337 → 689 instructions,
+/// `docs/bvh.md`).
+const SMALL_STACK: usize = 32;
+const MID_STACK: usize = 64;
+
 impl Bvh {
     /// The closest hit of `ray` among the tree's triangles (`frame` names the meshes).
     pub fn intersect(&self, frame: &Frame, ray: &Ray, s: &mut Counters) -> Option<Hit> {
         if !ray.is_valid() || self.nodes.is_empty() {
             return None;
         }
+        if self.stack_need <= SMALL_STACK {
+            self.closest::<SMALL_STACK>(frame, ray, s)
+        } else if self.stack_need <= MID_STACK {
+            self.closest::<MID_STACK>(frame, ray, s)
+        } else {
+            self.closest::<STACK>(frame, ray, s)
+        }
+    }
+
+    /// True when some triangle of the tree meets `ray` within its range (any hit).
+    pub fn occluded(&self, frame: &Frame, ray: &Ray, s: &mut Counters) -> bool {
+        if !ray.is_valid() || self.nodes.is_empty() {
+            return false;
+        }
+        if self.stack_need <= SMALL_STACK {
+            self.any::<SMALL_STACK>(frame, ray, s)
+        } else if self.stack_need <= MID_STACK {
+            self.any::<MID_STACK>(frame, ray, s)
+        } else {
+            self.any::<STACK>(frame, ray, s)
+        }
+    }
+
+    /// [`Bvh::intersect`] of a valid ray on a stack of `N ≥ stack_need` entries.
+    fn closest<const N: usize>(&self, frame: &Frame, ray: &Ray, s: &mut Counters) -> Option<Hit> {
         crate::count!(s, rays += 1);
         let mut pre = RayPre::new(ray);
         let sr = SlabRay::new(ray);
         let mut best_t = ray.t_max;
         let mut best: Option<Hit> = None;
-        let mut stack = [(0u32, 0u32, 0.0f32); STACK];
+        let mut stack = [(0u32, 0u32, 0.0f32); N];
         let mut sp = 1usize;
         stack[0] = (0, 0, ray.t_min);
         while sp > 0 {
@@ -74,15 +106,12 @@ impl Bvh {
         })
     }
 
-    /// True when some triangle of the tree meets `ray` within its range (any hit).
-    pub fn occluded(&self, frame: &Frame, ray: &Ray, s: &mut Counters) -> bool {
-        if !ray.is_valid() || self.nodes.is_empty() {
-            return false;
-        }
+    /// [`Bvh::occluded`] of a valid ray on a stack of `N ≥ stack_need` entries.
+    fn any<const N: usize>(&self, frame: &Frame, ray: &Ray, s: &mut Counters) -> bool {
         crate::count!(s, rays += 1);
         let pre = RayPre::new(ray);
         let sr = SlabRay::new(ray);
-        let mut stack = [(0u32, 0u32, 0.0f32); STACK];
+        let mut stack = [(0u32, 0u32, 0.0f32); N];
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
@@ -118,7 +147,7 @@ impl Bvh {
 /// returns the new stack size.
 #[inline(always)]
 pub(super) fn push_sorted(
-    stack: &mut [Entry; STACK],
+    stack: &mut [Entry],
     mut sp: usize,
     n: &super::node::Node4,
     mut mask: u32,
