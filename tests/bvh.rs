@@ -478,7 +478,8 @@ fn degenerate_nan_empty_and_single() {
 }
 
 /// Tiles of odd sizes (partial packets and chunks, an incomplete last row) equal single rays
-/// bit for bit.
+/// bit for bit, into an output holding stale hits (every ray's output is written, the packets
+/// culled at the root and the misses included).
 #[test]
 fn tiles_equal_single_rays() {
     let scene = Procedural::Twister.build(5_000, 2).expect("scene");
@@ -500,15 +501,22 @@ fn tiles_equal_single_rays() {
                 width: w,
                 t_max,
             };
-            let mut out = vec![None; dirs.len()];
+            let stale = Hit {
+                t: 1.0,
+                tri: u32::MAX - 1,
+                mesh: 7,
+                u: 0.25,
+                v: 0.25,
+            };
+            let mut out = vec![Some(stale); dirs.len()];
             acc.trace_tile(&frame, &tile, &mut out, &mut s);
+            let mut misses = 0;
             for (i, o) in out.iter().enumerate() {
-                assert_eq!(
-                    *o,
-                    acc.intersect(&frame, &tile.ray(i), &mut s),
-                    "{w}x{h} ray {i}"
-                );
+                let want = acc.intersect(&frame, &tile.ray(i), &mut s);
+                misses += want.is_none() as usize;
+                assert_eq!(*o, want, "{w}x{h} ray {i}");
             }
+            assert!(misses > 0 || w * h < 64, "{w}x{h}: no miss tested");
         }
     }
 }

@@ -69,6 +69,8 @@ impl RenderSettings {
 struct Slot<S> {
     scratch: S,
     dirs: Vec<Vec3A>,
+    /// The column parts of a perspective tile's directions ([`CameraBasis::column`]).
+    cols: Vec<Vec3A>,
     /// Per-pixel ray origins of an orthographic camera's tile (empty: every ray starts at the
     /// eye).
     origins: Vec<Vec3A>,
@@ -88,6 +90,7 @@ impl<S: Default> Slot<S> {
         Self {
             scratch: S::default(),
             dirs: Vec::new(),
+            cols: Vec::new(),
             origins: Vec::new(),
             sdirs: Vec::new(),
             shits: Vec::new(),
@@ -198,11 +201,20 @@ impl<A: Accel> Renderer<A> {
         let (x0, y0, w, h) = layout.tile_rect(ti);
         slot.dirs.clear();
         slot.origins.clear();
-        for y in y0..y0 + h {
-            slot.dirs.extend((x0..x0 + w).map(|x| basis.dir(x, y)));
-            if basis.ortho {
+        if basis.ortho {
+            for y in y0..y0 + h {
+                slot.dirs.extend((x0..x0 + w).map(|x| basis.dir(x, y)));
                 slot.origins
                     .extend((x0..x0 + w).map(|x| basis.origin(x, y)));
+            }
+        } else {
+            // `dir(x, y) = column(x) + row(y)` bit for bit: the columns once per tile, then one
+            // addition per ray.
+            slot.cols.clear();
+            slot.cols.extend((x0..x0 + w).map(|x| basis.column(x)));
+            for y in y0..y0 + h {
+                let r = basis.row(y);
+                slot.dirs.extend(slot.cols.iter().map(|&c| c + r));
             }
         }
         let n = (w * h) as usize;
@@ -241,7 +253,7 @@ impl<A: Accel> Renderer<A> {
             .iter()
             .map(|s| {
                 let s = s.lock().unwrap_or_else(|e| e.into_inner());
-                s.dirs.capacity() * std::mem::size_of::<Vec3A>()
+                (s.dirs.capacity() + s.cols.capacity()) * std::mem::size_of::<Vec3A>()
             })
             .sum();
         self.hits.capacity() * std::mem::size_of::<Option<Hit>>()

@@ -193,8 +193,22 @@ impl CameraBasis {
         if self.ortho {
             self.forward
         } else {
-            self.corner + self.du * (x as f32 + 0.5) + self.dv * (y as f32 + 0.5)
+            self.column(x) + self.row(y)
         }
+    }
+
+    /// The part of a perspective [`CameraBasis::dir`] that depends on the column `x`:
+    /// `dir(x, y) = column(x) + row(y)`, bit for bit (the sum `dir` evaluates, in its order), so
+    /// a tile's directions cost one addition each once its columns are made.
+    #[inline]
+    pub(crate) fn column(&self, x: u32) -> Vec3A {
+        self.corner + self.du * (x as f32 + 0.5)
+    }
+
+    /// The part of a perspective [`CameraBasis::dir`] that depends on the row `y`.
+    #[inline]
+    pub(crate) fn row(&self, y: u32) -> Vec3A {
+        self.dv * (y as f32 + 0.5)
     }
 
     /// Origin of the ray through the centre of pixel `(x, y)`: the eye, or for an orthographic

@@ -69,8 +69,8 @@ impl CoRays16 {
 
     /// Sets the rays `origin + t·dirs[i]`, `t ≥ t_min`, of the lanes in `lanes`; lanes whose
     /// direction is not finite or zero, and all lanes when `origin` or `t_min` is not valid,
-    /// are inactive.
-    #[inline]
+    /// are inactive (the tests' form of [`CoRays16::fill_soa`]).
+    #[cfg(test)]
     pub(crate) fn fill(&mut self, origin: Vec3A, t_min: f32, dirs: &[Vec3A; 16], lanes: u32) {
         let mut d = [[0.0; 16]; 3];
         for (i, v) in dirs.iter().enumerate() {
@@ -81,7 +81,9 @@ impl CoRays16 {
         self.fill_soa(origin, t_min, &d, lanes);
     }
 
-    /// [`CoRays16::fill`] with the directions in SoA form (`d[axis][lane]`).
+    /// Sets the rays `origin + t·d[lane]`, `t ≥ t_min`, of the lanes in `lanes`, the directions
+    /// in SoA form (`d[axis][lane]`); lanes whose direction is not finite or zero, and all lanes
+    /// when `origin` or `t_min` is not valid, are inactive.
     #[inline]
     pub(crate) fn fill_soa(&mut self, origin: Vec3A, t_min: f32, d: &[[f32; 16]; 3], lanes: u32) {
         let (one, zero) = (F32x4::splat(1.0), F32x4::splat(0.0));

@@ -15,6 +15,7 @@
 //! the scalar twin.
 
 use super::node::{Node4, RelBoxes};
+use crate::accel::TileRays;
 #[cfg(test)]
 use crate::math::Aabb;
 use crate::simd::F32x4;
@@ -36,9 +37,54 @@ pub(crate) struct PacketFrustum {
 }
 
 impl PacketFrustum {
+    /// The bounds of the rays of `rect` `(x, y, w, h)` of `tile` (row-major): [`PacketFrustum::new`]
+    /// over their directions, the bounds `from_chunks` gives over the chunks filled from
+    /// them, without filling any.
+    ///
+    /// One pass of vector min, max and sign masks per ray, with no per-ray validity test: the
+    /// pass also sums `d · 0` (NaN when some direction is not finite), and only a packet with a
+    /// non-finite direction, or whose bounds contain `0` on every axis (a zero direction may be
+    /// among them), is redone by [`PacketFrustum::new`]. Otherwise every direction is valid and
+    /// the bounds and signs are `new`'s.
+    #[inline]
+    pub(crate) fn of_rect(tile: &TileRays, (x0, y0, w, h): (u32, u32, u32, u32)) -> Option<Self> {
+        let rows = (y0..y0 + h).map(|y| {
+            let row = (y * tile.width + x0) as usize;
+            &tile.dirs[row..row + w as usize]
+        });
+        if !tile.origin.is_finite() {
+            return None;
+        }
+        let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+        let (mut all_neg, mut any_neg) = (7u32, 0u32);
+        let mut poison = Vec3A::ZERO;
+        for row in rows.clone() {
+            for &d in row {
+                lo = lo.min(d);
+                hi = hi.max(d);
+                let m = d.is_negative_bitmask();
+                all_neg &= m;
+                any_neg |= m;
+                poison += d * 0.0;
+            }
+        }
+        let zero_inside = (lo.cmple(Vec3A::ZERO) & hi.cmpge(Vec3A::ZERO)).all();
+        if !poison.is_finite() || zero_inside || w == 0 || h == 0 {
+            return Self::new(tile.origin, rows.flatten().copied());
+        }
+        let (imin, imax) = (Vec3A::ONE / hi, Vec3A::ONE / lo);
+        Some(PacketFrustum {
+            origin: tile.origin,
+            inv_min: imin.to_array(),
+            inv_max: imax.to_array(),
+            neg: [0, 1, 2].map(|k| all_neg >> k & 1 != 0),
+            mixed: [0, 1, 2].map(|k| (any_neg ^ all_neg) >> k & 1 != 0),
+        })
+    }
+
     /// The bounds of the valid directions among `dirs` (finite, non-zero) from `origin`; `None`
     /// when the origin is not finite or no direction is valid.
-    #[cfg(test)]
+    #[inline]
     pub(crate) fn new(origin: Vec3A, dirs: impl IntoIterator<Item = Vec3A>) -> Option<Self> {
         if !origin.is_finite() {
             return None;
@@ -307,6 +353,61 @@ mod tests {
             for k in (0..3).filter(|&k| !w.mixed[k]) {
                 assert_eq!(w.inv_min[k].to_bits(), g.inv_min[k].to_bits());
                 assert_eq!(w.inv_max[k].to_bits(), g.inv_max[k].to_bits());
+            }
+        }
+    }
+
+    /// `of_rect` (one pass, the validity test only on suspect packets) gives `new`'s bounds and
+    /// signs over the rectangle's directions, with zero, signed-zero, infinite and NaN
+    /// components among them, and `None` for a non-finite origin.
+    #[test]
+    fn of_rect_equals_new() {
+        let mut rng = Rng::new(11);
+        for it in 0..3000 {
+            let below = |rng: &mut Rng, n: u32| rng.below(n as u64) as u32;
+            let (tw, th) = (1 + below(&mut rng, 12), 1 + below(&mut rng, 12));
+            let base = rng.unit_vec();
+            let spread = if it % 2 == 0 { 0.05 } else { 1.0 };
+            let dirs: Vec<Vec3A> = (0..tw * th)
+                .map(|_| {
+                    let mut v = base + rng.unit_vec() * spread;
+                    match rng.below(40) {
+                        0 => v = Vec3A::ZERO,
+                        1 => v[rng.below(3) as usize] = -0.0,
+                        2 => v[rng.below(3) as usize] = 0.0,
+                        3 => v[rng.below(3) as usize] = f32::INFINITY,
+                        4 => v[rng.below(3) as usize] = f32::NAN,
+                        _ => {}
+                    }
+                    v
+                })
+                .collect();
+            let (x0, y0) = (below(&mut rng, tw), below(&mut rng, th));
+            let (w, h) = (1 + below(&mut rng, tw - x0), 1 + below(&mut rng, th - y0));
+            let origin = match it % 50 {
+                0 => Vec3A::new(f32::NAN, 0.0, 0.0),
+                _ => Vec3A::new(rng.range(-3.0, 3.0), 1.0, 2.0),
+            };
+            let tile = TileRays {
+                origin,
+                dirs: &dirs,
+                width: tw,
+                t_max: f32::INFINITY,
+            };
+            let rect: Vec<Vec3A> = (y0..y0 + h)
+                .flat_map(|y| (x0..x0 + w).map(move |x| (x, y)))
+                .map(|(x, y)| dirs[(y * tw + x) as usize])
+                .collect();
+            let want = PacketFrustum::new(origin, rect);
+            let got = PacketFrustum::of_rect(&tile, (x0, y0, w, h));
+            let (Some(wf), Some(g)) = (want, got) else {
+                assert_eq!(want.is_none(), got.is_none(), "it {it}");
+                continue;
+            };
+            assert_eq!((wf.neg, wf.mixed), (g.neg, g.mixed), "it {it}");
+            for k in (0..3).filter(|&k| !wf.mixed[k]) {
+                assert_eq!(wf.inv_min[k].to_bits(), g.inv_min[k].to_bits(), "it {it}");
+                assert_eq!(wf.inv_max[k].to_bits(), g.inv_max[k].to_bits(), "it {it}");
             }
         }
     }

@@ -10,8 +10,10 @@
 //!   AVX-512 register); a surviving child is searched for the first chunk, from the parent's
 //!   first active one, that has a ray meeting its box (robust slab test [`slab_n`] with each
 //!   lane's closest hit as `t_max`). Chunks before it never see the subtree.
-//! * **Misses**: a packet whose frustum misses the root's four children costs only its bounds;
-//!   a chunk's watertight precomputation is made when it reaches its first leaf.
+//! * **Misses**: a packet whose frustum misses the root's four children costs only its bounds,
+//!   taken in one pass over the tile's directions before any chunk is filled, and one `None`
+//!   per ray (every ray's output is written once, no clearing pass); a chunk's watertight
+//!   precomputation is made when it reaches its first leaf.
 //! * **Leaves**: each chunk from the first active one is slab-tested against the leaf's box, and
 //!   only the chunks with a ray inside test the leaf's triangles (watertight kernel
 //!   [`intersect_tri_n`], bit for bit the scalar kernel), keeping hits by the tie rule of
@@ -131,12 +133,15 @@ impl Chunk {
 
     /// Sets the chunk to the rays of `rect` `(x, y, w, h)` of `tile` (row-major), in place.
     pub(super) fn fill(&mut self, tile: &TileRays, (x0, y0, w, h): (u32, u32, u32, u32)) {
-        let mut dirs = [Vec3A::ZERO; LANES];
+        // Straight into SoA form (lanes past the rectangle keep zero directions: inactive).
+        let mut d = [[0.0; LANES]; 3];
         let mut k = 0;
         for y in y0..y0 + h {
             let row = (y * tile.width + x0) as usize;
-            for (i, &d) in tile.dirs[row..row + w as usize].iter().enumerate() {
-                dirs[k] = d;
+            for (i, &v) in tile.dirs[row..row + w as usize].iter().enumerate() {
+                d[0][k] = v.x;
+                d[1][k] = v.y;
+                d[2][k] = v.z;
                 self.idx[k] = (row + i) as u32;
                 k += 1;
             }
@@ -147,7 +152,7 @@ impl Chunk {
         } else {
             (1u32 << k) - 1
         };
-        self.rays.fill(tile.origin, 0.0, &dirs, lanes);
+        self.rays.fill_soa(tile.origin, 0.0, &d, lanes);
         self.pre.ready = false;
         let active = self.rays.active;
         self.best.t = std::array::from_fn(|i| {
@@ -169,8 +174,9 @@ impl Chunk {
             .map(|(i, &x)| (i, x as usize))
     }
 
-    /// Writes the chunk's hits into `out` (by tile index); `mesh` caches the last mesh found
-    /// and its triangle range.
+    /// Writes the chunk's hits, and `None` for its lanes that hit nothing, into `out` (by tile
+    /// index): each ray's output is written once. `mesh` caches the last mesh found and its
+    /// triangle range.
     pub(super) fn write_hits(
         &self,
         frame: &Frame,
@@ -181,6 +187,7 @@ impl Chunk {
         for (i, o) in self.lanes() {
             let tri = b.tri[i];
             if tri == u32::MAX {
+                out[o] = None;
                 continue;
             }
             if !mesh.1.contains(&tri) {
@@ -269,6 +276,15 @@ fn first_active(ch: &[Chunk], from: usize, rel: &RelBoxes, mask: u32) -> (u32, [
     (mask & !left, first)
 }
 
+/// Writes `None` for the rays of `rect` `(x, y, w, h)` of a tile `width` rays wide.
+#[inline]
+fn clear_rect(out: &mut [Option<Hit>], width: u32, (x0, y0, w, h): (u32, u32, u32, u32)) {
+    for y in y0..y0 + h {
+        let row = (y * width + x0) as usize;
+        out[row..row + w as usize].fill(None);
+    }
+}
+
 /// A stack entry: an inner node (`slot == NODE`) or the leaf in slot `slot` of node `node`,
 /// with the first chunk that meets it and its entry bound.
 #[derive(Clone, Copy, Debug, Default)]
@@ -292,8 +308,8 @@ impl Bvh {
         s: &mut Counters,
     ) {
         let n = tile.dirs.len().min(out.len());
-        out[..n].fill(None);
         if self.nodes.is_empty() || n == 0 || tile.width == 0 {
+            out[..n].fill(None);
             return;
         }
         let w = tile.width;
@@ -307,6 +323,17 @@ impl Bvh {
                 let pw = PACKET_EDGE.min(w - px);
                 let ph = PACKET_EDGE.min(h - py);
                 crate::count!(s, rays += pw * ph);
+                // The packet's bounds straight from the tile's directions: a packet whose frustum
+                // misses all of the root's children misses everything, and costs no chunk
+                // set-up at all (its rays' outputs are written `None` once).
+                let fr = PacketFrustum::of_rect(tile, (px, py, pw, ph));
+                if let Some(f) = &fr {
+                    let root = &self.nodes[0];
+                    if f.cull4(root, tile.t_max).0 & root.occupied() == 0 {
+                        clear_rect(out, w, (px, py, pw, ph));
+                        continue;
+                    }
+                }
                 let mut nc = 0;
                 for by in (py..py + ph).step_by(4) {
                     for bx in (px..px + pw).step_by(4) {
@@ -316,18 +343,6 @@ impl Bvh {
                     }
                 }
                 let chunks = &mut store[..nc];
-                let fr = PacketFrustum::from_chunks(
-                    tile.origin,
-                    chunks.iter().map(|c| (&c.rays.d, c.rays.active)),
-                );
-                // A packet whose frustum misses all of the root's children misses everything
-                // (`out` is cleared): no watertight set-up at all.
-                if let Some(f) = &fr {
-                    let root = &self.nodes[0];
-                    if f.cull4(root, tile.t_max).0 & root.occupied() == 0 {
-                        continue;
-                    }
-                }
                 self.trace_packet(chunks, fr.as_ref(), &mut stack, &FlatLeaves(frame), s);
                 for c in chunks.iter() {
                     c.write_hits(frame, &mut mesh, out);
