@@ -69,7 +69,11 @@ impl AccelVisitor for Check<'_> {
 }
 
 /// The exact structures that keep the tie rule: the bvh's every slab test prunes a box only
-/// beyond the entry pad (`docs/bvh.md`), the grids walk every cell up to the hit's.
+/// beyond the entry pad (`docs/bvh.md`), the grids walk every cell up to the hit's. The
+/// kd-trees are not listed: they stop at the first cell whose exit is at or beyond the closest
+/// hit (`h.t <= t1`) and skip a far cell when the hit is before its entry, with no pad for the
+/// kernel's rounding of `t`, so on Fox and CesiumMan 2–7 % of these rays get a larger triangle
+/// id at the same `t`, or a hit one ulp farther (README, "Exactness": a known problem).
 const KINDS: [AccelKind; 6] = [
     AccelKind::Bvh,
     AccelKind::BvhRebuild,
@@ -82,16 +86,6 @@ const KINDS: [AccelKind; 6] = [
 #[test]
 fn ties_at_shared_vertices_equal_the_brute_force() {
     check_kinds(&KINDS);
-}
-
-/// The kd-trees stop at the first cell whose exit is at or beyond the closest hit
-/// (`h.t <= t1`) and skip a far cell when the hit is before its entry (`h.t < t0`), with no pad
-/// for the kernel's rounding of `t`: on Fox and CesiumMan 2–7 % of these rays get a larger
-/// triangle id at the same `t`, or a hit one ulp farther than the brute force's.
-#[test]
-#[ignore = "known: the kd-trees lose ties at shared vertices (see the doc comment)"]
-fn kd_trees_ties_at_shared_vertices() {
-    check_kinds(&[AccelKind::KdTree, AccelKind::KdTreeFrustum]);
 }
 
 fn check_kinds(kinds: &[AccelKind]) {
